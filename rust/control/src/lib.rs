@@ -1,0 +1,5 @@
+//! # quadgain-control
+//!
+//! The hybrid controller: robust (H-infinity) MPC, sliding-mode disturbance observer,
+//! adaptive PID, the regulator interface, and the multi-rate closed loop.
+#![deny(missing_docs)]
