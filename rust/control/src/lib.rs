@@ -3,3 +3,7 @@
 //! The hybrid controller: robust (H-infinity) MPC, sliding-mode disturbance observer,
 //! adaptive PID, the regulator interface, and the multi-rate closed loop.
 #![deny(missing_docs)]
+
+pub mod error;
+
+pub use error::ControlError;

@@ -1,0 +1,31 @@
+//! Errors of the control crate: configuration and dimension problems.
+//!
+//! A solver outcome (infeasible, max iterations, ...) is never an error: it is a status
+//! on the solution. These errors are for bad input at construction or call time.
+use thiserror::Error;
+
+/// Bad configuration or input to a controller, observer or the closed loop.
+#[derive(Debug, Clone, PartialEq, Error)]
+#[non_exhaustive]
+pub enum ControlError {
+    /// A parameter is outside its admissible range.
+    #[error("invalid parameter `{name}` = {value}: {reason}")]
+    InvalidParameter {
+        /// parameter name as written in the config
+        name: &'static str,
+        /// the offending value
+        value: f64,
+        /// what the admissible range is
+        reason: String,
+    },
+    /// A vector or matrix has the wrong size.
+    #[error("dimension mismatch for {what}: expected {expected}, got {got}")]
+    DimensionMismatch {
+        /// what was passed
+        what: &'static str,
+        /// expected length
+        expected: usize,
+        /// received length
+        got: usize,
+    },
+}
