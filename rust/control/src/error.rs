@@ -28,4 +28,24 @@ pub enum ControlError {
         /// received length
         got: usize,
     },
+    /// A per-step input (measurement, command, feature, alpha) is NaN or infinite.
+    #[error("non-finite input `{name}`[{index}] = {value}")]
+    NonFinite {
+        /// which input (e.g. `y`, `alpha`, `features`)
+        name: &'static str,
+        /// element index inside that input (0 for a scalar)
+        index: usize,
+        /// the offending value
+        value: f64,
+    },
+    /// A computation needs more samples than it was given (e.g. metrics of an empty log).
+    #[error("insufficient data for {what}: need at least {needed}, got {got}")]
+    InsufficientData {
+        /// what was being computed
+        what: &'static str,
+        /// minimum number of samples
+        needed: usize,
+        /// number of samples received
+        got: usize,
+    },
 }

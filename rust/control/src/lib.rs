@@ -5,5 +5,17 @@
 #![deny(missing_docs)]
 
 pub mod error;
+pub mod features;
+pub mod log;
+pub mod metrics;
+pub mod pid;
+pub mod regulator;
+pub mod smdob;
 
 pub use error::ControlError;
+pub use features::{FeatureWindow, FEATURES_PER_STEP, FEATURE_NAMES};
+pub use log::{FlightLog, FlightRecord, MpcStepStatus};
+pub use metrics::{Metrics, MetricsConfig, RunOutcome, StepSpec};
+pub use pid::{AdaptivePid, PidConfig, PidGains, PidInput, PidOutput};
+pub use regulator::{ConstantRegulator, ExternalRegulator, Regulator, ZeroRegulator};
+pub use smdob::{AttitudeObserver, AttitudeObserverConfig, SmdobChannel, SmdobChannelConfig, TranslationalObserver, TranslationalObserverConfig};
