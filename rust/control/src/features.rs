@@ -89,7 +89,11 @@ pub fn normalise(raw: &[[f64; 4]; 5]) -> [f32; FEATURES_PER_STEP] {
         for (c, &x) in row.iter().enumerate() {
             let j = 4 * q + c;
             let v = (x / FEATURE_SCALES[j]) as f32;
-            out[j] = if v.is_nan() { 0.0 } else { v.clamp(-FEATURE_CLIP, FEATURE_CLIP) };
+            out[j] = if v.is_nan() {
+                0.0
+            } else {
+                v.clamp(-FEATURE_CLIP, FEATURE_CLIP)
+            };
         }
     }
     out
@@ -153,7 +157,11 @@ impl TryFrom<FeatureWindowData> for FeatureWindow {
             });
         }
         if let Some((i, &v)) = d.data.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-            return Err(ControlError::NonFinite { name: "FeatureWindow.data", index: i, value: f64::from(v) });
+            return Err(ControlError::NonFinite {
+                name: "FeatureWindow.data",
+                index: i,
+                value: f64::from(v),
+            });
         }
         w.data = d.data;
         w.head = d.head;
@@ -164,7 +172,12 @@ impl TryFrom<FeatureWindowData> for FeatureWindow {
 
 impl Default for FeatureWindow {
     fn default() -> Self {
-        Self { window: DEFAULT_WINDOW, data: vec![0.0; DEFAULT_WINDOW * FEATURES_PER_STEP], head: 0, len: 0 }
+        Self {
+            window: DEFAULT_WINDOW,
+            data: vec![0.0; DEFAULT_WINDOW * FEATURES_PER_STEP],
+            head: 0,
+            len: 0,
+        }
     }
 }
 
@@ -181,7 +194,12 @@ impl FeatureWindow {
                 reason: format!("must be in 1..={MAX_WINDOW} steps"),
             });
         }
-        Ok(Self { window, data: vec![0.0; window * FEATURES_PER_STEP], head: 0, len: 0 })
+        Ok(Self {
+            window,
+            data: vec![0.0; window * FEATURES_PER_STEP],
+            head: 0,
+            len: 0,
+        })
     }
 
     /// Window length `W`, steps.
@@ -227,7 +245,11 @@ impl FeatureWindow {
     /// [`ControlError::NonFinite`] (`features`, index) for a NaN/infinite entry; nothing changes.
     pub fn push(&mut self, features: &[f32; FEATURES_PER_STEP]) -> Result<(), ControlError> {
         if let Some((i, &v)) = features.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-            return Err(ControlError::NonFinite { name: "features", index: i, value: f64::from(v) });
+            return Err(ControlError::NonFinite {
+                name: "features",
+                index: i,
+                value: f64::from(v),
+            });
         }
         let start = self.head * FEATURES_PER_STEP;
         self.data[start..start + FEATURES_PER_STEP].copy_from_slice(features);
@@ -254,7 +276,11 @@ impl FeatureWindow {
     pub fn as_slice_ordered(&self, out: &mut [f32]) -> Result<(), ControlError> {
         let n = self.flat_len();
         if out.len() != n {
-            return Err(ControlError::DimensionMismatch { what: "feature window buffer", expected: n, got: out.len() });
+            return Err(ControlError::DimensionMismatch {
+                what: "feature window buffer",
+                expected: n,
+                got: out.len(),
+            });
         }
         let pad = self.window - self.len;
         out[..pad * FEATURES_PER_STEP].fill(0.0);
@@ -262,8 +288,9 @@ impl FeatureWindow {
         for k in 0..self.len {
             let slot = (oldest + k) % self.window;
             let dst = (pad + k) * FEATURES_PER_STEP;
-            out[dst..dst + FEATURES_PER_STEP]
-                .copy_from_slice(&self.data[slot * FEATURES_PER_STEP..(slot + 1) * FEATURES_PER_STEP]);
+            out[dst..dst + FEATURES_PER_STEP].copy_from_slice(
+                &self.data[slot * FEATURES_PER_STEP..(slot + 1) * FEATURES_PER_STEP],
+            );
         }
         Ok(())
     }

@@ -18,4 +18,7 @@ pub use log::{FlightLog, FlightRecord, MpcStepStatus};
 pub use metrics::{Metrics, MetricsConfig, RunOutcome, StepSpec};
 pub use pid::{AdaptivePid, PidConfig, PidGains, PidInput, PidOutput};
 pub use regulator::{ConstantRegulator, ExternalRegulator, Regulator, ZeroRegulator};
-pub use smdob::{AttitudeObserver, AttitudeObserverConfig, SmdobChannel, SmdobChannelConfig, TranslationalObserver, TranslationalObserverConfig};
+pub use smdob::{
+    AttitudeObserver, AttitudeObserverConfig, SmdobChannel, SmdobChannelConfig,
+    TranslationalObserver, TranslationalObserverConfig,
+};

@@ -93,7 +93,10 @@ const COLUMNS: [(&str, &[&str]); 14] = [
     ("u_ref", &["phi", "theta", "psi", "thrust"]),
     ("pid", &["tau_x", "tau_y", "tau_z", "thrust"]),
     ("rotor", &["1", "2", "3", "4"]),
-    ("alpha", &["0", "1", "2", "3", "4", "5", "6", "7", "8", "9", "10", "11"]),
+    (
+        "alpha",
+        &["0", "1", "2", "3", "4", "5", "6", "7", "8", "9", "10", "11"],
+    ),
     ("d_hat", &["p", "q", "r", "z"]),
     ("d_hat_tr", &["x", "y", "z"]),
     ("a_dist", &["x", "y", "z"]),
@@ -110,7 +113,9 @@ impl FlightLog {
     /// An empty log with room for `steps` records.
     #[must_use]
     pub fn with_capacity(steps: usize) -> Self {
-        Self { records: Vec::with_capacity(steps) }
+        Self {
+            records: Vec::with_capacity(steps),
+        }
     }
 
     /// An empty log with room for a flight of `duration` s at control period `dt` s

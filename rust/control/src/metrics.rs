@@ -108,7 +108,11 @@ pub struct MetricsConfig {
 
 impl Default for MetricsConfig {
     fn default() -> Self {
-        Self { step: None, hp_cutoff_hz: 1.0, drr_omega_ref: 1.0 }
+        Self {
+            step: None,
+            hp_cutoff_hz: 1.0,
+            drr_omega_ref: 1.0,
+        }
     }
 }
 
@@ -176,14 +180,21 @@ fn check_log(log: &FlightLog, name_t: &'static str) -> Result<(), ControlError> 
         ];
         for (name, values) in fields {
             if let Some(&v) = values.iter().find(|v| !v.is_finite()) {
-                return Err(ControlError::NonFinite { name, index: k, value: v });
+                return Err(ControlError::NonFinite {
+                    name,
+                    index: k,
+                    value: v,
+                });
             }
         }
         if k > 0 && rec.t <= r[k - 1].t {
             return Err(ControlError::InvalidParameter {
                 name: name_t,
                 value: rec.t,
-                reason: format!("record {k}: time must increase strictly (previous {})", r[k - 1].t),
+                reason: format!(
+                    "record {k}: time must increase strictly (previous {})",
+                    r[k - 1].t
+                ),
             });
         }
     }
@@ -206,27 +217,46 @@ fn crossing(t0: f64, x0: f64, t1: f64, x1: f64, level: f64) -> f64 {
 /// [`ControlError::DimensionMismatch`] if `t` and `y` differ in length,
 /// [`ControlError::InvalidParameter`] for `from == to` or non-finite data,
 /// [`ControlError::InsufficientData`] with fewer than 2 samples at or after `t_step`.
-pub fn step_metrics(t: &[f64], y: &[f64], t_step: f64, from: f64, to: f64) -> Result<StepMetrics, ControlError> {
+pub fn step_metrics(
+    t: &[f64],
+    y: &[f64],
+    t_step: f64,
+    from: f64,
+    to: f64,
+) -> Result<StepMetrics, ControlError> {
     if t.len() != y.len() {
-        return Err(ControlError::DimensionMismatch { what: "step response y", expected: t.len(), got: y.len() });
+        return Err(ControlError::DimensionMismatch {
+            what: "step response y",
+            expected: t.len(),
+            got: y.len(),
+        });
     }
     let amplitude = to - from;
     if !(amplitude.is_finite() && amplitude != 0.0 && t_step.is_finite()) {
         return Err(ControlError::InvalidParameter {
             name: "step",
             value: amplitude,
-            reason: "step amplitude `to - from` and `t_step` must be finite, amplitude non-zero".into(),
+            reason: "step amplitude `to - from` and `t_step` must be finite, amplitude non-zero"
+                .into(),
         });
     }
     for (k, (&tk, &yk)) in t.iter().zip(y).enumerate() {
         if !(tk.is_finite() && yk.is_finite()) {
-            return Err(ControlError::NonFinite { name: "step response", index: k, value: if tk.is_finite() { yk } else { tk } });
+            return Err(ControlError::NonFinite {
+                name: "step response",
+                index: k,
+                value: if tk.is_finite() { yk } else { tk },
+            });
         }
     }
     let start = t.iter().position(|&tk| tk >= t_step).unwrap_or(t.len());
     let n = t.len() - start;
     if n < 2 {
-        return Err(ControlError::InsufficientData { what: "step response after t_step", needed: 2, got: n });
+        return Err(ControlError::InsufficientData {
+            what: "step response after t_step",
+            needed: 2,
+            got: n,
+        });
     }
     let ts = &t[start..];
     let r: Vec<f64> = y[start..].iter().map(|&v| (v - from) / amplitude).collect();
@@ -234,7 +264,9 @@ pub fn step_metrics(t: &[f64], y: &[f64], t_step: f64, from: f64, to: f64) -> Re
         if r[0] >= level {
             return Some(ts[0]);
         }
-        (1..r.len()).find(|&k| r[k] >= level).map(|k| crossing(ts[k - 1], r[k - 1], ts[k], r[k], level))
+        (1..r.len())
+            .find(|&k| r[k] >= level)
+            .map(|k| crossing(ts[k - 1], r[k - 1], ts[k], r[k], level))
     };
     let rise_time_s = match (first_crossing(0.1), first_crossing(0.9)) {
         (Some(a), Some(b)) => Some(b - a),
@@ -245,12 +277,20 @@ pub fn step_metrics(t: &[f64], y: &[f64], t_step: f64, from: f64, to: f64) -> Re
         None => Some(ts[0] - t_step),
         Some(k) if k == r.len() - 1 => None,
         Some(k) => {
-            let level = if r[k] > 1.0 { 1.0 + SETTLING_BAND } else { 1.0 - SETTLING_BAND };
+            let level = if r[k] > 1.0 {
+                1.0 + SETTLING_BAND
+            } else {
+                1.0 - SETTLING_BAND
+            };
             Some(crossing(ts[k], r[k], ts[k + 1], r[k + 1], level) - t_step)
         }
     };
     let peak = r.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    Ok(StepMetrics { rise_time_s, settling_time_s, overshoot_pct: 100.0 * (peak - 1.0).max(0.0) })
+    Ok(StepMetrics {
+        rise_time_s,
+        settling_time_s,
+        overshoot_pct: 100.0 * (peak - 1.0).max(0.0),
+    })
 }
 
 /// RMS of a first-order high-pass filter (cut-off `cutoff_hz`) of the 3-vector signal `w(t)`,
@@ -262,10 +302,18 @@ pub fn step_metrics(t: &[f64], y: &[f64], t_step: f64, from: f64, to: f64) -> Re
 /// if the lengths differ.
 pub fn high_pass_rms(t: &[f64], w: &[[f64; 3]], cutoff_hz: f64) -> Result<f64, ControlError> {
     if t.len() != w.len() {
-        return Err(ControlError::DimensionMismatch { what: "high-pass signal", expected: t.len(), got: w.len() });
+        return Err(ControlError::DimensionMismatch {
+            what: "high-pass signal",
+            expected: t.len(),
+            got: w.len(),
+        });
     }
     if t.is_empty() {
-        return Err(ControlError::InsufficientData { what: "high-pass RMS", needed: 1, got: 0 });
+        return Err(ControlError::InsufficientData {
+            what: "high-pass RMS",
+            needed: 1,
+            got: 0,
+        });
     }
     if !(cutoff_hz.is_finite() && cutoff_hz > 0.0) {
         return Err(ControlError::InvalidParameter {
@@ -279,7 +327,7 @@ pub fn high_pass_rms(t: &[f64], w: &[[f64; 3]], cutoff_hz: f64) -> Result<f64, C
     let mut sum = 0.0;
     for k in 1..t.len() {
         let dt = t[k] - t[k - 1];
-        if !(dt > 0.0) {
+        if dt.is_nan() || dt <= 0.0 {
             return Err(ControlError::InvalidParameter {
                 name: "t",
                 value: t[k],
@@ -317,16 +365,29 @@ pub fn disturbance_rejection_ratio(
     check_log(calm, "calm.t")?;
     let n = disturbed.len().min(calm.len());
     if n == 0 {
-        return Err(ControlError::InsufficientData { what: "DRR paired records", needed: 1, got: 0 });
+        return Err(ControlError::InsufficientData {
+            what: "DRR paired records",
+            needed: 1,
+            got: 0,
+        });
     }
     let mut sum_de = 0.0;
     let mut sum_ad = 0.0;
-    for (k, (d, c)) in disturbed.records().iter().zip(calm.records()).take(n).enumerate() {
+    for (k, (d, c)) in disturbed
+        .records()
+        .iter()
+        .zip(calm.records())
+        .take(n)
+        .enumerate()
+    {
         if (d.t - c.t).abs() > 1e-9 * (1.0 + d.t.abs()) {
             return Err(ControlError::InvalidParameter {
                 name: "calm.t",
                 value: c.t,
-                reason: format!("record {k}: calm twin time differs from the disturbed run's {}", d.t),
+                reason: format!(
+                    "record {k}: calm twin time differs from the disturbed run's {}",
+                    d.t
+                ),
             });
         }
         let de = sub3(&sub3(&d.p, &d.p_ref), &sub3(&c.p, &c.p_ref));
@@ -375,7 +436,11 @@ impl Metrics {
     ) -> Result<Self, ControlError> {
         let r = log.records();
         if r.len() < 2 {
-            return Err(ControlError::InsufficientData { what: "flight log records", needed: 2, got: r.len() });
+            return Err(ControlError::InsufficientData {
+                what: "flight log records",
+                needed: 2,
+                got: r.len(),
+            });
         }
         check_log(log, "t")?;
         let n = r.len();
@@ -392,7 +457,8 @@ impl Metrics {
             }
         }
         let position_rmse_m = (sum_sq / n as f64).sqrt();
-        let position_rmse_pct_path = (path_length_m > 0.0).then(|| 100.0 * position_rmse_m / path_length_m);
+        let position_rmse_pct_path =
+            (path_length_m > 0.0).then(|| 100.0 * position_rmse_m / path_length_m);
         let t: Vec<f64> = r.iter().map(|x| x.t).collect();
         let step = match config.step {
             None => None,
@@ -410,10 +476,14 @@ impl Metrics {
         };
         let omega: Vec<[f64; 3]> = r.iter().map(|x| x.omega).collect();
         let attitude_oscillation_rad_s = high_pass_rms(&t, &omega, config.hp_cutoff_hz)?;
-        let chattering_u_ref = [0, 1, 2, 3].map(|i| total_variation_rate(r.iter().map(|x| x.u_ref[i]), duration_s));
-        let chattering_pid = [0, 1, 2, 3].map(|i| total_variation_rate(r.iter().map(|x| x.pid[i]), duration_s));
-        let chattering_rotor =
-            (0..4).map(|i| total_variation_rate(r.iter().map(|x| x.rotor[i]), duration_s)).sum::<f64>() / 4.0;
+        let chattering_u_ref =
+            [0, 1, 2, 3].map(|i| total_variation_rate(r.iter().map(|x| x.u_ref[i]), duration_s));
+        let chattering_pid =
+            [0, 1, 2, 3].map(|i| total_variation_rate(r.iter().map(|x| x.pid[i]), duration_s));
+        let chattering_rotor = (0..4)
+            .map(|i| total_variation_rate(r.iter().map(|x| x.rotor[i]), duration_s))
+            .sum::<f64>()
+            / 4.0;
         let mut solve: Vec<f64> = r.iter().filter_map(|x| x.mpc_solve_time).collect();
         solve.sort_by(f64::total_cmp);
         let mpc_solve_time = (!solve.is_empty()).then(|| SolveTimeStats {

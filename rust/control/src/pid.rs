@@ -79,8 +79,18 @@ pub const CHANNEL_NAMES: [&str; 4] = ["roll", "pitch", "yaw", "thrust"];
 
 /// Names used in errors about `alpha`, by index (`0..4` Kp, `4..8` Ki, `8..12` Kd).
 pub const ALPHA_NAMES: [&str; 12] = [
-    "alpha[0]", "alpha[1]", "alpha[2]", "alpha[3]", "alpha[4]", "alpha[5]", "alpha[6]", "alpha[7]", "alpha[8]",
-    "alpha[9]", "alpha[10]", "alpha[11]",
+    "alpha[0]",
+    "alpha[1]",
+    "alpha[2]",
+    "alpha[3]",
+    "alpha[4]",
+    "alpha[5]",
+    "alpha[6]",
+    "alpha[7]",
+    "alpha[8]",
+    "alpha[9]",
+    "alpha[10]",
+    "alpha[11]",
 ];
 
 /// Refuse a non-finite `alpha` (error naming the index) and return it clipped to `[-1, 1]`.
@@ -118,18 +128,31 @@ pub struct PidGains {
 impl Default for PidGains {
     /// Pole-placement gains for the Table-4 vehicle (module docs).
     fn default() -> Self {
-        Self { kp: [190.0, 190.0, 50.0, 22.0], ki: [400.0, 400.0, 50.0, 16.0], kd: [20.0, 20.0, 11.0, 7.4] }
+        Self {
+            kp: [190.0, 190.0, 50.0, 22.0],
+            ki: [400.0, 400.0, 50.0, 16.0],
+            kd: [20.0, 20.0, 11.0, 7.4],
+        }
     }
 }
 
-fn check_array(name: &'static str, values: &[f64], strictly_positive: bool) -> Result<(), ControlError> {
+fn check_array(
+    name: &'static str,
+    values: &[f64],
+    strictly_positive: bool,
+) -> Result<(), ControlError> {
     for &v in values {
         let ok = v.is_finite() && if strictly_positive { v > 0.0 } else { v >= 0.0 };
         if !ok {
             return Err(ControlError::InvalidParameter {
                 name,
                 value: v,
-                reason: if strictly_positive { "must be finite and > 0" } else { "must be finite and >= 0" }.into(),
+                reason: if strictly_positive {
+                    "must be finite and > 0"
+                } else {
+                    "must be finite and >= 0"
+                }
+                .into(),
             });
         }
     }
@@ -264,7 +287,12 @@ impl PidOutput {
     /// `[tau_x, tau_y, tau_z (N m), dT (N)]`.
     #[must_use]
     pub fn as_array(&self) -> [f64; 4] {
-        [self.torque[0], self.torque[1], self.torque[2], self.thrust_correction]
+        [
+            self.torque[0],
+            self.torque[1],
+            self.torque[2],
+            self.thrust_correction,
+        ]
     }
 }
 
@@ -309,7 +337,13 @@ impl AdaptivePid {
     /// [`ControlError::InvalidParameter`] naming the bad config field.
     pub fn new(config: PidConfig) -> Result<Self, ControlError> {
         config.validate()?;
-        Ok(Self { config, alpha: [0.0; 12], gains: config.base, signals: [ChannelSignals::default(); 4], started: false })
+        Ok(Self {
+            config,
+            alpha: [0.0; 12],
+            gains: config.base,
+            signals: [ChannelSignals::default(); 4],
+            started: false,
+        })
     }
 
     /// The configuration.
@@ -403,13 +437,16 @@ impl AdaptivePid {
             };
             let limit_i = c.integral_limit[i];
             let command = |integral: f64| {
-                scale[i] * (g.kp[i] * error[i] + g.ki[i] * integral + g.kd[i] * derivative - c.kff[i] * input.d_hat[i])
+                scale[i]
+                    * (g.kp[i] * error[i] + g.ki[i] * integral + g.kd[i] * derivative
+                        - c.kff[i] * input.d_hat[i])
             };
             let candidate = (sig.integral + error[i] * dt).clamp(-limit_i, limit_i);
             let u_max = c.output_limit[i];
             let mut unclamped = command(candidate);
             let mut integral = candidate;
-            let winding = (unclamped > u_max && error[i] > 0.0) || (unclamped < -u_max && error[i] < 0.0);
+            let winding =
+                (unclamped > u_max && error[i] > 0.0) || (unclamped < -u_max && error[i] < 0.0);
             if winding {
                 integral = sig.integral.clamp(-limit_i, limit_i);
                 unclamped = command(integral);
@@ -426,6 +463,9 @@ impl AdaptivePid {
             out[i] = u;
         }
         self.started = true;
-        Ok(PidOutput { torque: [out[0], out[1], out[2]], thrust_correction: out[3] })
+        Ok(PidOutput {
+            torque: [out[0], out[1], out[2]],
+            thrust_correction: out[3],
+        })
     }
 }

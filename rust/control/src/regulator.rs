@@ -33,7 +33,7 @@ pub trait Regulator: Send {
 pub struct ZeroRegulator;
 
 impl Regulator for ZeroRegulator {
-    fn name(&self) -> &str {
+    fn name(&self) -> &'static str {
         "zero"
     }
     fn reset(&mut self) {}
@@ -81,7 +81,7 @@ impl ConstantRegulator {
 }
 
 impl Regulator for ConstantRegulator {
-    fn name(&self) -> &str {
+    fn name(&self) -> &'static str {
         "constant"
     }
     fn reset(&mut self) {}
@@ -124,7 +124,7 @@ impl ExternalRegulator {
 }
 
 impl Regulator for ExternalRegulator {
-    fn name(&self) -> &str {
+    fn name(&self) -> &'static str {
         "external"
     }
     fn reset(&mut self) {

@@ -87,7 +87,13 @@ pub struct SmdobChannelConfig {
 impl Default for SmdobChannelConfig {
     /// Table 3, roll channel.
     fn default() -> Self {
-        Self { lambda: 4.2, k: 1.5, phi: 0.05, wc: 15.0, d_max: 3.0 }
+        Self {
+            lambda: 4.2,
+            k: 1.5,
+            phi: 0.05,
+            wc: 15.0,
+            d_max: 3.0,
+        }
     }
 }
 
@@ -95,7 +101,11 @@ fn check_positive(name: &'static str, value: f64) -> Result<(), ControlError> {
     if value.is_finite() && value > 0.0 {
         Ok(())
     } else {
-        Err(ControlError::InvalidParameter { name, value, reason: "must be finite and > 0".into() })
+        Err(ControlError::InvalidParameter {
+            name,
+            value,
+            reason: "must be finite and > 0".into(),
+        })
     }
 }
 
@@ -111,7 +121,11 @@ pub(crate) fn check_dt(dt: f64) -> Result<(), ControlError> {
     if dt.is_finite() && dt > 0.0 {
         Ok(())
     } else {
-        Err(ControlError::InvalidParameter { name: "dt", value: dt, reason: "step must be finite and > 0 s".into() })
+        Err(ControlError::InvalidParameter {
+            name: "dt",
+            value: dt,
+            reason: "step must be finite and > 0 s".into(),
+        })
     }
 }
 
@@ -183,7 +197,13 @@ impl SmdobChannel {
     /// [`ControlError::InvalidParameter`] if the config is invalid.
     pub fn new(config: SmdobChannelConfig) -> Result<Self, ControlError> {
         config.validate()?;
-        Ok(Self { config, s: 0.0, v: 0.0, d_hat: 0.0, y_prev: None })
+        Ok(Self {
+            config,
+            s: 0.0,
+            v: 0.0,
+            d_hat: 0.0,
+            y_prev: None,
+        })
     }
 
     /// The channel's gains.
@@ -241,8 +261,16 @@ impl SmdobChannel {
                 return s;
             }
             let up = s_star > s;
-            let inside = if up { (-phi..phi).contains(&s) } else { s > -phi && s <= phi };
-            let (a, offset) = if inside { (c.inner_rate(), 0.0) } else { (c.lambda, c.k * s.signum()) };
+            let inside = if up {
+                (-phi..phi).contains(&s)
+            } else {
+                s > -phi && s <= phi
+            };
+            let (a, offset) = if inside {
+                (c.inner_rate(), 0.0)
+            } else {
+                (c.lambda, c.k * s.signum())
+            };
             let s_eq = (delta - offset) / a;
             let boundary = if up {
                 if s < -phi {
@@ -298,7 +326,11 @@ impl SmdobChannel {
         };
         let delta = (y - y_prev) / dt - drift;
         if !delta.is_finite() {
-            return Err(ControlError::NonFinite { name: "apparent disturbance (dy/dt - drift)", index: 0, value: delta });
+            return Err(ControlError::NonFinite {
+                name: "apparent disturbance (dy/dt - drift)",
+                index: 0,
+                value: delta,
+            });
         }
         let s_new = self.propagate(self.s, delta, dt);
         let v_bar = delta - (s_new - self.s) / dt;
@@ -321,10 +353,18 @@ impl SmdobChannel {
     /// [`ControlError::InvalidParameter`] for a non-finite `d` or `tol` outside `(0, 1)`.
     pub fn predicted_convergence_time(&self, d: f64, tol: f64) -> Result<f64, ControlError> {
         if !d.is_finite() {
-            return Err(ControlError::InvalidParameter { name: "d", value: d, reason: "must be finite".into() });
+            return Err(ControlError::InvalidParameter {
+                name: "d",
+                value: d,
+                reason: "must be finite".into(),
+            });
         }
         if !(tol > 0.0 && tol < 1.0) {
-            return Err(ControlError::InvalidParameter { name: "tol", value: tol, reason: "must be in (0, 1)".into() });
+            return Err(ControlError::InvalidParameter {
+                name: "tol",
+                value: tol,
+                reason: "must be in (0, 1)".into(),
+            });
         }
         let c = &self.config;
         let dm = d.abs();
@@ -337,7 +377,11 @@ impl SmdobChannel {
         let a1 = c.inner_rate();
         let edge = c.layer_edge();
         let wc = c.wc;
-        let t1 = if dm <= edge { f64::INFINITY } else { -(1.0 - c.phi * a1 / dm).ln() / a1 };
+        let t1 = if dm <= edge {
+            f64::INFINITY
+        } else {
+            -(1.0 - c.phi * a1 / dm).ln() / a1
+        };
         let phase1 = |t: f64| dm * (-wc * t).exp() + wc * dm * lag_kernel(a1, wc, t);
         let h1 = if t1.is_finite() { phase1(t1) } else { 0.0 };
         let e_h = |t: f64| {
@@ -408,7 +452,13 @@ impl Default for AttitudeObserverConfig {
 
 impl AttitudeObserverConfig {
     fn channel(&self, i: usize) -> SmdobChannelConfig {
-        SmdobChannelConfig { lambda: self.lambda[i], k: self.k[i], phi: self.phi, wc: self.wc, d_max: self.d_max[i] }
+        SmdobChannelConfig {
+            lambda: self.lambda[i],
+            k: self.k[i],
+            phi: self.phi,
+            wc: self.wc,
+            d_max: self.d_max[i],
+        }
     }
 
     /// Check every field; the error names it.
@@ -472,7 +522,11 @@ impl AttitudeObserver {
             SmdobChannel::new(config.channel(2))?,
             SmdobChannel::new(config.channel(3))?,
         ];
-        Ok(Self { config, channels, prev_state_terms: None })
+        Ok(Self {
+            config,
+            channels,
+            prev_state_terms: None,
+        })
     }
 
     /// The bank's configuration.
@@ -519,7 +573,11 @@ impl AttitudeObserver {
     /// # Errors
     /// [`ControlError::NonFinite`] naming the non-finite input field,
     /// [`ControlError::InvalidParameter`] for a bad `dt`.
-    pub fn update(&mut self, input: &AttitudeObserverInput, dt: f64) -> Result<[f64; 4], ControlError> {
+    pub fn update(
+        &mut self,
+        input: &AttitudeObserverInput,
+        dt: f64,
+    ) -> Result<[f64; 4], ControlError> {
         check_dt(dt)?;
         for (i, &x) in input.omega.iter().enumerate() {
             check_finite("omega", i, x)?;
@@ -541,7 +599,8 @@ impl AttitudeObserver {
         for i in 0..3 {
             drift[i] = 0.5 * (prev[i] + now[i]) + input.torque[i] / j[i];
         }
-        drift[3] = -self.config.gravity + 0.5 * (prev[3] + now[3]) * input.thrust / self.config.mass;
+        drift[3] =
+            -self.config.gravity + 0.5 * (prev[3] + now[3]) * input.thrust / self.config.mass;
         // inputs are validated, so channel updates cannot fail; keep a copy to stay atomic anyway
         let saved = self.channels.clone();
         for i in 0..4 {
@@ -598,7 +657,13 @@ impl Default for TranslationalObserverConfig {
 
 impl TranslationalObserverConfig {
     fn channel(&self, i: usize) -> SmdobChannelConfig {
-        SmdobChannelConfig { lambda: self.lambda[i], k: self.k[i], phi: self.phi, wc: self.wc, d_max: self.d_max[i] }
+        SmdobChannelConfig {
+            lambda: self.lambda[i],
+            k: self.k[i],
+            phi: self.phi,
+            wc: self.wc,
+            d_max: self.d_max[i],
+        }
     }
 
     /// Check every field; the error names it.
@@ -646,7 +711,11 @@ impl TranslationalObserver {
             SmdobChannel::new(config.channel(1))?,
             SmdobChannel::new(config.channel(2))?,
         ];
-        Ok(Self { config, channels, prev_direction: None })
+        Ok(Self {
+            config,
+            channels,
+            prev_direction: None,
+        })
     }
 
     /// The bank's configuration.
@@ -681,7 +750,13 @@ impl TranslationalObserver {
     ///
     /// # Errors
     /// [`ControlError::NonFinite`] naming the input, [`ControlError::InvalidParameter`] for `dt`.
-    pub fn update(&mut self, v: &[f64; 3], euler: &[f64; 3], thrust: f64, dt: f64) -> Result<[f64; 3], ControlError> {
+    pub fn update(
+        &mut self,
+        v: &[f64; 3],
+        euler: &[f64; 3],
+        thrust: f64,
+        dt: f64,
+    ) -> Result<[f64; 3], ControlError> {
         check_dt(dt)?;
         for (i, &x) in v.iter().enumerate() {
             check_finite("v", i, x)?;

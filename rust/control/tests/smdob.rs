@@ -1,8 +1,8 @@
 //! SMDOB against its theory: convergence time predicted by the gains, saturation, banks on
 //! rigid-body models, validation, snapshot/restore.
 use quadgain_control::smdob::{
-    thrust_direction, AttitudeObserver, AttitudeObserverConfig, AttitudeObserverInput, SmdobChannel,
-    SmdobChannelConfig, TranslationalObserver, TranslationalObserverConfig,
+    thrust_direction, AttitudeObserver, AttitudeObserverConfig, AttitudeObserverInput,
+    SmdobChannel, SmdobChannelConfig, TranslationalObserver, TranslationalObserverConfig,
 };
 use quadgain_control::ControlError;
 
@@ -27,7 +27,9 @@ fn run_integrator(config: SmdobChannelConfig, d: f64, dt: f64, duration: f64) ->
 
 /// First time after which `|d_hat - d| <= tol |d|` for the rest of the trace.
 fn settle_time(trace: &[(f64, f64)], d: f64, tol: f64) -> f64 {
-    let last_out = trace.iter().rposition(|&(_, h)| (h - d).abs() > tol * d.abs());
+    let last_out = trace
+        .iter()
+        .rposition(|&(_, h)| (h - d).abs() > tol * d.abs());
     match last_out {
         None => 0.0,
         Some(k) => trace[(k + 1).min(trace.len() - 1)].0,
@@ -50,16 +52,29 @@ fn check_convergence(label: &str, config: SmdobChannelConfig, d: f64, dt: f64) {
         "{label}: converged at {simulated:.4} s, much earlier than predicted {predicted:.4} s: theory not tight"
     );
     let final_err = (trace.last().unwrap().1 - d).abs();
-    assert!(final_err < 1e-6, "{label}: final estimate error {final_err:e} should vanish for constant d");
+    assert!(
+        final_err < 1e-6,
+        "{label}: final estimate error {final_err:e} should vanish for constant d"
+    );
 }
 
 #[test]
 fn converges_within_predicted_time_inside_boundary_layer() {
     let c = SmdobChannelConfig::default();
-    assert!(1.0 < c.layer_edge(), "d = 1 must lie inside the layer (edge {})", c.layer_edge());
-    let t = SmdobChannel::new(c).unwrap().predicted_convergence_time(1.0, 0.05).unwrap();
+    assert!(
+        1.0 < c.layer_edge(),
+        "d = 1 must lie inside the layer (edge {})",
+        c.layer_edge()
+    );
+    let t = SmdobChannel::new(c)
+        .unwrap()
+        .predicted_convergence_time(1.0, 0.05)
+        .unwrap();
     // closed form with poles 34.2 and 15 rad/s: 0.238 s (module docs)
-    assert!((t - 0.238).abs() < 0.005, "predicted 5% time inside the layer = {t}");
+    assert!(
+        (t - 0.238).abs() < 0.005,
+        "predicted 5% time inside the layer = {t}"
+    );
     check_convergence("roll, d = 1.0, dt = 1 ms", c, 1.0, 1e-3);
     check_convergence("roll, d = -1.2, dt = 1 ms", c, -1.2, 1e-3);
 }
@@ -67,14 +82,30 @@ fn converges_within_predicted_time_inside_boundary_layer() {
 #[test]
 fn converges_within_predicted_time_outside_boundary_layer() {
     let c = SmdobChannelConfig::default();
-    let t = SmdobChannel::new(c).unwrap().predicted_convergence_time(2.5, 0.05).unwrap();
+    let t = SmdobChannel::new(c)
+        .unwrap()
+        .predicted_convergence_time(2.5, 0.05)
+        .unwrap();
     // reaching phase at the slow rate Lambda = 4.2 rad/s: 0.552 s (module docs)
-    assert!((t - 0.552).abs() < 0.005, "predicted 5% time outside the layer = {t}");
+    assert!(
+        (t - 0.552).abs() < 0.005,
+        "predicted 5% time outside the layer = {t}"
+    );
     check_convergence("roll, d = 2.5, dt = 1 ms", c, 2.5, 1e-3);
     check_convergence("roll, d = -2.9, dt = 1 ms", c, -2.9, 1e-3);
-    let yaw = SmdobChannelConfig { lambda: 5.0, k: 2.0, d_max: 4.0, ..c };
+    let yaw = SmdobChannelConfig {
+        lambda: 5.0,
+        k: 2.0,
+        d_max: 4.0,
+        ..c
+    };
     check_convergence("yaw, d = 3.5, dt = 2 ms", yaw, 3.5, 2e-3);
-    let vz = SmdobChannelConfig { lambda: 3.8, k: 1.2, d_max: 2.5, ..c };
+    let vz = SmdobChannelConfig {
+        lambda: 3.8,
+        k: 1.2,
+        d_max: 2.5,
+        ..c
+    };
     check_convergence("vertical, d = -2.0, dt = 4 ms", vz, -2.0, 4e-3);
 }
 
@@ -86,7 +117,10 @@ fn exact_discretisation_holds_at_control_rate_and_beyond_euler_limit() {
     // dt = 0.1 s: a1 dt = 3.42 > 2, where forward Euler of the sliding variable diverges
     let trace = run_integrator(c, 1.5, 0.1, 10.0);
     let max = trace.iter().map(|p| p.1.abs()).fold(0.0, f64::max);
-    assert!(max <= 1.5 + 1e-9, "dt = 0.1 s: estimate overshoots to {max}");
+    assert!(
+        max <= 1.5 + 1e-9,
+        "dt = 0.1 s: estimate overshoots to {max}"
+    );
     let err = (trace.last().unwrap().1 - 1.5).abs();
     assert!(err < 1e-9, "dt = 0.1 s: final error {err:e}");
 }
@@ -97,11 +131,23 @@ fn estimate_saturates_at_d_max() {
     let trace = run_integrator(c, 5.0, 1e-3, 5.0);
     let max = trace.iter().map(|p| p.1).fold(f64::NEG_INFINITY, f64::max);
     assert!(max <= c.d_max, "estimate {max} exceeded d_max {}", c.d_max);
-    assert_eq!(trace.last().unwrap().1, c.d_max, "estimate of d = 5 must rest at d_max = 3");
+    assert_eq!(
+        trace.last().unwrap().1,
+        c.d_max,
+        "estimate of d = 5 must rest at d_max = 3"
+    );
     let neg = run_integrator(c, -5.0, 1e-3, 5.0);
-    assert_eq!(neg.last().unwrap().1, -c.d_max, "estimate of d = -5 must rest at -d_max");
+    assert_eq!(
+        neg.last().unwrap().1,
+        -c.d_max,
+        "estimate of d = -5 must rest at -d_max"
+    );
     let obs = SmdobChannel::new(c).unwrap();
-    assert_eq!(obs.predicted_convergence_time(5.0, 0.05).unwrap(), f64::INFINITY, "unreachable within 5%");
+    assert_eq!(
+        obs.predicted_convergence_time(5.0, 0.05).unwrap(),
+        f64::INFINITY,
+        "unreachable within 5%"
+    );
     // the injection itself still sees the true disturbance (saturation is on the estimate only)
     let mut o = SmdobChannel::new(c).unwrap();
     let mut y = 0.0;
@@ -110,34 +156,90 @@ fn estimate_saturates_at_d_max() {
         y += 5.0 * 1e-3;
         o.update(y, 0.0, 1e-3).unwrap();
     }
-    assert!((o.injection() - 5.0).abs() < 1e-6, "injection {} should equal d = 5", o.injection());
+    assert!(
+        (o.injection() - 5.0).abs() < 1e-6,
+        "injection {} should equal d = 5",
+        o.injection()
+    );
 }
 
 #[test]
 fn invalid_config_and_inputs_are_named_errors() {
-    let bad = SmdobChannelConfig { lambda: -1.0, ..Default::default() };
+    let bad = SmdobChannelConfig {
+        lambda: -1.0,
+        ..Default::default()
+    };
     assert!(
-        matches!(SmdobChannel::new(bad), Err(ControlError::InvalidParameter { name: "lambda", .. })),
+        matches!(
+            SmdobChannel::new(bad),
+            Err(ControlError::InvalidParameter { name: "lambda", .. })
+        ),
         "negative lambda must be refused by name"
     );
-    let bad = SmdobChannelConfig { phi: 0.0, ..Default::default() };
-    assert!(matches!(SmdobChannel::new(bad), Err(ControlError::InvalidParameter { name: "phi", .. })), "phi = 0");
+    let bad = SmdobChannelConfig {
+        phi: 0.0,
+        ..Default::default()
+    };
+    assert!(
+        matches!(
+            SmdobChannel::new(bad),
+            Err(ControlError::InvalidParameter { name: "phi", .. })
+        ),
+        "phi = 0"
+    );
     let mut o = SmdobChannel::new(SmdobChannelConfig::default()).unwrap();
     o.update(0.0, 0.0, 1e-3).unwrap();
     let before = o.clone();
-    assert!(matches!(o.update(f64::NAN, 0.0, 1e-3), Err(ControlError::NonFinite { name: "y", .. })), "NaN y");
-    assert!(matches!(o.update(0.0, f64::INFINITY, 1e-3), Err(ControlError::NonFinite { name: "drift", .. })), "inf drift");
-    assert!(matches!(o.update(0.0, 0.0, 0.0), Err(ControlError::InvalidParameter { name: "dt", .. })), "dt = 0");
-    assert_eq!(o, before, "a refused update must leave the state unchanged");
-    let cfg = AttitudeObserverConfig { inertia: [0.015, 0.0, 0.028], ..Default::default() };
     assert!(
-        matches!(AttitudeObserver::new(cfg), Err(ControlError::InvalidParameter { name: "inertia", .. })),
+        matches!(
+            o.update(f64::NAN, 0.0, 1e-3),
+            Err(ControlError::NonFinite { name: "y", .. })
+        ),
+        "NaN y"
+    );
+    assert!(
+        matches!(
+            o.update(0.0, f64::INFINITY, 1e-3),
+            Err(ControlError::NonFinite { name: "drift", .. })
+        ),
+        "inf drift"
+    );
+    assert!(
+        matches!(
+            o.update(0.0, 0.0, 0.0),
+            Err(ControlError::InvalidParameter { name: "dt", .. })
+        ),
+        "dt = 0"
+    );
+    assert_eq!(o, before, "a refused update must leave the state unchanged");
+    let cfg = AttitudeObserverConfig {
+        inertia: [0.015, 0.0, 0.028],
+        ..Default::default()
+    };
+    assert!(
+        matches!(
+            AttitudeObserver::new(cfg),
+            Err(ControlError::InvalidParameter {
+                name: "inertia",
+                ..
+            })
+        ),
         "zero inertia"
     );
     let mut bank = AttitudeObserver::new(AttitudeObserverConfig::default()).unwrap();
-    let input = AttitudeObserverInput { omega: [0.0, f64::NAN, 0.0], ..Default::default() };
+    let input = AttitudeObserverInput {
+        omega: [0.0, f64::NAN, 0.0],
+        ..Default::default()
+    };
     assert!(
-        matches!(bank.update(&input, 1e-3), Err(ControlError::NonFinite { name: "omega", index: 1, .. })),
+        matches!(
+            bank.update(&input, 1e-3),
+            Err(ControlError::NonFinite {
+                name: "omega",
+                index: 1,
+                ..
+            })
+        ),
         "NaN omega[1] must be named"
     );
 }
@@ -178,7 +280,7 @@ fn attitude_bank_estimates_disturbances_of_a_tumbling_rigid_body() {
     };
     bank.update(&meas(&x, [0.0; 3], 0.0), dt).unwrap();
     let mut worst_late = [0.0f64; 4];
-    for k in 0..4000 {
+    for k in 0..4000usize {
         let t = k as f64 * dt;
         // feedback keeps the body near level while it spins; torque held over the step
         let tau = [
@@ -188,7 +290,9 @@ fn attitude_bank_estimates_disturbances_of_a_tumbling_rigid_body() {
         ];
         let thrust = m * g * 1.05 - 1.0 * x[6];
         let k1 = deriv(&x, &tau, thrust);
-        let add = |a: &[f64; 7], b: &[f64; 7], h: f64| std::array::from_fn::<f64, 7, _>(|i| a[i] + h * b[i]);
+        let add = |a: &[f64; 7], b: &[f64; 7], h: f64| {
+            std::array::from_fn::<f64, 7, _>(|i| a[i] + h * b[i])
+        };
         let k2 = deriv(&add(&x, &k1, dt / 2.0), &tau, thrust);
         let k3 = deriv(&add(&x, &k2, dt / 2.0), &tau, thrust);
         let k4 = deriv(&add(&x, &k3, dt), &tau, thrust);
@@ -218,7 +322,7 @@ fn translational_bank_estimates_world_acceleration_disturbance() {
     let dt = 0.02; // MPC rate
     let mut v = [0.0; 3];
     let mut est = [0.0; 3];
-    for k in 0..300 {
+    for k in 0..300usize {
         let t = k as f64 * dt;
         let euler = [0.1 * (0.5 * t).sin(), -0.08, 0.3 * t];
         let thrust = cfg.mass * cfg.gravity * 1.02;
@@ -227,7 +331,7 @@ fn translational_bank_estimates_world_acceleration_disturbance() {
         }
         // integrate the plant finely with the attitude interpolated linearly over the step
         let next = [0.1 * (0.5 * (t + dt)).sin(), -0.08, 0.3 * (t + dt)];
-        let sub = 200;
+        let sub = 200usize;
         for j in 0..sub {
             let s = (j as f64 + 0.5) / sub as f64;
             let e: [f64; 3] = std::array::from_fn(|i| euler[i] + s * (next[i] - euler[i]));
@@ -240,25 +344,37 @@ fn translational_bank_estimates_world_acceleration_disturbance() {
         est = bank.update(&v, &next, thrust, dt).unwrap();
     }
     for i in 0..3 {
-        assert!((est[i] - a_d[i]).abs() < 0.01, "axis {i}: estimate {} vs true {}", est[i], a_d[i]);
+        assert!(
+            (est[i] - a_d[i]).abs() < 0.01,
+            "axis {i}: estimate {} vs true {}",
+            est[i],
+            a_d[i]
+        );
     }
 }
 
 #[test]
 fn snapshot_restore_is_bit_identical() {
     let mut a = AttitudeObserver::new(AttitudeObserverConfig::default()).unwrap();
-    let mut input = AttitudeObserverInput { thrust: 12.0, ..Default::default() };
-    for k in 0..50 {
+    let mut input = AttitudeObserverInput {
+        thrust: 12.0,
+        ..Default::default()
+    };
+    for k in 0..50usize {
         input.omega = [0.01 * k as f64, -0.02, 0.003 * k as f64];
         input.v_z = 0.01 * k as f64;
         a.update(&input, 2e-3).unwrap();
     }
     let json = serde_json::to_string(&a).unwrap();
     let mut b: AttitudeObserver = serde_json::from_str(&json).unwrap();
-    for k in 50..100 {
+    for k in 50..100usize {
         input.omega = [0.01 * k as f64, -0.02, 0.003 * k as f64];
         let ea = a.update(&input, 2e-3).unwrap();
         let eb = b.update(&input, 2e-3).unwrap();
-        assert_eq!(ea.map(f64::to_bits), eb.map(f64::to_bits), "step {k}: restored observer diverged");
+        assert_eq!(
+            ea.map(f64::to_bits),
+            eb.map(f64::to_bits),
+            "step {k}: restored observer diverged"
+        );
     }
 }
