@@ -1,5 +1,11 @@
-//! Serialisable path descriptions (used by scenario files).
+//! Serialisable path descriptions (used by scenario files) and [`PathSpec::build`].
+use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
+
+use super::builtin::builtin_trajectory;
+use super::error::PathError;
+use super::load::load_trajectory;
+use super::reference::{Path, Shape};
 
 /// Which layout a trajectory file is in.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -11,6 +17,29 @@ pub enum TrajectoryFormat {
     EurocAsl,
     /// TUM: `timestamp tx ty tz qx qy qz qw`, space separated, seconds, scalar-last
     Tum,
+}
+
+impl std::fmt::Display for TrajectoryFormat {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Self::QuadgainCsv => "quadgain CSV",
+            Self::EurocAsl => "EuRoC ASL",
+            Self::Tum => "TUM",
+        })
+    }
+}
+
+/// Which body axis of a recorded attitude gives the vehicle heading (yaw is the azimuth of its
+/// horizontal projection).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HeadingAxis {
+    /// the body z axis: right for EuRoC, whose body frame is the VI-sensor IMU frame with z
+    /// pointing forward (15-25 degrees below horizontal) and x roughly up
+    #[default]
+    BodyZ,
+    /// the body x axis: right for conventional FLU / FRD vehicle body frames
+    BodyX,
 }
 
 /// What to fly. Positions in the world frame (z up), metres; times in seconds.
@@ -93,12 +122,145 @@ pub struct PathOptions {
     pub time_scale: f64,
     /// trim the resting / hand-carried segments at the start and end of recorded paths
     pub trim: bool,
-    /// smoothing time constant applied to recorded positions before differentiation, s
+    /// smoothing time constant (standard deviation of the zero-phase Gaussian kernel) applied
+    /// to recorded positions and headings before differentiation, s; 0 disables smoothing
     pub smoothing_s: f64,
+    /// body axis whose horizontal projection defines the yaw of recorded paths
+    pub heading_axis: HeadingAxis,
 }
+
+/// Largest accepted [`PathOptions::smoothing_s`], s.
+pub const MAX_SMOOTHING_S: f64 = 10.0;
 
 impl Default for PathOptions {
     fn default() -> Self {
-        Self { time_scale: 1.0, trim: true, smoothing_s: 0.25 }
+        Self { time_scale: 1.0, trim: true, smoothing_s: 0.25, heading_axis: HeadingAxis::BodyZ }
+    }
+}
+
+impl PathOptions {
+    /// Checks the ranges: `time_scale` finite and > 0; `smoothing_s` finite, in `[0, 10]` s.
+    ///
+    /// ## Errors
+    /// [`PathError::InvalidOption`] naming the field.
+    pub fn validate(&self) -> Result<(), PathError> {
+        if !(self.time_scale.is_finite() && self.time_scale > 0.0) {
+            return Err(PathError::InvalidOption {
+                field: "time_scale",
+                value: self.time_scale,
+                reason: "must be finite and > 0",
+            });
+        }
+        if !(self.smoothing_s.is_finite() && (0.0..=MAX_SMOOTHING_S).contains(&self.smoothing_s)) {
+            return Err(PathError::InvalidOption {
+                field: "smoothing_s",
+                value: self.smoothing_s,
+                reason: "must be finite and within [0, 10] s",
+            });
+        }
+        Ok(())
+    }
+}
+
+impl PathSpec {
+    /// Builds the time-parameterised reference.
+    ///
+    /// Recorded paths (`Euroc`, `File`) go through sign fixing, resampling, trimming (when
+    /// `opts.trim`), smoothing and a C2 spline fit; synthetic paths are analytic. All are then
+    /// time-scaled by `opts.time_scale` (`trim`, `smoothing_s` and `heading_axis` only affect
+    /// recorded paths).
+    ///
+    /// ## Errors
+    /// [`PathError::InvalidOption`], [`PathError::InvalidSpec`] (naming the field),
+    /// [`PathError::UnknownSequence`], the loader errors of
+    /// [`load_trajectory`](super::load_trajectory) and [`PathError::TooShort`].
+    pub fn build(&self, opts: &PathOptions) -> Result<Path, PathError> {
+        opts.validate()?;
+        let s = opts.time_scale;
+        match self {
+            PathSpec::Euroc { sequence } => {
+                let raw = builtin_trajectory(sequence)?;
+                Path::from_trajectory(&raw, opts, &format!("builtin:{sequence}.csv"))
+            }
+            PathSpec::File { path, format } => {
+                let raw = load_trajectory(std::path::Path::new(path), *format)?;
+                Path::from_trajectory(&raw, opts, path)
+            }
+            PathSpec::Hover { position, duration_s } => {
+                let kind = "hover";
+                let p = point(kind, "position", position)?;
+                duration(kind, *duration_s)?;
+                Ok(Path::from_shape(Shape::Hover { p }, *duration_s, s))
+            }
+            PathSpec::Step { start, end, step_time_s, duration_s } => {
+                let kind = "step";
+                let (start, end) = (point(kind, "start", start)?, point(kind, "end", end)?);
+                duration(kind, *duration_s)?;
+                if !(step_time_s.is_finite() && (0.0..=*duration_s).contains(step_time_s)) {
+                    return Err(invalid(kind, "step_time_s", *step_time_s, "must be finite and within [0, duration_s]"));
+                }
+                Ok(Path::from_shape(Shape::Step { start, end, t_step: *step_time_s }, *duration_s, s))
+            }
+            PathSpec::Circle { center, radius_m, speed_mps, duration_s } => {
+                let kind = "circle";
+                let center = point(kind, "center", center)?;
+                positive(kind, "radius_m", *radius_m)?;
+                finite(kind, "speed_mps", *speed_mps)?;
+                duration(kind, *duration_s)?;
+                let omega = speed_mps / radius_m;
+                Ok(Path::from_shape(Shape::Circle { center, radius: *radius_m, omega }, *duration_s, s))
+            }
+            PathSpec::Lemniscate { center, half_width_m, period_s, duration_s } => {
+                let kind = "lemniscate";
+                let center = point(kind, "center", center)?;
+                positive(kind, "half_width_m", *half_width_m)?;
+                positive(kind, "period_s", *period_s)?;
+                duration(kind, *duration_s)?;
+                let omega = std::f64::consts::TAU / period_s;
+                Ok(Path::from_shape(Shape::Lemniscate { center, half_width: *half_width_m, omega }, *duration_s, s))
+            }
+            PathSpec::Helix { center, radius_m, speed_mps, climb_mps, duration_s } => {
+                let kind = "helix";
+                let center = point(kind, "center", center)?;
+                positive(kind, "radius_m", *radius_m)?;
+                finite(kind, "speed_mps", *speed_mps)?;
+                finite(kind, "climb_mps", *climb_mps)?;
+                duration(kind, *duration_s)?;
+                let omega = speed_mps / radius_m;
+                let shape = Shape::Helix { center, radius: *radius_m, omega, climb: *climb_mps };
+                Ok(Path::from_shape(shape, *duration_s, s))
+            }
+        }
+    }
+}
+
+fn invalid(kind: &'static str, field: &'static str, value: f64, reason: &'static str) -> PathError {
+    PathError::InvalidSpec { kind, field, value, reason }
+}
+
+fn finite(kind: &'static str, field: &'static str, v: f64) -> Result<(), PathError> {
+    if v.is_finite() {
+        Ok(())
+    } else {
+        Err(invalid(kind, field, v, "must be finite"))
+    }
+}
+
+fn positive(kind: &'static str, field: &'static str, v: f64) -> Result<(), PathError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(invalid(kind, field, v, "must be finite and > 0"))
+    }
+}
+
+fn duration(kind: &'static str, v: f64) -> Result<(), PathError> {
+    positive(kind, "duration_s", v)
+}
+
+fn point(kind: &'static str, field: &'static str, p: &[f64; 3]) -> Result<Vector3<f64>, PathError> {
+    match p.iter().find(|x| !x.is_finite()) {
+        Some(&bad) => Err(invalid(kind, field, bad, "every coordinate must be finite")),
+        None => Ok(Vector3::new(p[0], p[1], p[2])),
     }
 }

@@ -1,0 +1,187 @@
+//! The error type of the path module.
+use super::spec::TrajectoryFormat;
+
+/// Why a trajectory could not be loaded or a path could not be built.
+///
+/// Every variant that comes from a file names the file (`file`, as given by the caller or
+/// `builtin:<SEQUENCE>.csv` for a shipped sequence) and the 1-based `line`; field-level
+/// problems also give the 1-based `column` (field index in the line) and the column name.
+/// The `Display` form starts with `file:line:` (or `file:line:column:`), like a compiler.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum PathError {
+    /// The file could not be read.
+    #[error("{file}: cannot read the file: {source}")]
+    Io {
+        /// file name as given
+        file: String,
+        /// the underlying I/O error
+        #[source]
+        source: std::io::Error,
+    },
+    /// The file holds nothing but blank lines.
+    #[error("{file}:{line}: empty file: no header and no samples")]
+    Empty {
+        /// file name
+        file: String,
+        /// line number where data were expected (1 for a zero-byte file), 1-based
+        line: usize,
+    },
+    /// The file has a header but no sample lines.
+    #[error("{file}:{line}: the file has a header but no samples")]
+    HeaderOnly {
+        /// file name
+        file: String,
+        /// line number of the header, 1-based
+        line: usize,
+    },
+    /// The first line is not a header of any known layout (and the format was not given).
+    #[error(
+        "{file}:{line}: unknown header `{header}`: expected `t_s,x,y,z,qw,qx,qy,qz` (quadgain CSV), \
+         `#timestamp [ns],p_RS_R_x [m],...` (EuRoC ASL) or `# timestamp tx ty tz qx qy qz qw` (TUM); \
+         or pass the format explicitly"
+    )]
+    UnknownHeader {
+        /// file name
+        file: String,
+        /// line number of the header, 1-based
+        line: usize,
+        /// the header line as found
+        header: String,
+    },
+    /// The header lacks a column the format needs.
+    #[error("{file}:{line}: missing column `{column}` in the {format} header `{header}`")]
+    MissingColumn {
+        /// file name
+        file: String,
+        /// line number of the header, 1-based
+        line: usize,
+        /// the column that is missing (canonical name, e.g. `q_RS_z`)
+        column: String,
+        /// the layout the header was read as
+        format: TrajectoryFormat,
+        /// the header line as found
+        header: String,
+    },
+    /// A sample line has fewer fields than the header (or the layout) has.
+    #[error("{file}:{line}: truncated line: {found} fields, expected {expected}")]
+    Truncated {
+        /// file name
+        file: String,
+        /// line number, 1-based
+        line: usize,
+        /// number of fields on the line
+        found: usize,
+        /// number of fields expected
+        expected: usize,
+    },
+    /// A field is not a number.
+    #[error("{file}:{line}:{column}: field `{field}`: cannot parse `{text}` as a number")]
+    BadNumber {
+        /// file name
+        file: String,
+        /// line number, 1-based
+        line: usize,
+        /// field index in the line, 1-based
+        column: usize,
+        /// column name (canonical)
+        field: String,
+        /// the text found
+        text: String,
+    },
+    /// A field is NaN or infinite.
+    #[error("{file}:{line}:{column}: field `{field}`: value `{text}` is not finite")]
+    NonFinite {
+        /// file name
+        file: String,
+        /// line number, 1-based
+        line: usize,
+        /// field index in the line, 1-based
+        column: usize,
+        /// column name (canonical)
+        field: String,
+        /// the text found
+        text: String,
+    },
+    /// Two consecutive samples carry the same timestamp.
+    #[error("{file}:{line}: duplicate timestamp {t_s:.9} s (the same as on line {previous_line})")]
+    DuplicateTimestamp {
+        /// file name
+        file: String,
+        /// line number of the second sample, 1-based
+        line: usize,
+        /// line number of the earlier sample, 1-based
+        previous_line: usize,
+        /// the timestamp, s since the first sample of the file
+        t_s: f64,
+    },
+    /// A timestamp is earlier than the one before it.
+    #[error(
+        "{file}:{line}: timestamp goes backwards: {t_s:.9} s after {previous_t_s:.9} s on line {previous_line} \
+         (times are s since the first sample)"
+    )]
+    NonMonotonic {
+        /// file name
+        file: String,
+        /// line number of the offending sample, 1-based
+        line: usize,
+        /// line number of the previous sample, 1-based
+        previous_line: usize,
+        /// the offending timestamp, s since the first sample
+        t_s: f64,
+        /// the previous timestamp, s since the first sample
+        previous_t_s: f64,
+    },
+    /// A quaternion is far from unit norm (more than 5%).
+    #[error("{file}:{line}: quaternion norm {norm:.6} is not close to 1 (allowed 0.95 ... 1.05)")]
+    BadQuaternion {
+        /// file name
+        file: String,
+        /// line number, 1-based
+        line: usize,
+        /// the norm found, dimensionless
+        norm: f64,
+    },
+    /// Too few samples or too short a time span to build a path (possibly after trimming).
+    #[error("{file}: {samples} samples over {duration_s:.3} s: too short to build a path ({reason})")]
+    TooShort {
+        /// file name (or source description)
+        file: String,
+        /// number of samples available
+        samples: usize,
+        /// time span available, s
+        duration_s: f64,
+        /// what was required
+        reason: &'static str,
+    },
+    /// No shipped sequence has this name.
+    #[error("unknown EuRoC sequence `{name}`; shipped sequences: {known}")]
+    UnknownSequence {
+        /// the name asked for
+        name: String,
+        /// the shipped names, comma separated
+        known: String,
+    },
+    /// A synthetic path parameter is out of range.
+    #[error("{kind} path: field `{field}` = {value}: {reason}")]
+    InvalidSpec {
+        /// the path kind (`hover`, `step`, `circle`, `lemniscate`, `helix`)
+        kind: &'static str,
+        /// the offending field
+        field: &'static str,
+        /// its value
+        value: f64,
+        /// the rule it breaks
+        reason: &'static str,
+    },
+    /// A [`PathOptions`](super::PathOptions) field is out of range.
+    #[error("path options: field `{field}` = {value}: {reason}")]
+    InvalidOption {
+        /// the offending field
+        field: &'static str,
+        /// its value
+        value: f64,
+        /// the rule it breaks
+        reason: &'static str,
+    },
+}
