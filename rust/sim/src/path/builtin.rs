@@ -9,7 +9,15 @@ use super::spec::TrajectoryFormat;
 
 macro_rules! sequence {
     ($name:literal) => {
-        ($name, include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/../../data/euroc/", $name, ".csv")))
+        (
+            $name,
+            include_str!(concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/../../data/euroc/",
+                $name,
+                ".csv"
+            )),
+        )
     };
 }
 
@@ -21,9 +29,19 @@ const SEQUENCES: [(&str, &str); 5] = [
     sequence!("V2_03_difficult"),
 ];
 
-const NAMES: [&str; 5] = [SEQUENCES[0].0, SEQUENCES[1].0, SEQUENCES[2].0, SEQUENCES[3].0, SEQUENCES[4].0];
+const NAMES: [&str; 5] = [
+    SEQUENCES[0].0,
+    SEQUENCES[1].0,
+    SEQUENCES[2].0,
+    SEQUENCES[3].0,
+    SEQUENCES[4].0,
+];
 
 /// Names of the shipped EuRoC sequences, in the order of the paper's Table 5.
+///
+/// ```
+/// assert!(quadgain_sim::path::builtin_sequences().contains(&"V2_03_difficult"));
+/// ```
 #[must_use]
 pub fn builtin_sequences() -> &'static [&'static str] {
     &NAMES
@@ -32,7 +50,10 @@ pub fn builtin_sequences() -> &'static [&'static str] {
 /// The embedded CSV text of a shipped sequence (name matched case-insensitively).
 #[must_use]
 pub fn builtin_csv(name: &str) -> Option<&'static str> {
-    SEQUENCES.iter().find(|(n, _)| n.eq_ignore_ascii_case(name)).map(|(_, text)| *text)
+    SEQUENCES
+        .iter()
+        .find(|(n, _)| n.eq_ignore_ascii_case(name))
+        .map(|(_, text)| *text)
 }
 
 /// The canonical name of a shipped sequence (name matched case-insensitively).
@@ -46,8 +67,14 @@ pub fn builtin_name(name: &str) -> Option<&'static str> {
 /// ## Errors
 /// [`PathError::UnknownSequence`] if no shipped sequence has this name.
 pub fn builtin_trajectory(name: &str) -> Result<RawTrajectory, PathError> {
-    let canonical = builtin_name(name)
-        .ok_or_else(|| PathError::UnknownSequence { name: name.to_owned(), known: NAMES.join(", ") })?;
+    let canonical = builtin_name(name).ok_or_else(|| PathError::UnknownSequence {
+        name: name.to_owned(),
+        known: NAMES.join(", "),
+    })?;
     let text = builtin_csv(canonical).unwrap_or_default();
-    parse_trajectory(text, &format!("builtin:{canonical}.csv"), Some(TrajectoryFormat::QuadgainCsv))
+    parse_trajectory(
+        text,
+        &format!("builtin:{canonical}.csv"),
+        Some(TrajectoryFormat::QuadgainCsv),
+    )
 }

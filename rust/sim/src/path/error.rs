@@ -143,7 +143,9 @@ pub enum PathError {
         norm: f64,
     },
     /// Too few samples or too short a time span to build a path (possibly after trimming).
-    #[error("{file}: {samples} samples over {duration_s:.3} s: too short to build a path ({reason})")]
+    #[error(
+        "{file}: {samples} samples over {duration_s:.3} s: too short to build a path ({reason})"
+    )]
     TooShort {
         /// file name (or source description)
         file: String,
@@ -153,6 +155,31 @@ pub enum PathError {
         duration_s: f64,
         /// what was required
         reason: &'static str,
+    },
+    /// A trajectory given in memory is inconsistent (lengths differ, times not finite or not
+    /// strictly increasing, positions not finite).
+    #[error("{file}: sample {index}: {reason}")]
+    InvalidTrajectory {
+        /// source name
+        file: String,
+        /// 0-based sample index where the problem is
+        index: usize,
+        /// what is wrong
+        reason: &'static str,
+    },
+    /// The recording spans too long a time for the resampling grid.
+    #[error("{file}: {duration_s:.3} s at a {step_s} s grid needs {knots} knots, more than the {limit} allowed")]
+    TooLong {
+        /// source name
+        file: String,
+        /// time span, s
+        duration_s: f64,
+        /// grid step, s
+        step_s: f64,
+        /// knots the grid would need
+        knots: f64,
+        /// largest number of knots allowed
+        limit: usize,
     },
     /// No shipped sequence has this name.
     #[error("unknown EuRoC sequence `{name}`; shipped sequences: {known}")]

@@ -86,7 +86,10 @@ pub fn load_trajectory(
     format: Option<TrajectoryFormat>,
 ) -> Result<RawTrajectory, PathError> {
     let name = file.display().to_string();
-    let text = std::fs::read_to_string(file).map_err(|source| PathError::Io { file: name.clone(), source })?;
+    let text = std::fs::read_to_string(file).map_err(|source| PathError::Io {
+        file: name.clone(),
+        source,
+    })?;
     parse_trajectory(&text, &name, format)
 }
 
@@ -104,6 +107,22 @@ pub fn load_trajectory(
 /// is given and the first line holds numbers, the standard column order of that format is
 /// assumed. Blank lines and `#` comment lines after the header are skipped.
 ///
+/// ```
+/// use quadgain_sim::path::{parse_trajectory, PathError};
+///
+/// let tum = "# timestamp tx ty tz qx qy qz qw\n\
+///            100.0 0 0 1 0 0 0 1\n\
+///            100.5 1 0 1 0 0 0 1\n";
+/// let traj = parse_trajectory(tum, "demo.tum", None).unwrap();
+/// assert_eq!(traj.t, vec![0.0, 0.5]);
+/// assert_eq!(traj.path_length(), 1.0);
+///
+/// let bad = "t_s,x,y,z,qw,qx,qy,qz\n0,0,0,0,1,0,0,0\n0,1,0,0,1,0,0,0\n";
+/// let err = parse_trajectory(bad, "bad.csv", None).unwrap_err();
+/// assert!(matches!(err, PathError::DuplicateTimestamp { line: 3, .. }));
+/// assert!(err.to_string().starts_with("bad.csv:3:"));
+/// ```
+///
 /// ## Errors
 /// [`PathError::Empty`], [`PathError::HeaderOnly`], [`PathError::UnknownHeader`],
 /// [`PathError::MissingColumn`], [`PathError::Truncated`], [`PathError::BadNumber`],
@@ -115,7 +134,10 @@ pub fn parse_trajectory(
     format: Option<TrajectoryFormat>,
 ) -> Result<RawTrajectory, PathError> {
     let text = text.strip_prefix('\u{feff}').unwrap_or(text);
-    let mut lines = text.lines().enumerate().map(|(i, l)| (i + 1, l.trim_end_matches('\r')));
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .map(|(i, l)| (i + 1, l.trim_end_matches('\r')));
     let file = source_name;
 
     // First non-blank line: the header (or the first sample of a header-less file).
@@ -124,7 +146,12 @@ pub fn parse_trajectory(
         match lines.next() {
             Some((n, l)) if l.trim().is_empty() => last_line = n,
             Some(x) => break x,
-            None => return Err(PathError::Empty { file: file.to_owned(), line: last_line.max(1) }),
+            None => {
+                return Err(PathError::Empty {
+                    file: file.to_owned(),
+                    line: last_line.max(1),
+                })
+            }
         }
     };
     let layout = Layout::from_first_line(header, header_no, file, format)?;
@@ -133,7 +160,11 @@ pub fn parse_trajectory(
     let mut line_of: Vec<usize> = Vec::new();
     let mut p = Vec::new();
     let mut q = Vec::new();
-    let first_data = if layout.header_is_data { Some((header_no, header)) } else { None };
+    let first_data = if layout.header_is_data {
+        Some((header_no, header))
+    } else {
+        None
+    };
     let mut fields: Vec<&str> = Vec::with_capacity(24);
     for (n, l) in first_data.into_iter().chain(lines) {
         let trimmed = l.trim();
@@ -161,12 +192,18 @@ pub fn parse_trajectory(
         let mut vals = [0.0_f64; 7];
         for (k, v) in vals.iter_mut().enumerate() {
             let (c, s) = col(k + 1);
-            *v = parse_f64(s).map_err(|kind| field_error(kind, file, n, c, layout.names[k + 1], s))?;
+            *v = parse_f64(s)
+                .map_err(|kind| field_error(kind, file, n, c, layout.names[k + 1], s))?;
         }
         if let (Some(&prev), Some(&prev_line)) = (ns.last(), line_of.last()) {
-            let t_s = (stamp - ns[0]) as f64 * 1e-9;
+            let t_s = stamp.saturating_sub(ns[0]) as f64 * 1e-9;
             if stamp == prev {
-                return Err(PathError::DuplicateTimestamp { file: file.to_owned(), line: n, previous_line: prev_line, t_s });
+                return Err(PathError::DuplicateTimestamp {
+                    file: file.to_owned(),
+                    line: n,
+                    previous_line: prev_line,
+                    t_s,
+                });
             }
             if stamp < prev {
                 return Err(PathError::NonMonotonic {
@@ -174,7 +211,7 @@ pub fn parse_trajectory(
                     line: n,
                     previous_line: prev_line,
                     t_s,
-                    previous_t_s: (prev - ns[0]) as f64 * 1e-9,
+                    previous_t_s: prev.saturating_sub(ns[0]) as f64 * 1e-9,
                 });
             }
         }
@@ -182,7 +219,11 @@ pub fn parse_trajectory(
         let quat = Quaternion::new(vals[3], vals[4], vals[5], vals[6]);
         let norm = quat.norm();
         if !(0.95..=1.05).contains(&norm) {
-            return Err(PathError::BadQuaternion { file: file.to_owned(), line: n, norm });
+            return Err(PathError::BadQuaternion {
+                file: file.to_owned(),
+                line: n,
+                norm,
+            });
         }
         ns.push(stamp);
         line_of.push(n);
@@ -190,9 +231,15 @@ pub fn parse_trajectory(
         q.push(UnitQuaternion::new_normalize(quat));
     }
     if ns.is_empty() {
-        return Err(PathError::HeaderOnly { file: file.to_owned(), line: header_no });
+        return Err(PathError::HeaderOnly {
+            file: file.to_owned(),
+            line: header_no,
+        });
     }
-    let t = ns.iter().map(|&s| (s - ns[0]) as f64 * 1e-9).collect();
+    let t = ns
+        .iter()
+        .map(|&s| s.saturating_sub(ns[0]) as f64 * 1e-9)
+        .collect();
     Ok(RawTrajectory { t, p, q })
 }
 
@@ -213,7 +260,16 @@ struct Layout {
 }
 
 const QUADGAIN_NAMES: [&str; 8] = ["t_s", "x", "y", "z", "qw", "qx", "qy", "qz"];
-const ASL_NAMES: [&str; 8] = ["timestamp", "p_RS_R_x", "p_RS_R_y", "p_RS_R_z", "q_RS_w", "q_RS_x", "q_RS_y", "q_RS_z"];
+const ASL_NAMES: [&str; 8] = [
+    "timestamp",
+    "p_RS_R_x",
+    "p_RS_R_y",
+    "p_RS_R_z",
+    "q_RS_w",
+    "q_RS_x",
+    "q_RS_y",
+    "q_RS_z",
+];
 /// TUM names in our canonical order (t, p, w, x, y, z); the file order is t p x y z w.
 const TUM_NAMES: [&str; 8] = ["timestamp", "tx", "ty", "tz", "qw", "qx", "qy", "qz"];
 const TUM_STANDARD_COLS: [usize; 8] = [0, 1, 2, 3, 7, 4, 5, 6];
@@ -247,23 +303,36 @@ impl Layout {
         let body = trimmed.trim_start_matches('#').trim();
         let comma_fields: Vec<&str> = body.split(',').map(str::trim).collect();
         let ws_fields: Vec<&str> = body.split_whitespace().collect();
-        let unknown = || PathError::UnknownHeader { file: file.to_owned(), line: line_no, header: line.to_owned() };
+        let unknown = || PathError::UnknownHeader {
+            file: file.to_owned(),
+            line: line_no,
+            header: line.to_owned(),
+        };
 
         let comma_names: Vec<String> = comma_fields.iter().map(|f| normalize(f)).collect();
         let is_comment = trimmed.starts_with('#');
-        let tum_header = is_comment && !body.contains(',') && ws_fields.first().is_some_and(|w| normalize(w).starts_with("timestamp"));
+        let tum_header = is_comment
+            && !body.contains(',')
+            && ws_fields
+                .first()
+                .is_some_and(|w| normalize(w).starts_with("timestamp"));
         let numeric_comma = !is_comment && comma_fields.len() > 1 && looks_numeric(&comma_fields);
         let numeric_ws = !is_comment && !body.contains(',') && looks_numeric(&ws_fields);
 
         let detected = match format {
             Some(f) => f,
             None => {
-                if body.contains(',') && comma_names.iter().any(|n| n.starts_with("p_rs_r") || n.starts_with("q_rs")) {
+                if body.contains(',')
+                    && comma_names
+                        .iter()
+                        .any(|n| n.starts_with("p_rs_r") || n.starts_with("q_rs"))
+                {
                     TrajectoryFormat::EurocAsl
                 } else if body.contains(',')
                     && !numeric_comma
                     && (comma_names.iter().any(|n| n == "t_s")
-                        || (comma_names.iter().any(|n| n == "qw") && comma_names.iter().any(|n| n == "x")))
+                        || (comma_names.iter().any(|n| n == "qw")
+                            && comma_names.iter().any(|n| n == "x")))
                 {
                     TrajectoryFormat::QuadgainCsv
                 } else if tum_header || (numeric_ws && ws_fields.len() == 8) {
@@ -276,13 +345,27 @@ impl Layout {
 
         match detected {
             TrajectoryFormat::Tum => {
-                if numeric_ws || numeric_comma {
-                    return Ok(Self::standard(false, false, TUM_STANDARD_COLS, TUM_NAMES, 8, true));
+                if numeric_ws {
+                    return Ok(Self::standard(
+                        false,
+                        false,
+                        TUM_STANDARD_COLS,
+                        TUM_NAMES,
+                        8,
+                        true,
+                    ));
                 }
                 if !tum_header {
                     // a free-form comment line: standard TUM column order
                     if is_comment {
-                        return Ok(Self::standard(false, false, TUM_STANDARD_COLS, TUM_NAMES, 8, false));
+                        return Ok(Self::standard(
+                            false,
+                            false,
+                            TUM_STANDARD_COLS,
+                            TUM_NAMES,
+                            8,
+                            false,
+                        ));
                     }
                     return Err(unknown());
                 }
@@ -297,15 +380,34 @@ impl Layout {
                     &["qy"],
                     &["qz"],
                 ];
-                let cols = find_columns(&names, &aliases, &TUM_NAMES, TrajectoryFormat::Tum, file, line_no, line)?;
-                Ok(Self::standard(false, false, cols, TUM_NAMES, names.len(), false))
+                let cols = find_columns(
+                    &names,
+                    &aliases,
+                    &TUM_NAMES,
+                    TrajectoryFormat::Tum,
+                    file,
+                    line_no,
+                    line,
+                )?;
+                Ok(Self::standard(
+                    false,
+                    false,
+                    cols,
+                    TUM_NAMES,
+                    names.len(),
+                    false,
+                ))
             }
             TrajectoryFormat::EurocAsl | TrajectoryFormat::QuadgainCsv => {
                 let asl = detected == TrajectoryFormat::EurocAsl;
                 let names = if asl { ASL_NAMES } else { QUADGAIN_NAMES };
                 if numeric_comma {
                     let cols = [0, 1, 2, 3, 4, 5, 6, 7];
-                    let expected = if asl { ASL_FIELDS.min(comma_fields.len()).max(8) } else { 8 };
+                    let expected = if asl {
+                        ASL_FIELDS.min(comma_fields.len()).max(8)
+                    } else {
+                        8
+                    };
                     return Ok(Self::standard(true, asl, cols, names, expected, true));
                 }
                 if !body.contains(',') {
@@ -315,11 +417,32 @@ impl Layout {
                 let aliases_owned: Vec<Vec<&str>> = lower
                     .iter()
                     .enumerate()
-                    .map(|(k, n)| if k == 0 { vec![n.as_str(), "t_s", "timestamp", "time", "t"] } else { vec![n.as_str()] })
+                    .map(|(k, n)| {
+                        if k == 0 {
+                            vec![n.as_str(), "t_s", "timestamp", "time", "t"]
+                        } else {
+                            vec![n.as_str()]
+                        }
+                    })
                     .collect();
                 let aliases: Vec<&[&str]> = aliases_owned.iter().map(Vec::as_slice).collect();
-                let cols = find_columns(&comma_names, &aliases, &names, detected, file, line_no, line)?;
-                Ok(Self::standard(true, asl, cols, names, comma_fields.len(), false))
+                let cols = find_columns(
+                    &comma_names,
+                    &aliases,
+                    &names,
+                    detected,
+                    file,
+                    line_no,
+                    line,
+                )?;
+                Ok(Self::standard(
+                    true,
+                    asl,
+                    cols,
+                    names,
+                    comma_fields.len(),
+                    false,
+                ))
             }
         }
     }
@@ -333,7 +456,14 @@ impl Layout {
         header_is_data: bool,
     ) -> Self {
         let needed = cols.iter().max().map_or(0, |m| m + 1);
-        Self { comma, time_in_ns, cols, names, expected_fields: expected_fields.max(needed), header_is_data }
+        Self {
+            comma,
+            time_in_ns,
+            cols,
+            names,
+            expected_fields: expected_fields.max(needed),
+            header_is_data,
+        }
     }
 }
 
@@ -346,16 +476,24 @@ fn find_columns(
     line_no: usize,
     header: &str,
 ) -> Result<[usize; 8], PathError> {
-    let index: HashMap<&str, usize> = names.iter().enumerate().rev().map(|(i, n)| (n.as_str(), i)).collect();
+    let index: HashMap<&str, usize> = names
+        .iter()
+        .enumerate()
+        .rev()
+        .map(|(i, n)| (n.as_str(), i))
+        .collect();
     let mut cols = [0usize; 8];
     for (k, al) in aliases.iter().enumerate() {
-        cols[k] = al.iter().find_map(|a| index.get(a).copied()).ok_or_else(|| PathError::MissingColumn {
-            file: file.to_owned(),
-            line: line_no,
-            column: canonical[k].to_owned(),
-            format,
-            header: header.to_owned(),
-        })?;
+        cols[k] = al
+            .iter()
+            .find_map(|a| index.get(a).copied())
+            .ok_or_else(|| PathError::MissingColumn {
+                file: file.to_owned(),
+                line: line_no,
+                column: canonical[k].to_owned(),
+                format,
+                header: header.to_owned(),
+            })?;
     }
     Ok(cols)
 }
@@ -367,11 +505,31 @@ enum FieldFault {
     NotFinite,
 }
 
-fn field_error(kind: FieldFault, file: &str, line: usize, col0: usize, field: &str, text: &str) -> PathError {
-    let (file, field, text, column) = (file.to_owned(), field.to_owned(), text.to_owned(), col0 + 1);
+fn field_error(
+    kind: FieldFault,
+    file: &str,
+    line: usize,
+    col0: usize,
+    field: &str,
+    text: &str,
+) -> PathError {
+    let (file, field, text, column) =
+        (file.to_owned(), field.to_owned(), text.to_owned(), col0 + 1);
     match kind {
-        FieldFault::Unparsable => PathError::BadNumber { file, line, column, field, text },
-        FieldFault::NotFinite => PathError::NonFinite { file, line, column, field, text },
+        FieldFault::Unparsable => PathError::BadNumber {
+            file,
+            line,
+            column,
+            field,
+            text,
+        },
+        FieldFault::NotFinite => PathError::NonFinite {
+            file,
+            line,
+            column,
+            field,
+            text,
+        },
     }
 }
 
@@ -405,7 +563,11 @@ fn parse_time_ns(s: &str, in_ns: bool) -> Result<i128, FieldFault> {
         && int_part.bytes().all(|b| b.is_ascii_digit())
         && frac_part.bytes().all(|b| b.is_ascii_digit());
     if plain {
-        let whole: i128 = if int_part.is_empty() { 0 } else { int_part.parse().map_err(|_| FieldFault::Unparsable)? };
+        let whole: i128 = if int_part.is_empty() {
+            0
+        } else {
+            int_part.parse().map_err(|_| FieldFault::Unparsable)?
+        };
         let mut frac: i128 = 0;
         for (k, b) in frac_part.bytes().enumerate() {
             let d = i128::from(b - b'0');
@@ -416,7 +578,11 @@ fn parse_time_ns(s: &str, in_ns: bool) -> Result<i128, FieldFault> {
             }
         }
         let kept = frac_part.len().min(9) as u32;
-        let frac_ns = if frac_part.len() > 9 { frac } else { frac * 10_i128.pow(9 - kept) };
+        let frac_ns = if frac_part.len() > 9 {
+            frac
+        } else {
+            frac * 10_i128.pow(9 - kept)
+        };
         let total = whole * 1_000_000_000 + frac_ns;
         return Ok(if neg { -total } else { total });
     }

@@ -5,6 +5,18 @@
 //! [`Path::sample`] gives the [`Reference`] `p, v, a, yaw, yaw_rate` at any time in O(1)
 //! without allocating. `docs/PATHS.md` has the same material with the frames in more detail.
 //!
+//! ```
+//! use quadgain_sim::path::{PathOptions, PathSpec};
+//!
+//! let spec = PathSpec::Euroc { sequence: "V1_02_medium".into() };
+//! let path = spec.build(&PathOptions::default()).unwrap();
+//! let r = path.sample(10.0); // p [m], v [m/s], a [m/s²], yaw [rad], yaw_rate [rad/s]
+//! assert!(r.v.norm() < 2.5);
+//! assert!((path.info().duration_s - path.duration()).abs() < 1e-12);
+//! // outside [0, duration] the end points are held at rest
+//! assert_eq!(path.sample(1e6).v.norm(), 0.0);
+//! ```
+//!
 //! # Frames and units
 //!
 //! World frame: z up, metres, seconds, radians. For EuRoC this is the ground-truth frame R
@@ -32,12 +44,15 @@
 //!    (the post-landing rest). Without such a rest nothing is cut at that end. Sequences that
 //!    end still moving (up to 0.37 m/s, see SOURCES.md) therefore end with a velocity step
 //!    to the held end point.
-//! 6. **Smoothing** (σ = [`PathOptions::smoothing_s`]): a zero-phase Gaussian filter
-//!    `x̃_k = Σ_j w_j x_{k+j}`, `w_j ∝ exp(-(j h)² / 2σ²)`, `|j h| ≤ 4σ`, applied to positions
+//! 6. **Smoothing**: a zero-phase Gaussian filter `x̃_k = Σ_j w_j x_{k+j}`,
+//!    `w_j ∝ exp(-(j h)² / 2σ²)`, `|j h| ≤ 4σ`, with `σ = w / √3` where
+//!    `w` = [`PathOptions::smoothing_s`]: the Gaussian has the variance of a centred moving
+//!    average over `±w` (so the default 0.25 s matches the "±0.25 s" speeds of SOURCES.md),
+//!    applied to positions
 //!    and to the heading vector over the whole recording before cutting, so the cut ends
 //!    have no edge effect; the recording's own ends use odd reflection
 //!    (`x_{-j} = 2 x_0 - x_j`). Its frequency response is `exp(-(2π f σ)²/2)`: -3 dB at
-//!    `f ≈ 0.187/σ` (0.75 Hz for σ = 0.25 s).
+//!    `f ≈ 0.187/σ` (1.3 Hz for the default `w` = 0.25 s).
 //! 7. **Yaw** `ψ_k = atan2(h̃_y, h̃_x)`, unwrapped (consecutive jumps taken modulo 2π).
 //! 8. **Spline**: a natural cubic spline through `(x, y, z, ψ)` at the cut knots, time
 //!    shifted so the flown path starts at t = 0. `p`, `v = ṗ`, `a = p̈` and `ψ`, `ψ̇` are the
@@ -82,7 +97,8 @@ pub use builtin::{builtin_csv, builtin_name, builtin_sequences, builtin_trajecto
 pub use error::PathError;
 pub use load::{load_trajectory, make_sign_continuous, parse_trajectory, RawTrajectory};
 pub use process::{
-    GRID_MAX_S, GRID_MIN_S, REST_MIN_S, REST_SPEED_MPS, TRIM_MARGIN_S, TRIM_SEARCH_FRACTION, TRIM_SMOOTHING_S,
+    GRID_MAX_S, GRID_MIN_S, MAX_KNOTS, REST_MIN_S, REST_SPEED_MPS, TRIM_MARGIN_S,
+    TRIM_SEARCH_FRACTION, TRIM_SMOOTHING_S,
 };
 pub use reference::{Path, PathInfo, Reference};
 pub use spec::{HeadingAxis, PathOptions, PathSpec, TrajectoryFormat, MAX_SMOOTHING_S};

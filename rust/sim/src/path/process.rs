@@ -11,7 +11,7 @@ use super::spline::UniformSpline;
 pub const GRID_MIN_S: f64 = 0.005;
 /// Largest resampling grid step, s (20 Hz).
 pub const GRID_MAX_S: f64 = 0.05;
-/// Gaussian smoothing time constant used only to detect rest (independent of `smoothing_s`), s.
+/// Standard deviation of the Gaussian used only to detect rest (independent of `smoothing_s`), s.
 pub const TRIM_SMOOTHING_S: f64 = 0.25;
 /// Smoothed speed below which the vehicle counts as at rest, m/s.
 pub const REST_SPEED_MPS: f64 = 0.05;
@@ -26,12 +26,19 @@ pub const TRIM_SEARCH_FRACTION: f64 = 0.4;
 const KERNEL_SIGMAS: f64 = 4.0;
 /// Fewest grid knots a built path may have.
 const MIN_KNOTS: usize = 4;
+/// Most grid knots a built path may have (2.8 h at 200 Hz, 28 h at 20 Hz).
+pub const MAX_KNOTS: usize = 2_000_000;
 
 /// What the processing produced: the spline of `[x, y, z, yaw]` over flown time.
-pub(crate) fn process(raw: &RawTrajectory, opts: &PathOptions, file: &str) -> Result<UniformSpline<4>, PathError> {
+pub(crate) fn process(
+    raw: &RawTrajectory,
+    opts: &PathOptions,
+    file: &str,
+) -> Result<UniformSpline<4>, PathError> {
     let n = raw.len();
+    validate(raw, file)?;
     let duration = raw.duration();
-    if n < MIN_KNOTS || raw.p.len() != n || raw.q.len() != n || duration.is_nan() || duration <= 0.0 {
+    if n < MIN_KNOTS || duration <= 0.0 {
         return Err(PathError::TooShort {
             file: file.to_owned(),
             samples: n,
@@ -49,7 +56,17 @@ pub(crate) fn process(raw: &RawTrajectory, opts: &PathOptions, file: &str) -> Re
     let mut dts: Vec<f64> = raw.t.windows(2).map(|w| w[1] - w[0]).collect();
     dts.sort_by(f64::total_cmp);
     let h = dts[dts.len() / 2].clamp(GRID_MIN_S, GRID_MAX_S);
-    let knots = ((duration / h) + 1e-9).floor() as usize + 1;
+    let knots_f = (duration / h + 1e-9).floor() + 1.0;
+    if knots_f > MAX_KNOTS as f64 {
+        return Err(PathError::TooLong {
+            file: file.to_owned(),
+            duration_s: duration,
+            step_s: h,
+            knots: knots_f,
+            limit: MAX_KNOTS,
+        });
+    }
+    let knots = knots_f as usize;
     let mut px = Vec::with_capacity(knots);
     let mut py = Vec::with_capacity(knots);
     let mut pz = Vec::with_capacity(knots);
@@ -79,7 +96,11 @@ pub(crate) fn process(raw: &RawTrajectory, opts: &PathOptions, file: &str) -> Re
     }
 
     // 3. trim the rest / hand-carried segments
-    let (k0, k1) = if opts.trim { trim_window(&px, &py, &pz, h) } else { (0, knots - 1) };
+    let (k0, k1) = if opts.trim {
+        trim_window(&px, &py, &pz, h)
+    } else {
+        (0, knots - 1)
+    };
     if k1 < k0 + MIN_KNOTS - 1 {
         return Err(PathError::TooShort {
             file: file.to_owned(),
@@ -89,8 +110,9 @@ pub(crate) fn process(raw: &RawTrajectory, opts: &PathOptions, file: &str) -> Re
         });
     }
 
-    // 4. zero-phase Gaussian smoothing of the whole recording, then cut
-    let sigma = opts.smoothing_s;
+    // 4. zero-phase Gaussian smoothing of the whole recording, then cut; smoothing_s is the
+    //    half-width of the equivalent moving-average window (same variance: w²/3)
+    let sigma = opts.smoothing_s / 3.0_f64.sqrt();
     let [px, py, pz, hx, hy] = [px, py, pz, hx, hy].map(|x| gaussian_smooth(&x, h, sigma));
 
     // 5. yaw of the smoothed heading vector, unwrapped
@@ -108,6 +130,39 @@ pub(crate) fn process(raw: &RawTrajectory, opts: &PathOptions, file: &str) -> Re
         y.push([px[k], py[k], pz[k], yaw]);
     }
     Ok(UniformSpline::new(h, y))
+}
+
+/// Checks a trajectory built in memory (the loaders already guarantee all of this).
+fn validate(raw: &RawTrajectory, file: &str) -> Result<(), PathError> {
+    let bad = |index, reason| {
+        Err(PathError::InvalidTrajectory {
+            file: file.to_owned(),
+            index,
+            reason,
+        })
+    };
+    let n = raw.t.len();
+    if raw.p.len() != n || raw.q.len() != n {
+        return bad(
+            n.min(raw.p.len()).min(raw.q.len()),
+            "t, p and q must have the same length",
+        );
+    }
+    for i in 0..n {
+        if !raw.t[i].is_finite() {
+            return bad(i, "time is not finite");
+        }
+        if i > 0 && raw.t[i] <= raw.t[i - 1] {
+            return bad(i, "times must increase strictly");
+        }
+        if !raw.p[i].iter().all(|x| x.is_finite()) {
+            return bad(i, "position is not finite");
+        }
+        if !raw.q[i].coords.iter().all(|x| x.is_finite()) {
+            return bad(i, "quaternion is not finite");
+        }
+    }
+    Ok(())
 }
 
 /// The grid window `[k0, k1]` kept by trimming (see [`crate::path`] for the rule).
@@ -161,13 +216,21 @@ pub(crate) fn gaussian_smooth(x: &[f64], h: f64, sigma: f64) -> Vec<f64> {
         return x.to_vec();
     }
     let r = ((KERNEL_SIGMAS * sigma / h).ceil() as usize).max(1);
-    let mut w: Vec<f64> = (0..=r).map(|j| (-0.5 * (j as f64 * h / sigma).powi(2)).exp()).collect();
+    let mut w: Vec<f64> = (0..=r)
+        .map(|j| (-0.5 * (j as f64 * h / sigma).powi(2)).exp())
+        .collect();
     let total: f64 = w[0] + 2.0 * w[1..].iter().sum::<f64>();
     for v in &mut w {
         *v /= total;
     }
     let last = n - 1;
-    let left = |i: usize, j: usize| if j <= i { x[i - j] } else { 2.0 * x[0] - x[(j - i).min(last)] };
+    let left = |i: usize, j: usize| {
+        if j <= i {
+            x[i - j]
+        } else {
+            2.0 * x[0] - x[(j - i).min(last)]
+        }
+    };
     let right = |i: usize, j: usize| {
         if i + j <= last {
             x[i + j]

@@ -29,7 +29,12 @@ impl Reference {
     /// The same pose with zero velocity, acceleration and yaw rate (a held end point).
     #[must_use]
     pub fn held(self) -> Self {
-        Self { v: Vector3::zeros(), a: Vector3::zeros(), yaw_rate: 0.0, ..self }
+        Self {
+            v: Vector3::zeros(),
+            a: Vector3::zeros(),
+            yaw_rate: 0.0,
+            ..self
+        }
     }
 }
 
@@ -75,13 +80,30 @@ pub(crate) enum Shape {
     /// constant position
     Hover { p: Vector3<f64> },
     /// discontinuous step at `t_step`
-    Step { start: Vector3<f64>, end: Vector3<f64>, t_step: f64 },
+    Step {
+        start: Vector3<f64>,
+        end: Vector3<f64>,
+        t_step: f64,
+    },
     /// horizontal circle, angular rate `omega` (rad/s, sign gives the direction)
-    Circle { center: Vector3<f64>, radius: f64, omega: f64 },
+    Circle {
+        center: Vector3<f64>,
+        radius: f64,
+        omega: f64,
+    },
     /// lemniscate of Gerono, half-width `half_width`, angular rate `omega`
-    Lemniscate { center: Vector3<f64>, half_width: f64, omega: f64 },
+    Lemniscate {
+        center: Vector3<f64>,
+        half_width: f64,
+        omega: f64,
+    },
     /// climbing circle
-    Helix { center: Vector3<f64>, radius: f64, omega: f64, climb: f64 },
+    Helix {
+        center: Vector3<f64>,
+        radius: f64,
+        omega: f64,
+        climb: f64,
+    },
 }
 
 impl Shape {
@@ -99,14 +121,39 @@ impl Shape {
                     yaw_rate: v[3],
                 }
             }
-            Shape::Hover { p } => Reference { p: *p, v: z, a: z, yaw: 0.0, yaw_rate: 0.0 },
+            Shape::Hover { p } => Reference {
+                p: *p,
+                v: z,
+                a: z,
+                yaw: 0.0,
+                yaw_rate: 0.0,
+            },
             Shape::Step { start, end, t_step } => {
                 let p = if tb < *t_step { *start } else { *end };
-                Reference { p, v: z, a: z, yaw: 0.0, yaw_rate: 0.0 }
+                Reference {
+                    p,
+                    v: z,
+                    a: z,
+                    yaw: 0.0,
+                    yaw_rate: 0.0,
+                }
             }
-            Shape::Circle { center, radius, omega } => circle(center, *radius, *omega, 0.0, tb),
-            Shape::Helix { center, radius, omega, climb } => circle(center, *radius, *omega, *climb, tb),
-            Shape::Lemniscate { center, half_width, omega } => {
+            Shape::Circle {
+                center,
+                radius,
+                omega,
+            } => circle(center, *radius, *omega, 0.0, tb),
+            Shape::Helix {
+                center,
+                radius,
+                omega,
+                climb,
+            } => circle(center, *radius, *omega, *climb, tb),
+            Shape::Lemniscate {
+                center,
+                half_width,
+                omega,
+            } => {
                 let (s1, c1) = (omega * tb).sin_cos();
                 let (s2, c2) = (2.0 * omega * tb).sin_cos();
                 let (aw, w2) = (half_width * omega, omega * omega);
@@ -141,7 +188,8 @@ const SYNTHETIC_STATS_HZ: f64 = 200.0;
 impl Path {
     /// Builds a path from an analytic shape over `[0, base_duration]` base seconds.
     pub(crate) fn from_shape(shape: Shape, base_duration: f64, time_scale: f64) -> Self {
-        let points = ((base_duration * SYNTHETIC_STATS_HZ).ceil() as usize + 1).max(SYNTHETIC_MIN_POINTS);
+        let points =
+            ((base_duration * SYNTHETIC_STATS_HZ).ceil() as usize + 1).max(SYNTHETIC_MIN_POINTS);
         let step = base_duration / (points - 1) as f64;
         let mut stats = Stats::new();
         for k in 0..points {
@@ -155,9 +203,15 @@ impl Path {
     /// (the rules are in the [`crate::path`] docs). `file` names the source in errors.
     ///
     /// ## Errors
-    /// [`PathError::InvalidOption`] for bad `opts`, [`PathError::TooShort`] when fewer than
-    /// 4 samples (or 4 grid knots after trimming) remain.
-    pub fn from_trajectory(raw: &RawTrajectory, opts: &PathOptions, file: &str) -> Result<Self, PathError> {
+    /// [`PathError::InvalidOption`] for bad `opts`; [`PathError::InvalidTrajectory`] when `raw`
+    /// is inconsistent (lengths, non-finite values, times not strictly increasing);
+    /// [`PathError::TooShort`] when fewer than 4 samples (or 4 grid knots after trimming)
+    /// remain; [`PathError::TooLong`] when the grid would exceed [`MAX_KNOTS`](super::MAX_KNOTS).
+    pub fn from_trajectory(
+        raw: &RawTrajectory,
+        opts: &PathOptions,
+        file: &str,
+    ) -> Result<Self, PathError> {
         opts.validate()?;
         let spline = process(raw, opts, file)?;
         let mut stats = Stats::new();
@@ -175,7 +229,12 @@ impl Path {
         }
         let samples = spline.knots().len();
         let base_duration = spline.end_time();
-        Ok(Self::assemble(Shape::Recorded(Arc::new(spline)), base_duration, opts.time_scale, stats.finish(samples)))
+        Ok(Self::assemble(
+            Shape::Recorded(Arc::new(spline)),
+            base_duration,
+            opts.time_scale,
+            stats.finish(samples),
+        ))
     }
 
     fn assemble(shape: Shape, base_duration: f64, time_scale: f64, base_info: PathInfo) -> Self {
@@ -186,7 +245,14 @@ impl Path {
             max_speed_mps: base_info.max_speed_mps * time_scale,
             ..base_info
         };
-        Self { shape, time_scale, base_duration, start_hold, end_hold, info }
+        Self {
+            shape,
+            time_scale,
+            base_duration,
+            start_hold,
+            end_hold,
+            info,
+        }
     }
 
     /// The reference at flown time `t`, s.
@@ -205,7 +271,12 @@ impl Path {
         let s = self.time_scale;
         let tb = (t * s).min(self.base_duration);
         let r = self.shape.eval(tb);
-        Reference { v: r.v * s, a: r.a * (s * s), yaw_rate: r.yaw_rate * s, ..r }
+        Reference {
+            v: r.v * s,
+            a: r.a * (s * s),
+            yaw_rate: r.yaw_rate * s,
+            ..r
+        }
     }
 
     /// Duration of the flown path, s (`base duration / time_scale`).
@@ -245,7 +316,13 @@ struct Stats {
 
 impl Stats {
     fn new() -> Self {
-        Self { min: [f64::INFINITY; 3], max: [f64::NEG_INFINITY; 3], length: 0.0, max_speed: 0.0, prev: None }
+        Self {
+            min: [f64::INFINITY; 3],
+            max: [f64::NEG_INFINITY; 3],
+            length: 0.0,
+            max_speed: 0.0,
+            prev: None,
+        }
     }
 
     fn add(&mut self, p: &Vector3<f64>, speed: f64) {

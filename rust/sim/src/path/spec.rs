@@ -122,8 +122,9 @@ pub struct PathOptions {
     pub time_scale: f64,
     /// trim the resting / hand-carried segments at the start and end of recorded paths
     pub trim: bool,
-    /// smoothing time constant (standard deviation of the zero-phase Gaussian kernel) applied
-    /// to recorded positions and headings before differentiation, s; 0 disables smoothing
+    /// smoothing time constant of recorded positions and headings before differentiation, s:
+    /// the half-width `w` of the equivalent centred moving average (±w), implemented as a
+    /// zero-phase Gaussian of the same variance, σ = w/√3; 0 disables smoothing
     pub smoothing_s: f64,
     /// body axis whose horizontal projection defines the yaw of recorded paths
     pub heading_axis: HeadingAxis,
@@ -134,7 +135,12 @@ pub const MAX_SMOOTHING_S: f64 = 10.0;
 
 impl Default for PathOptions {
     fn default() -> Self {
-        Self { time_scale: 1.0, trim: true, smoothing_s: 0.25, heading_axis: HeadingAxis::BodyZ }
+        Self {
+            time_scale: 1.0,
+            trim: true,
+            smoothing_s: 0.25,
+            heading_axis: HeadingAxis::BodyZ,
+        }
     }
 }
 
@@ -186,40 +192,93 @@ impl PathSpec {
                 let raw = load_trajectory(std::path::Path::new(path), *format)?;
                 Path::from_trajectory(&raw, opts, path)
             }
-            PathSpec::Hover { position, duration_s } => {
+            PathSpec::Hover {
+                position,
+                duration_s,
+            } => {
                 let kind = "hover";
                 let p = point(kind, "position", position)?;
                 duration(kind, *duration_s)?;
                 Ok(Path::from_shape(Shape::Hover { p }, *duration_s, s))
             }
-            PathSpec::Step { start, end, step_time_s, duration_s } => {
+            PathSpec::Step {
+                start,
+                end,
+                step_time_s,
+                duration_s,
+            } => {
                 let kind = "step";
                 let (start, end) = (point(kind, "start", start)?, point(kind, "end", end)?);
                 duration(kind, *duration_s)?;
                 if !(step_time_s.is_finite() && (0.0..=*duration_s).contains(step_time_s)) {
-                    return Err(invalid(kind, "step_time_s", *step_time_s, "must be finite and within [0, duration_s]"));
+                    return Err(invalid(
+                        kind,
+                        "step_time_s",
+                        *step_time_s,
+                        "must be finite and within [0, duration_s]",
+                    ));
                 }
-                Ok(Path::from_shape(Shape::Step { start, end, t_step: *step_time_s }, *duration_s, s))
+                Ok(Path::from_shape(
+                    Shape::Step {
+                        start,
+                        end,
+                        t_step: *step_time_s,
+                    },
+                    *duration_s,
+                    s,
+                ))
             }
-            PathSpec::Circle { center, radius_m, speed_mps, duration_s } => {
+            PathSpec::Circle {
+                center,
+                radius_m,
+                speed_mps,
+                duration_s,
+            } => {
                 let kind = "circle";
                 let center = point(kind, "center", center)?;
                 positive(kind, "radius_m", *radius_m)?;
                 finite(kind, "speed_mps", *speed_mps)?;
                 duration(kind, *duration_s)?;
                 let omega = speed_mps / radius_m;
-                Ok(Path::from_shape(Shape::Circle { center, radius: *radius_m, omega }, *duration_s, s))
+                Ok(Path::from_shape(
+                    Shape::Circle {
+                        center,
+                        radius: *radius_m,
+                        omega,
+                    },
+                    *duration_s,
+                    s,
+                ))
             }
-            PathSpec::Lemniscate { center, half_width_m, period_s, duration_s } => {
+            PathSpec::Lemniscate {
+                center,
+                half_width_m,
+                period_s,
+                duration_s,
+            } => {
                 let kind = "lemniscate";
                 let center = point(kind, "center", center)?;
                 positive(kind, "half_width_m", *half_width_m)?;
                 positive(kind, "period_s", *period_s)?;
                 duration(kind, *duration_s)?;
                 let omega = std::f64::consts::TAU / period_s;
-                Ok(Path::from_shape(Shape::Lemniscate { center, half_width: *half_width_m, omega }, *duration_s, s))
+                Ok(Path::from_shape(
+                    Shape::Lemniscate {
+                        center,
+                        half_width: *half_width_m,
+                        omega,
+                    },
+                    *duration_s,
+                    s,
+                ))
             }
-            PathSpec::Helix { center, radius_m, speed_mps, climb_mps, duration_s } => {
+            PathSpec::Helix {
+                center,
+                radius_m,
+                speed_mps,
+                climb_mps,
+                duration_s,
+            } => {
                 let kind = "helix";
                 let center = point(kind, "center", center)?;
                 positive(kind, "radius_m", *radius_m)?;
@@ -227,7 +286,12 @@ impl PathSpec {
                 finite(kind, "climb_mps", *climb_mps)?;
                 duration(kind, *duration_s)?;
                 let omega = speed_mps / radius_m;
-                let shape = Shape::Helix { center, radius: *radius_m, omega, climb: *climb_mps };
+                let shape = Shape::Helix {
+                    center,
+                    radius: *radius_m,
+                    omega,
+                    climb: *climb_mps,
+                };
                 Ok(Path::from_shape(shape, *duration_s, s))
             }
         }
@@ -235,7 +299,12 @@ impl PathSpec {
 }
 
 fn invalid(kind: &'static str, field: &'static str, value: f64, reason: &'static str) -> PathError {
-    PathError::InvalidSpec { kind, field, value, reason }
+    PathError::InvalidSpec {
+        kind,
+        field,
+        value,
+        reason,
+    }
 }
 
 fn finite(kind: &'static str, field: &'static str, v: f64) -> Result<(), PathError> {
