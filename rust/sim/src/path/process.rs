@@ -55,7 +55,8 @@ pub(crate) fn process(
     // 2. uniform grid at the median sample spacing (clamped)
     let mut dts: Vec<f64> = raw.t.windows(2).map(|w| w[1] - w[0]).collect();
     dts.sort_by(f64::total_cmp);
-    let h = dts[dts.len() / 2].clamp(GRID_MIN_S, GRID_MAX_S);
+    // rounded to 1 us so that a 50 Hz file gives exactly h = 0.02 s (not 0.020000000000000018)
+    let h = ((dts[dts.len() / 2] * 1e6).round() * 1e-6).clamp(GRID_MIN_S, GRID_MAX_S);
     let knots_f = (duration / h + 1e-9).floor() + 1.0;
     if knots_f > MAX_KNOTS as f64 {
         return Err(PathError::TooLong {
