@@ -28,4 +28,36 @@ pub enum ControlError {
         /// received length
         got: usize,
     },
+    /// The H-infinity attenuation level is at or below the smallest admissible value.
+    #[error(
+        "H-infinity gamma = {gamma} is inadmissible: gamma^2 I - Gamma_s^T Qbar Gamma_s must be positive \
+         definite, so gamma must exceed gamma_min = {gamma_min} (sqrt of the largest eigenvalue of \
+         Gamma_s^T Qbar Gamma_s, disturbance measured in units of disturbance_unit_mps2 = {disturbance_unit_mps2} m/s^2)"
+    )]
+    InadmissibleGamma {
+        /// the configured gamma
+        gamma: f64,
+        /// the smallest admissible gamma (exclusive bound), same scaled units
+        gamma_min: f64,
+        /// the disturbance unit that scales the channel, m/s^2
+        disturbance_unit_mps2: f64,
+    },
+    /// A matrix that must be positive definite is not (e.g. a QP Hessian).
+    #[error("{what} is not positive definite")]
+    NotPositiveDefinite {
+        /// which matrix
+        what: &'static str,
+    },
+    /// The QP solver could not be set up.
+    #[error("QP solver setup failed: {reason}")]
+    SolverSetup {
+        /// the solver's message
+        reason: String,
+    },
+    /// An input holds a NaN or an infinity.
+    #[error("non-finite value in {what}")]
+    NonFiniteInput {
+        /// which argument
+        what: &'static str,
+    },
 }

@@ -5,5 +5,7 @@
 #![deny(missing_docs)]
 
 pub mod error;
+pub mod mpc;
 
 pub use error::ControlError;
+pub use mpc::{Mpc, MpcConfig, MpcSolution, MpcStatus, VehicleModel};

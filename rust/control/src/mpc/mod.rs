@@ -1,0 +1,884 @@
+//! Upper layer: H-infinity robust MPC on Clarabel (paper Eqs. 1-7, Table 1).
+//!
+//! # Prediction model
+//! The DTLPV translational model of [`model`]: state `x = [p, v]` (m, m/s, world frame),
+//! optionally `[p, v, phi, theta]` with a first-order attitude lag ([`AttitudeModel`]),
+//! input `u = [phi_ref rad, theta_ref rad, T_ref - m g  N]`, disturbance `d` (translational
+//! acceleration, m/s^2), scheduled by the yaw `psi` (frozen over the horizon) and discretised
+//! exactly (zero-order hold) at the MPC period `dt_s`.
+//!
+//! # The QP
+//! Stacked prediction (Eq. 4), in the yaw-aligned frame:
+//! `X = Psi x + Phi U + O u_prev + Gamma D`, `U = [du(k) .. du(k+Nc-1)]`,
+//! `D = D_hat + d_nom Delta` with `D_hat` the observer's estimate held over the horizon and
+//! `Delta` the deviation in units of `d_nom` ([`MpcConfig::disturbance_unit_mps2`]).
+//! Cost (Eq. 1), min over `U, eps`, max over `Delta`:
+//!
+//! ```text
+//! J = ||X - X_ref||^2_Qbar + ||U||^2_Rbar - gamma^2 ||Delta||^2 + sigma ||eps||^2 + rho 1^T eps
+//! ```
+//!
+//! With `E = Psi x + Phi U + O u_prev + Gamma D_hat - X_ref` and `Gamma_s = d_nom Gamma`, the
+//! inner maximum is attained at `Delta* = (gamma^2 I - Gamma_s^T Qbar Gamma_s)^{-1} Gamma_s^T Qbar E`
+//! and equals `E^T Qtilde E` with
+//! `Qtilde = Qbar + Qbar Gamma_s (gamma^2 I - Gamma_s^T Qbar Gamma_s)^{-1} Gamma_s^T Qbar`,
+//! valid (concave in `Delta`) iff `gamma > gamma_min = sqrt(lambda_max(Gamma_s^T Qbar Gamma_s))`;
+//! [`Mpc::new`] refuses other values with [`ControlError::InadmissibleGamma`].
+//! The decision vector is `z = [U (3 Nc); eps (Np)]` and Clarabel solves
+//!
+//! ```text
+//! minimise   1/2 z^T P z + q^T z,   P = blkdiag(2 H, 2 sigma I),  H = Phi^T Qtilde Phi + Rbar,
+//!                                   q = [2 Phi^T Qtilde E_0; rho 1],  E_0 = E(U = 0)
+//! subject to A z + s = b,  s in R^m_+  (one nonnegative cone), rows in this order:
+//!   input bounds (Eq. 5)      u_min - u_prev <= L_i U <= u_max - u_prev,      i < Nc   (2 * 3 Nc rows)
+//!   increment bounds (Eq. 6)  -du_max <= du_i <= du_max,                       i < Nc   (2 * 3 Nc rows)
+//!   speed limits (Eq. 7)      -v_max - eps_k <= v_world(k) <= v_max + eps_k,   k <= Np  (6 Np rows)
+//!   geofence (Eq. 7, option)  p_min - eps_k <= p_world(k) <= p_max + eps_k,    k <= Np  (6 Np rows)
+//!   slack sign                eps_k >= 0                                                 (Np rows)
+//! ```
+//!
+//! with `u_min = [-tilt, -tilt, T_min - m g]`, `u_max = [tilt, tilt, T_max - m g]` and one slack per
+//! prediction step shared by that step's state constraints.
+//!
+//! # Yaw invariance and what is updated
+//! The model satisfies `A(psi) = S A(0) S^T`, `B(psi) = S B(0)`, with `S` rotating the x-y
+//! pairs of `p` and `v`. Because the weights are isotropic in x-y ([`MpcConfig`] has one
+//! weight for both), `Qtilde(psi) = S Qtilde(0) S^T` and the Hessian `H` does not depend on yaw:
+//! it is assembled and Cholesky-factorised once. Per step only `q` and `b` change, and `A`'s
+//! values in the speed and geofence rows (world-frame rows are rotations of yaw-frame rows);
+//! `A`'s pattern is fixed (entries that vanish at some yaw are stored as explicit zeros).
+//! Clarabel is given the new data with `update_q`, `update_b`, `update_A`. Its presolve is
+//! disabled (a presolved problem refuses updates) and zero dropping is off; equilibration
+//! stays on: Clarabel's update path reapplies the scaling computed at setup.
+//!
+//! # Fast path
+//! The unconstrained optimum `U* = -(2H)^{-1} q_U`, `eps = 0` is computed with the
+//! prefactorised Cholesky factor. If `A z* <= b` holds row by row it satisfies the KKT
+//! conditions of the QP (the slack rows are the only active ones and their multipliers are
+//! `rho >= 0`), so it is the QP's optimum and Clarabel is not called ([`MpcStatus::FastPath`]).
+//!
+//! # Fallback policy
+//! When Clarabel does not return a usable solution (infeasible, iteration limit, numerical
+//! error, non-finite result) or the input is not finite, [`Mpc::solve`] applies the next input
+//! of the last good plan (shifted by one step per failure, clipped to the bounds); when that
+//! plan is exhausted or absent it commands hover (`phi = theta = 0`, `T = m g`). The solution
+//! then has `fallback = true` and the status says why. It never panics and never returns NaN.
+//!
+//! # Allocation
+//! An `Mpc` owns every buffer its solve loop needs (the workspace is created once in
+//! [`Mpc::new`], like optimization-engine's `PANOCCache`): after construction [`Mpc::solve`]
+//! allocates nothing on the fast path and nothing in its own code on the Clarabel path, whose
+//! data updates (`update_q`, `update_b`, `update_A`) copy into the solver built at setup.
+//! Measured with a counting allocator (`tests/mpc_api.rs`): 0 allocations per fast-path step;
+//! 1 short-lived block (about 400 bytes, freed within the call) per Clarabel step, made by
+//! Clarabel 0.11's own timer bookkeeping (`InnerTimer::reset` drops and rebuilds a nested timer
+//! map on every `solve()`), which cannot be switched off from outside.
+pub mod config;
+pub mod model;
+pub mod prediction;
+pub mod qp;
+
+use std::time::Instant;
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
+use nalgebra::{Cholesky, DMatrix, DVector, Dyn, Vector2, Vector3, Vector6};
+use serde::{Deserialize, Serialize};
+
+pub use config::{AttitudeModel, Geofence, MpcConfig, VehicleModel};
+pub use model::{continuous_model, discrete_model, discretize_zoh, rotation_zyx, translational_acceleration, LinearModel};
+pub use prediction::Prediction;
+pub use qp::{CscData, QpData, QpStructure};
+
+use crate::error::ControlError;
+use model::NU;
+use qp::{assemble, csc_mul, Entry};
+
+/// Outcome of one MPC step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum MpcStatus {
+    /// Clarabel converged to full accuracy.
+    Solved,
+    /// Clarabel converged to reduced accuracy; the solution is used.
+    AlmostSolved,
+    /// The unconstrained optimum satisfied every constraint; Clarabel was not called.
+    FastPath,
+    /// Clarabel found the problem (primal or dual) infeasible.
+    Infeasible,
+    /// Clarabel hit its iteration or time limit.
+    MaxIterations,
+    /// Non-finite input, non-finite result or a numerical failure inside Clarabel.
+    NumericalError,
+}
+
+impl MpcStatus {
+    /// `true` for the outcomes whose input is the QP's (approximate) optimum.
+    #[must_use]
+    pub fn is_ok(self) -> bool {
+        matches!(self, Self::Solved | Self::AlmostSolved | Self::FastPath)
+    }
+
+    /// `true` when Clarabel reported infeasibility.
+    #[must_use]
+    pub fn is_infeasible(self) -> bool {
+        matches!(self, Self::Infeasible)
+    }
+
+    fn from_clarabel(status: SolverStatus) -> Self {
+        match status {
+            SolverStatus::Solved => Self::Solved,
+            SolverStatus::AlmostSolved => Self::AlmostSolved,
+            SolverStatus::PrimalInfeasible
+            | SolverStatus::DualInfeasible
+            | SolverStatus::AlmostPrimalInfeasible
+            | SolverStatus::AlmostDualInfeasible => Self::Infeasible,
+            SolverStatus::MaxIterations | SolverStatus::MaxTime => Self::MaxIterations,
+            _ => Self::NumericalError,
+        }
+    }
+}
+
+/// The result of [`Mpc::solve`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct MpcSolution {
+    /// outcome of the step
+    pub status: MpcStatus,
+    /// command to apply: `[phi_ref rad, theta_ref rad, thrust N]` (absolute thrust)
+    pub u: Vector3<f64>,
+    /// wall time of the whole step (setup of q, b, fast path and/or Clarabel), microseconds
+    pub solve_time_us: f64,
+    /// Clarabel iterations (0 on the fast path or when Clarabel was not reached)
+    pub iterations: u32,
+    /// `true` when `u` comes from the fallback policy, not from this step's QP
+    pub fallback: bool,
+}
+
+/// The last successful plan, world frame (see [`Mpc::plan`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MpcPlan {
+    /// planned inputs `u(k+i)`, `i = 0..Np`: `[phi_ref rad, theta_ref rad, thrust N]`
+    pub inputs: Vec<Vector3<f64>>,
+    /// predicted states `x(k+i)`, `i = 1..=Np`, under `D_hat`: `[p m, v m/s]`
+    pub states: Vec<Vector6<f64>>,
+    /// predicted roll and pitch `x(k+i)`, `i = 1..=Np`, rad (`FirstOrder`); the planned
+    /// references with the `Instant` model
+    pub attitude: Vec<Vector2<f64>>,
+    /// `false` until a solve succeeds, and after the plan is exhausted by fallbacks
+    pub valid: bool,
+    /// steps since the plan was computed (fallbacks shift it)
+    pub age: usize,
+}
+
+/// The per-step QP vectors in the workspace (see [`Mpc::qp_vectors`]).
+#[derive(Debug, Clone, Copy)]
+pub struct QpVectors<'a> {
+    /// yaw the QP was built for, rad
+    pub yaw: f64,
+    /// linear cost `q`
+    pub q: &'a [f64],
+    /// constraint right-hand side `b`
+    pub b: &'a [f64],
+    /// the decision vector `z = [U; eps]` of the last successful solve
+    pub z: &'a [f64],
+}
+
+/// H-infinity robust MPC on Clarabel.
+///
+/// An instance holds the prediction, the prefactorised Hessian, the Clarabel solver and the
+/// whole workspace of its solve loop, all allocated once in [`Mpc::new`]; [`Mpc::solve`] then
+/// reuses them (no allocation in this crate's code, see the module documentation).
+pub struct Mpc {
+    config: MpcConfig,
+    vehicle: VehicleModel,
+    prediction: Prediction,
+    n: usize,
+    m: usize,
+    nu_total: usize,
+    /// `2 Phi^T Qtilde`: maps `E_0` (yaw frame) to `q_U`
+    kq: DMatrix<f64>,
+    chol: Cholesky<f64, Dyn>,
+    p_csc: CscData,
+    a_colptr: Vec<usize>,
+    a_rowval: Vec<usize>,
+    a_const: Vec<f64>,
+    a_cos: Vec<f64>,
+    a_sin: Vec<f64>,
+    a_nz: Vec<f64>,
+    a_yaw: f64,
+    solver_a_yaw: f64,
+    soft_rows: Vec<SoftRow>,
+    soft_start: usize,
+    u_min: Vector3<f64>,
+    u_max: Vector3<f64>,
+    solver: DefaultSolver<f64>,
+    // workspace
+    x0_yaw: DVector<f64>,
+    d_yaw: DVector<f64>,
+    u_prev_vec: DVector<f64>,
+    c: DVector<f64>,
+    c_world: DVector<f64>,
+    e0: DVector<f64>,
+    qu: DVector<f64>,
+    u_fast: DVector<f64>,
+    x_pred: DVector<f64>,
+    du: DVector<f64>,
+    q: Vec<f64>,
+    b: Vec<f64>,
+    z: Vec<f64>,
+    az: Vec<f64>,
+    last_yaw: f64,
+    // state
+    u_prev: Vector3<f64>,
+    attitude_est: Vector2<f64>,
+    plan: MpcPlan,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct SoftRow {
+    /// state index within a stage (0..6)
+    state: usize,
+    step: usize,
+    sign: f64,
+    bound: f64,
+}
+
+impl std::fmt::Debug for Mpc {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Mpc")
+            .field("config", &self.config)
+            .field("vehicle", &self.vehicle)
+            .field("n", &self.n)
+            .field("m", &self.m)
+            .field("gamma_min", &self.prediction.gamma_min)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Mpc {
+    /// Build the prediction, check the H-infinity condition, assemble and factorise the QP,
+    /// and set up Clarabel.
+    ///
+    /// # Errors
+    /// [`ControlError::InvalidParameter`] naming a bad config or vehicle field,
+    /// [`ControlError::InadmissibleGamma`] with the smallest admissible gamma,
+    /// [`ControlError::NotPositiveDefinite`] or [`ControlError::SolverSetup`] if the QP cannot
+    /// be set up.
+    pub fn new(config: MpcConfig, vehicle: VehicleModel) -> Result<Self, ControlError> {
+        config.validate_with(&vehicle)?;
+        let prediction = Prediction::new(&config, &vehicle)?;
+        let (np, nc, nx) = (config.np, config.nc, config.nx());
+        let nu_total = nc * NU;
+        let n = nu_total + np;
+
+        let kq = prediction.phi.transpose() * &prediction.qtilde * 2.0;
+        let two_h = &prediction.hessian * 2.0;
+        let chol = two_h
+            .clone()
+            .cholesky()
+            .ok_or(ControlError::NotPositiveDefinite { what: "MPC reduced Hessian Phi^T Qtilde Phi + Rbar" })?;
+
+        // P: upper triangle of blkdiag(2H, 2 sigma I)
+        let mut p_colptr = vec![0usize];
+        let mut p_rowval = Vec::new();
+        let mut p_nzval = Vec::new();
+        for j in 0..n {
+            if j < nu_total {
+                for i in 0..=j {
+                    p_rowval.push(i);
+                    p_nzval.push(two_h[(i, j)]);
+                }
+            } else {
+                p_rowval.push(j);
+                p_nzval.push(2.0 * config.slack_weight);
+            }
+            p_colptr.push(p_rowval.len());
+        }
+        let p_csc = CscData { m: n, n, colptr: p_colptr, rowval: p_rowval, nzval: p_nzval };
+
+        // A
+        let hover = vehicle.hover_thrust_n();
+        let u_min = Vector3::new(-config.tilt_max_rad, -config.tilt_max_rad, config.thrust_min_n - hover);
+        let u_max = Vector3::new(config.tilt_max_rad, config.tilt_max_rad, config.thrust_max_n - hover);
+        let mut entries = Vec::new();
+        let mut row = 0;
+        let constant = |row, col, v| Entry { row, col, a_const: v, a_cos: 0.0, a_sin: 0.0 };
+        for i in 0..nc {
+            for ch in 0..NU {
+                for j in 0..=i {
+                    entries.push(constant(row, j * NU + ch, 1.0));
+                    entries.push(constant(row + 1, j * NU + ch, -1.0));
+                }
+                row += 2;
+            }
+        }
+        for i in 0..nc {
+            for ch in 0..NU {
+                entries.push(constant(row, i * NU + ch, 1.0));
+                entries.push(constant(row + 1, i * NU + ch, -1.0));
+                row += 2;
+            }
+        }
+        let soft_start = row;
+        let mut soft_rows = Vec::new();
+        for k in 0..np {
+            for a in 0..3 {
+                for sign in [1.0, -1.0] {
+                    soft_rows.push(SoftRow { state: 3 + a, step: k, sign, bound: config.v_max_mps[a] });
+                }
+            }
+            if let Some(g) = &config.geofence {
+                for a in 0..3 {
+                    soft_rows.push(SoftRow { state: a, step: k, sign: 1.0, bound: g.max_m[a] });
+                    soft_rows.push(SoftRow { state: a, step: k, sign: -1.0, bound: -g.min_m[a] });
+                }
+            }
+        }
+        let phi = &prediction.phi;
+        for sr in &soft_rows {
+            let base = sr.step * nx;
+            let s = sr.state;
+            for j in 0..nu_total {
+                let (a_const, a_cos, a_sin, present) = match s {
+                    0 | 3 => {
+                        let (px, py) = (phi[(base + s, j)], phi[(base + s + 1, j)]);
+                        (0.0, sr.sign * px, -sr.sign * py, px != 0.0 || py != 0.0)
+                    }
+                    1 | 4 => {
+                        let (px, py) = (phi[(base + s - 1, j)], phi[(base + s, j)]);
+                        (0.0, sr.sign * py, sr.sign * px, px != 0.0 || py != 0.0)
+                    }
+                    _ => {
+                        let pz = phi[(base + s, j)];
+                        (sr.sign * pz, 0.0, 0.0, pz != 0.0)
+                    }
+                };
+                if present {
+                    entries.push(Entry { row, col: j, a_const, a_cos, a_sin });
+                }
+            }
+            entries.push(constant(row, nu_total + sr.step, -1.0));
+            row += 1;
+        }
+        for k in 0..np {
+            entries.push(constant(row, nu_total + k, -1.0));
+            row += 1;
+        }
+        let m = row;
+        let asm = assemble(n, entries);
+        let a_nz: Vec<f64> = asm.a_const.iter().zip(&asm.a_cos).map(|(a0, ac)| a0 + ac).collect();
+
+        let settings = solver_settings(&config)?;
+        let p_mat = CscMatrix::new(n, n, p_csc.colptr.clone(), p_csc.rowval.clone(), p_csc.nzval.clone());
+        let a_mat = CscMatrix::new(m, n, asm.colptr.clone(), asm.rowval.clone(), a_nz.clone());
+        let q0 = vec![0.0; n];
+        let b0 = vec![1.0; m];
+        let cones = [SupportedConeT::NonnegativeConeT(m)];
+        let solver = DefaultSolver::new(&p_mat, &q0, &a_mat, &b0, &cones, settings)
+            .map_err(|e| ControlError::SolverSetup { reason: e.to_string() })?;
+        if !solver.is_data_update_allowed() {
+            return Err(ControlError::SolverSetup { reason: "Clarabel refuses data updates for this problem".into() });
+        }
+
+        let plan = MpcPlan {
+            inputs: vec![Vector3::new(0.0, 0.0, hover); np],
+            states: vec![Vector6::zeros(); np],
+            attitude: vec![Vector2::zeros(); np],
+            valid: false,
+            age: 0,
+        };
+        Ok(Self {
+            vehicle,
+            n,
+            m,
+            nu_total,
+            kq,
+            chol,
+            p_csc,
+            a_colptr: asm.colptr,
+            a_rowval: asm.rowval,
+            a_const: asm.a_const,
+            a_cos: asm.a_cos,
+            a_sin: asm.a_sin,
+            a_nz,
+            a_yaw: 0.0,
+            solver_a_yaw: 0.0,
+            soft_rows,
+            soft_start,
+            u_min,
+            u_max,
+            solver,
+            x0_yaw: DVector::zeros(nx),
+            d_yaw: DVector::zeros(3),
+            u_prev_vec: DVector::zeros(3),
+            c: DVector::zeros(np * nx),
+            c_world: DVector::zeros(np * nx),
+            e0: DVector::zeros(np * nx),
+            qu: DVector::zeros(nu_total),
+            u_fast: DVector::zeros(nu_total),
+            x_pred: DVector::zeros(np * nx),
+            du: DVector::zeros(nu_total),
+            q: vec![0.0; n],
+            b: vec![0.0; m],
+            z: vec![0.0; n],
+            az: vec![0.0; m],
+            last_yaw: 0.0,
+            u_prev: Vector3::zeros(),
+            attitude_est: Vector2::zeros(),
+            plan,
+            prediction,
+            config,
+        })
+    }
+
+    /// One receding-horizon step from the state `x0 = [p m, v m/s]` (world frame) at yaw `yaw`
+    /// (rad), tracking `reference` (`Np` rows `[p_ref, v_ref]` for steps `k+1..k+Np`) under the
+    /// observer's translational disturbance estimate `d_hat` (m/s^2, world frame).
+    ///
+    /// With the `FirstOrder` attitude model the initial roll and pitch are the model's own
+    /// one-step prediction from the previous step (zero after [`reset`](Self::reset)); pass
+    /// measured values with [`solve_with_attitude`](Self::solve_with_attitude).
+    ///
+    /// Never fails: bad input (wrong `reference` length, a non-finite value) gives the fallback
+    /// command with status [`MpcStatus::NumericalError`]; [`try_solve`](Self::try_solve) returns
+    /// the reason instead.
+    pub fn solve(
+        &mut self,
+        x0: &Vector6<f64>,
+        yaw: f64,
+        reference: &[Vector6<f64>],
+        d_hat: &Vector3<f64>,
+    ) -> MpcSolution {
+        self.solve_or_fallback(x0, None, yaw, reference, d_hat)
+    }
+
+    /// [`solve`](Self::solve) with the measured roll and pitch `attitude = [phi, theta]` (rad)
+    /// as the initial attitude state (ignored by the `Instant` attitude model).
+    pub fn solve_with_attitude(
+        &mut self,
+        x0: &Vector6<f64>,
+        attitude: &Vector2<f64>,
+        yaw: f64,
+        reference: &[Vector6<f64>],
+        d_hat: &Vector3<f64>,
+    ) -> MpcSolution {
+        self.solve_or_fallback(x0, Some(attitude), yaw, reference, d_hat)
+    }
+
+    /// [`solve`](Self::solve) that reports bad input as an error (and changes no state then).
+    ///
+    /// # Errors
+    /// [`ControlError::DimensionMismatch`] if `reference.len() != Np`,
+    /// [`ControlError::NonFiniteInput`] naming the argument holding a NaN or infinity.
+    pub fn try_solve(
+        &mut self,
+        x0: &Vector6<f64>,
+        yaw: f64,
+        reference: &[Vector6<f64>],
+        d_hat: &Vector3<f64>,
+    ) -> Result<MpcSolution, ControlError> {
+        self.try_solve_with_attitude(x0, None, yaw, reference, d_hat)
+    }
+
+    /// [`solve_with_attitude`](Self::solve_with_attitude) that reports bad input as an error;
+    /// `attitude = None` uses the internal estimate as [`solve`](Self::solve) does.
+    ///
+    /// # Errors
+    /// As [`try_solve`](Self::try_solve).
+    pub fn try_solve_with_attitude(
+        &mut self,
+        x0: &Vector6<f64>,
+        attitude: Option<&Vector2<f64>>,
+        yaw: f64,
+        reference: &[Vector6<f64>],
+        d_hat: &Vector3<f64>,
+    ) -> Result<MpcSolution, ControlError> {
+        let start = Instant::now();
+        self.check_input(x0, attitude, yaw, reference, d_hat)?;
+        Ok(self.step(start, x0, attitude, yaw, reference, d_hat))
+    }
+
+    /// Forget the previous input (back to hover), the attitude estimate and the plan.
+    pub fn reset(&mut self) {
+        self.u_prev = Vector3::zeros();
+        self.attitude_est = Vector2::zeros();
+        self.plan.valid = false;
+        self.plan.age = 0;
+        let hover = self.vehicle.hover_thrust_n();
+        self.plan.inputs.iter_mut().for_each(|u| *u = Vector3::new(0.0, 0.0, hover));
+        self.plan.states.iter_mut().for_each(|x| *x = Vector6::zeros());
+        self.plan.attitude.iter_mut().for_each(|a| *a = Vector2::zeros());
+    }
+
+    /// The last successful plan: predicted inputs and states over the horizon, world frame.
+    #[must_use]
+    pub fn plan(&self) -> &MpcPlan {
+        &self.plan
+    }
+
+    /// The configuration in use.
+    #[must_use]
+    pub fn config(&self) -> &MpcConfig {
+        &self.config
+    }
+
+    /// The vehicle data in use.
+    #[must_use]
+    pub fn vehicle(&self) -> &VehicleModel {
+        &self.vehicle
+    }
+
+    /// Stacked prediction and weights (yaw-aligned frame).
+    #[must_use]
+    pub fn prediction(&self) -> &Prediction {
+        &self.prediction
+    }
+
+    /// Smallest admissible H-infinity gamma for this configuration (scaled units).
+    #[must_use]
+    pub fn gamma_min(&self) -> f64 {
+        self.prediction.gamma_min
+    }
+
+    /// The input applied at the previous step, `[phi_ref rad, theta_ref rad, thrust N]`.
+    #[must_use]
+    pub fn previous_input(&self) -> Vector3<f64> {
+        self.u_prev + Vector3::new(0.0, 0.0, self.vehicle.hover_thrust_n())
+    }
+
+    /// Number of QP variables `n = 3 Nc + Np` and constraint rows `m`.
+    #[must_use]
+    pub fn qp_size(&self) -> (usize, usize) {
+        (self.n, self.m)
+    }
+
+    /// The QP of the last step, as given (or as it would be given) to Clarabel. Allocates.
+    #[must_use]
+    pub fn qp_data(&self) -> QpData {
+        QpData {
+            n: self.n,
+            m: self.m,
+            p: self.p_csc.clone(),
+            q: self.q.clone(),
+            a: CscData {
+                m: self.m,
+                n: self.n,
+                colptr: self.a_colptr.clone(),
+                rowval: self.a_rowval.clone(),
+                nzval: self.a_nz.clone(),
+            },
+            b: self.b.clone(),
+            nonnegative_cone: self.m,
+        }
+    }
+
+    /// The yaw-independent structure of the QP (constant `P`, `A = a_const + cos a_cos + sin a_sin`).
+    /// Allocates.
+    #[must_use]
+    pub fn qp_structure(&self) -> QpStructure {
+        QpStructure {
+            n: self.n,
+            m: self.m,
+            p: self.p_csc.clone(),
+            a_colptr: self.a_colptr.clone(),
+            a_rowval: self.a_rowval.clone(),
+            a_const: self.a_const.clone(),
+            a_cos: self.a_cos.clone(),
+            a_sin: self.a_sin.clone(),
+            nonnegative_cone: self.m,
+        }
+    }
+
+    /// The per-step vectors of the last QP and its solution, borrowed from the workspace.
+    #[must_use]
+    pub fn qp_vectors(&self) -> QpVectors<'_> {
+        QpVectors { yaw: self.last_yaw, q: &self.q, b: &self.b, z: &self.z }
+    }
+
+    fn check_input(
+        &self,
+        x0: &Vector6<f64>,
+        attitude: Option<&Vector2<f64>>,
+        yaw: f64,
+        reference: &[Vector6<f64>],
+        d_hat: &Vector3<f64>,
+    ) -> Result<(), ControlError> {
+        if reference.len() != self.config.np {
+            return Err(ControlError::DimensionMismatch {
+                what: "reference (rows p_ref, v_ref for steps k+1..k+Np)",
+                expected: self.config.np,
+                got: reference.len(),
+            });
+        }
+        if !x0.iter().all(|v| v.is_finite()) {
+            return Err(ControlError::NonFiniteInput { what: "x0" });
+        }
+        if attitude.is_some_and(|a| !a.iter().all(|v| v.is_finite())) {
+            return Err(ControlError::NonFiniteInput { what: "attitude" });
+        }
+        if !yaw.is_finite() {
+            return Err(ControlError::NonFiniteInput { what: "yaw" });
+        }
+        if !reference.iter().all(|r| r.iter().all(|v| v.is_finite())) {
+            return Err(ControlError::NonFiniteInput { what: "reference" });
+        }
+        if !d_hat.iter().all(|v| v.is_finite()) {
+            return Err(ControlError::NonFiniteInput { what: "d_hat" });
+        }
+        Ok(())
+    }
+
+    fn solve_or_fallback(
+        &mut self,
+        x0: &Vector6<f64>,
+        attitude: Option<&Vector2<f64>>,
+        yaw: f64,
+        reference: &[Vector6<f64>],
+        d_hat: &Vector3<f64>,
+    ) -> MpcSolution {
+        let start = Instant::now();
+        if self.check_input(x0, attitude, yaw, reference, d_hat).is_err() {
+            let u = self.fallback_input();
+            return MpcSolution {
+                status: MpcStatus::NumericalError,
+                u,
+                solve_time_us: elapsed_us(start),
+                iterations: 0,
+                fallback: true,
+            };
+        }
+        self.step(start, x0, attitude, yaw, reference, d_hat)
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn step(
+        &mut self,
+        start: Instant,
+        x0: &Vector6<f64>,
+        attitude: Option<&Vector2<f64>>,
+        yaw: f64,
+        reference: &[Vector6<f64>],
+        d_hat: &Vector3<f64>,
+    ) -> MpcSolution {
+        let (np, nx, nut) = (self.config.np, self.prediction.nx, self.nu_total);
+        let (s, c) = yaw.sin_cos();
+        self.last_yaw = yaw;
+        // initial state and disturbance in the yaw-aligned frame (rotate by -yaw)
+        for pair in [0, 3] {
+            self.x0_yaw[pair] = c * x0[pair] + s * x0[pair + 1];
+            self.x0_yaw[pair + 1] = -s * x0[pair] + c * x0[pair + 1];
+            self.x0_yaw[pair + 2] = x0[pair + 2];
+        }
+        let att = attitude.copied().unwrap_or(self.attitude_est);
+        if nx == 8 {
+            self.x0_yaw[6] = att[0];
+            self.x0_yaw[7] = att[1];
+        }
+        self.d_yaw[0] = c * d_hat[0] + s * d_hat[1];
+        self.d_yaw[1] = -s * d_hat[0] + c * d_hat[1];
+        self.d_yaw[2] = d_hat[2];
+        for i in 0..NU {
+            self.u_prev_vec[i] = self.u_prev[i];
+        }
+        // c = Psi x0 + O u_prev + Gamma_held d_hat   (prediction with U = 0)
+        let pr = &self.prediction;
+        self.c.gemv(1.0, &pr.psi, &self.x0_yaw, 0.0);
+        self.c.gemv(1.0, &pr.offset_u, &self.u_prev_vec, 1.0);
+        self.c.gemv(1.0, &pr.gamma_held, &self.d_yaw, 1.0);
+        // E_0 = c - X_ref (yaw frame) and the world-frame constant c_world = S c
+        for (k, r) in reference.iter().enumerate().take(np) {
+            let o = k * nx;
+            for pair in [0, 3] {
+                let rx = c * r[pair] + s * r[pair + 1];
+                let ry = -s * r[pair] + c * r[pair + 1];
+                self.e0[o + pair] = self.c[o + pair] - rx;
+                self.e0[o + pair + 1] = self.c[o + pair + 1] - ry;
+                self.e0[o + pair + 2] = self.c[o + pair + 2] - r[pair + 2];
+                let (cx, cy) = (self.c[o + pair], self.c[o + pair + 1]);
+                self.c_world[o + pair] = c * cx - s * cy;
+                self.c_world[o + pair + 1] = s * cx + c * cy;
+                self.c_world[o + pair + 2] = self.c[o + pair + 2];
+            }
+            for i in 6..nx {
+                self.e0[o + i] = self.c[o + i];
+                self.c_world[o + i] = self.c[o + i];
+            }
+        }
+        self.qu.gemv(1.0, &self.kq, &self.e0, 0.0);
+        for i in 0..nut {
+            self.q[i] = self.qu[i];
+        }
+        for i in nut..self.n {
+            self.q[i] = self.config.slack_weight_linear;
+        }
+        self.fill_b();
+        if yaw != self.a_yaw {
+            for (((v, a0), ac), as_) in self.a_nz.iter_mut().zip(&self.a_const).zip(&self.a_cos).zip(&self.a_sin) {
+                *v = a0 + c * ac + s * as_;
+            }
+            self.a_yaw = yaw;
+        }
+
+        // fast path: unconstrained optimum, accepted if it satisfies every row
+        if !self.config.force_clarabel {
+            self.u_fast.copy_from(&self.qu);
+            self.u_fast.neg_mut();
+            self.chol.solve_mut(&mut self.u_fast);
+            for i in 0..nut {
+                self.z[i] = self.u_fast[i];
+            }
+            for i in nut..self.n {
+                self.z[i] = 0.0;
+            }
+            csc_mul(&self.a_colptr, &self.a_rowval, &self.a_nz, &self.z, &mut self.az);
+            let feasible = self.az.iter().zip(&self.b).all(|(ax, bi)| ax <= bi);
+            if feasible && self.z.iter().all(|v| v.is_finite()) {
+                return self.accept(start, MpcStatus::FastPath, 0);
+            }
+        }
+
+        // Clarabel on the updated data
+        let updated = self.solver.update_q(&self.q).and_then(|()| self.solver.update_b(&self.b)).and_then(|()| {
+            if self.solver_a_yaw == self.a_yaw {
+                Ok(())
+            } else {
+                self.solver.update_A(&self.a_nz)
+            }
+        });
+        if updated.is_err() {
+            return self.fail(start, MpcStatus::NumericalError, 0);
+        }
+        self.solver_a_yaw = self.a_yaw;
+        self.solver.solve();
+        let status = MpcStatus::from_clarabel(self.solver.solution.status);
+        let iterations = self.solver.solution.iterations;
+        let x = &self.solver.solution.x;
+        if status.is_ok() && x.len() == self.n && x.iter().all(|v| v.is_finite()) {
+            self.z.copy_from_slice(x);
+            self.accept(start, status, iterations)
+        } else {
+            let status = if status.is_ok() { MpcStatus::NumericalError } else { status };
+            self.fail(start, status, iterations)
+        }
+    }
+
+    fn fill_b(&mut self) {
+        let nc = self.config.nc;
+        let mut row = 0;
+        for _ in 0..nc {
+            for ch in 0..NU {
+                self.b[row] = self.u_max[ch] - self.u_prev[ch];
+                self.b[row + 1] = self.u_prev[ch] - self.u_min[ch];
+                row += 2;
+            }
+        }
+        for _ in 0..nc {
+            for ch in 0..NU {
+                self.b[row] = self.config.du_max[ch];
+                self.b[row + 1] = self.config.du_max[ch];
+                row += 2;
+            }
+        }
+        debug_assert_eq!(row, self.soft_start);
+        let nx = self.prediction.nx;
+        for (i, sr) in self.soft_rows.iter().enumerate() {
+            self.b[self.soft_start + i] = sr.bound - sr.sign * self.c_world[sr.step * nx + sr.state];
+        }
+        let eps_start = self.soft_start + self.soft_rows.len();
+        for v in &mut self.b[eps_start..] {
+            *v = 0.0;
+        }
+    }
+
+    /// Use `self.z` as the step's solution: apply the first increment, store the plan.
+    fn accept(&mut self, start: Instant, status: MpcStatus, iterations: u32) -> MpcSolution {
+        let (np, nc, nx, nut) = (self.config.np, self.config.nc, self.prediction.nx, self.nu_total);
+        let hover = self.vehicle.hover_thrust_n();
+        for i in 0..nut {
+            self.du[i] = self.z[i];
+        }
+        self.x_pred.copy_from(&self.c);
+        self.x_pred.gemv(1.0, &self.prediction.phi, &self.du, 1.0);
+        let a = self.last_yaw;
+        let (s, c) = a.sin_cos();
+        let mut u = self.u_prev;
+        for i in 0..np {
+            if i < nc {
+                for ch in 0..NU {
+                    u[ch] += self.du[i * NU + ch];
+                }
+            }
+            self.plan.inputs[i] = u + Vector3::new(0.0, 0.0, hover);
+            let o = i * nx;
+            let xp = &self.x_pred;
+            self.plan.states[i] = Vector6::new(
+                c * xp[o] - s * xp[o + 1],
+                s * xp[o] + c * xp[o + 1],
+                xp[o + 2],
+                c * xp[o + 3] - s * xp[o + 4],
+                s * xp[o + 3] + c * xp[o + 4],
+                xp[o + 5],
+            );
+            self.plan.attitude[i] = if nx == 8 { Vector2::new(xp[o + 6], xp[o + 7]) } else { Vector2::new(u[0], u[1]) };
+        }
+        self.plan.valid = true;
+        self.plan.age = 0;
+        let u_abs = self.plan.inputs[0];
+        self.apply(u_abs);
+        MpcSolution { status, u: u_abs, solve_time_us: elapsed_us(start), iterations, fallback: false }
+    }
+
+    fn fail(&mut self, start: Instant, status: MpcStatus, iterations: u32) -> MpcSolution {
+        let u = self.fallback_input();
+        MpcSolution { status, u, solve_time_us: elapsed_us(start), iterations, fallback: true }
+    }
+
+    /// The fallback command (shifted plan, else hover), clipped to the input bounds; applied.
+    fn fallback_input(&mut self) -> Vector3<f64> {
+        let hover = self.vehicle.hover_thrust_n();
+        let mut u = Vector3::new(0.0, 0.0, hover);
+        if self.plan.valid && self.plan.age + 1 < self.config.np {
+            self.plan.age += 1;
+            u = self.plan.inputs[self.plan.age];
+        } else {
+            self.plan.valid = false;
+        }
+        let off = Vector3::new(0.0, 0.0, hover);
+        let clipped = (u - off).zip_zip_map(&self.u_min, &self.u_max, f64::clamp) + off;
+        self.apply(clipped);
+        clipped
+    }
+
+    /// Record the applied absolute input: previous input and the attitude estimate.
+    fn apply(&mut self, u_abs: Vector3<f64>) {
+        let hover = self.vehicle.hover_thrust_n();
+        let att_now = self.attitude_est;
+        self.u_prev = u_abs - Vector3::new(0.0, 0.0, hover);
+        if self.prediction.nx == 8 {
+            let model = &self.prediction.model;
+            let (a, b) = (model.a[(6, 6)], model.b[(6, 0)]);
+            let x_att = if self.x0_yaw.len() == 8 { Vector2::new(self.x0_yaw[6], self.x0_yaw[7]) } else { att_now };
+            self.attitude_est = x_att * a + Vector2::new(self.u_prev[0], self.u_prev[1]) * b;
+        } else {
+            self.attitude_est = Vector2::new(self.u_prev[0], self.u_prev[1]);
+        }
+    }
+}
+
+fn solver_settings(config: &MpcConfig) -> Result<DefaultSettings<f64>, ControlError> {
+    DefaultSettingsBuilder::default()
+        .verbose(false)
+        .presolve_enable(false)
+        .input_sparse_dropzeros(false)
+        .max_iter(config.max_iterations)
+        .tol_gap_abs(config.tol_gap)
+        .tol_gap_rel(config.tol_gap)
+        .tol_feas(config.tol_feas)
+        .build()
+        .map_err(|e| ControlError::SolverSetup { reason: e.to_string() })
+}
+
+fn elapsed_us(start: Instant) -> f64 {
+    start.elapsed().as_secs_f64() * 1e6
+}

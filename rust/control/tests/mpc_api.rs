@@ -1,0 +1,224 @@
+//! API checks of the MPC: configuration validation, errors, fallback, export, allocation.
+//!
+//! The tests of this binary hold one lock so that the allocation count sees only its own test.
+use std::alloc::System;
+use std::sync::{Mutex, MutexGuard};
+
+use nalgebra::{Vector2, Vector3, Vector6};
+use quadgain_control::mpc::{Mpc, MpcConfig, MpcStatus, QpData, VehicleModel};
+use quadgain_control::ControlError;
+use stats_alloc::{Region, StatsAlloc, INSTRUMENTED_SYSTEM};
+
+#[global_allocator]
+static GLOBAL: &StatsAlloc<System> = &INSTRUMENTED_SYSTEM;
+
+static SERIAL: Mutex<()> = Mutex::new(());
+
+fn serial() -> MutexGuard<'static, ()> {
+    SERIAL.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+fn reference(np: usize, p: Vector3<f64>) -> Vec<Vector6<f64>> {
+    vec![Vector6::new(p.x, p.y, p.z, 0.0, 0.0, 0.0); np]
+}
+
+fn invalid_name(err: ControlError) -> &'static str {
+    match err {
+        ControlError::InvalidParameter { name, .. } => name,
+        other => panic!("expected InvalidParameter, got {other:?}"),
+    }
+}
+
+#[test]
+fn default_config_is_valid_and_round_trips_through_json() {
+    let _g = serial();
+    let config = MpcConfig::default();
+    config.validate().expect("default config valid");
+    config.validate_with(&VehicleModel::default()).expect("default config valid for the default vehicle");
+    let json = serde_json::to_string(&config).expect("serialise");
+    let back: MpcConfig = serde_json::from_str(&json).expect("deserialise");
+    assert_eq!(config, back, "JSON round trip");
+    let partial: MpcConfig = serde_json::from_str(r#"{"np": 10, "nc": 4}"#).expect("partial config");
+    assert_eq!((partial.np, partial.nc, partial.gamma), (10, 4, 1.5), "missing fields take defaults");
+    assert!(serde_json::from_str::<MpcConfig>(r#"{"gama": 2.0}"#).is_err(), "unknown field rejected");
+}
+
+#[test]
+fn validation_names_the_offending_field() {
+    let _g = serial();
+    let base = MpcConfig::default();
+    let cases: Vec<(MpcConfig, &str)> = vec![
+        (MpcConfig { dt_s: 0.0, ..base.clone() }, "dt_s"),
+        (MpcConfig { nc: 30, ..base.clone() }, "nc"),
+        (MpcConfig { np: 0, ..base.clone() }, "np"),
+        (MpcConfig { gamma: f64::NAN, ..base.clone() }, "gamma"),
+        (MpcConfig { r_du: [1.0, 0.0, 1.0], ..base.clone() }, "r_du[1]"),
+        (MpcConfig { du_max: [0.1, 0.1, -1.0], ..base.clone() }, "du_max[2]"),
+        (MpcConfig { v_max_mps: [1.0, f64::INFINITY, 1.0], ..base.clone() }, "v_max_mps[1]"),
+        (MpcConfig { slack_weight: 0.0, ..base.clone() }, "slack_weight"),
+        (MpcConfig { thrust_max_n: 1.0, ..base.clone() }, "thrust_max_n"),
+        (MpcConfig { tilt_max_rad: 2.0, ..base.clone() }, "tilt_max_rad"),
+    ];
+    for (config, field) in cases {
+        let err = config.validate().expect_err(field);
+        assert_eq!(invalid_name(err), field, "error names {field}");
+    }
+    // thrust bounds that do not bracket hover (m g = 11.772 N)
+    let config = MpcConfig { thrust_max_n: 11.0, thrust_min_n: 1.0, ..base.clone() };
+    let err = Mpc::new(config, VehicleModel::default()).expect_err("hover above thrust_max");
+    assert_eq!(invalid_name(err), "thrust_max_n", "thrust_max below hover");
+    let vehicle = VehicleModel { mass_kg: -1.0, ..VehicleModel::default() };
+    let err = Mpc::new(base, vehicle).expect_err("negative mass");
+    assert_eq!(invalid_name(err), "vehicle.mass_kg", "vehicle field named");
+}
+
+#[test]
+fn inadmissible_gamma_reports_the_smallest_admissible_gamma() {
+    let _g = serial();
+    let vehicle = VehicleModel::default();
+    let gamma_min = Mpc::new(MpcConfig::default(), vehicle).expect("default").gamma_min();
+    for gamma in [0.5 * gamma_min, gamma_min] {
+        let err = Mpc::new(MpcConfig { gamma, ..MpcConfig::default() }, vehicle).expect_err("gamma too small");
+        match &err {
+            ControlError::InadmissibleGamma { gamma: g, gamma_min: gm, disturbance_unit_mps2 } => {
+                assert_eq!(*g, gamma, "reported gamma");
+                assert!((gm - gamma_min).abs() <= 1e-12 * gamma_min, "reported gamma_min {gm} vs {gamma_min}");
+                assert_eq!(*disturbance_unit_mps2, MpcConfig::default().disturbance_unit_mps2, "reported scaling");
+            }
+            other => panic!("expected InadmissibleGamma, got {other:?}"),
+        }
+        let msg = err.to_string();
+        assert!(msg.contains(&format!("gamma_min = {gamma_min}")), "message states gamma_min: {msg}");
+    }
+    Mpc::new(MpcConfig { gamma: 1.001 * gamma_min, ..MpcConfig::default() }, vehicle).expect("gamma just above gamma_min");
+    // a larger disturbance unit raises gamma_min proportionally
+    let scaled = MpcConfig { disturbance_unit_mps2: 2.0 * MpcConfig::default().disturbance_unit_mps2, gamma: 10.0, ..MpcConfig::default() };
+    let gm2 = Mpc::new(scaled, vehicle).expect("gamma 10").gamma_min();
+    assert!((gm2 - 2.0 * gamma_min).abs() <= 1e-9 * gamma_min, "gamma_min scales with d_nom: {gm2} vs {}", 2.0 * gamma_min);
+}
+
+#[test]
+fn wrong_dimensions_and_non_finite_input_are_reported() {
+    let _g = serial();
+    let mut mpc = Mpc::new(MpcConfig::default(), VehicleModel::default()).expect("default");
+    let x0 = Vector6::zeros();
+    let d = Vector3::zeros();
+    let short = reference(19, Vector3::zeros());
+    match mpc.try_solve(&x0, 0.0, &short, &d) {
+        Err(ControlError::DimensionMismatch { what, expected, got }) => {
+            assert!(what.starts_with("reference"), "names the reference: {what}");
+            assert_eq!((expected, got), (20, 19), "expected Np rows");
+        }
+        other => panic!("expected DimensionMismatch, got {other:?}"),
+    }
+    let good = reference(20, Vector3::zeros());
+    let mut nan_x = x0;
+    nan_x[4] = f64::NAN;
+    assert_eq!(mpc.try_solve(&nan_x, 0.0, &good, &d), Err(ControlError::NonFiniteInput { what: "x0" }), "NaN in x0");
+    assert_eq!(mpc.try_solve(&x0, f64::NAN, &good, &d), Err(ControlError::NonFiniteInput { what: "yaw" }), "NaN yaw");
+    let mut nan_ref = good.clone();
+    nan_ref[7][2] = f64::INFINITY;
+    assert_eq!(mpc.try_solve(&x0, 0.0, &nan_ref, &d), Err(ControlError::NonFiniteInput { what: "reference" }), "inf in reference");
+    assert_eq!(
+        mpc.try_solve(&x0, 0.0, &good, &Vector3::new(0.0, f64::NAN, 0.0)),
+        Err(ControlError::NonFiniteInput { what: "d_hat" }),
+        "NaN d_hat"
+    );
+    assert_eq!(
+        mpc.try_solve_with_attitude(&x0, Some(&Vector2::new(f64::NAN, 0.0)), 0.0, &good, &d),
+        Err(ControlError::NonFiniteInput { what: "attitude" }),
+        "NaN attitude"
+    );
+    // the infallible solve falls back to hover and reports it
+    let sol = mpc.solve(&nan_x, 0.0, &good, &d);
+    assert_eq!(sol.status, MpcStatus::NumericalError, "status on NaN input");
+    assert!(sol.fallback, "fallback flagged");
+    assert_eq!(sol.u, Vector3::new(0.0, 0.0, VehicleModel::default().hover_thrust_n()), "hover without a plan");
+    let sol = mpc.solve(&x0, 0.0, &short, &d);
+    assert!(sol.fallback && sol.status == MpcStatus::NumericalError, "wrong length -> fallback");
+}
+
+#[test]
+fn fallback_shifts_the_previous_plan_then_hovers() {
+    let _g = serial();
+    let vehicle = VehicleModel::default();
+    let mut mpc = Mpc::new(MpcConfig::default(), vehicle).expect("default");
+    let good = reference(20, Vector3::new(3.0, -2.0, 1.0));
+    let sol = mpc.solve(&Vector6::zeros(), 0.3, &good, &Vector3::zeros());
+    assert!(sol.status.is_ok() && !sol.fallback, "first solve ok: {:?}", sol.status);
+    let planned: Vec<Vector3<f64>> = mpc.plan().inputs.clone();
+    let bad = reference(20, Vector3::new(f64::NAN, 0.0, 0.0));
+    for (i, planned_u) in planned.iter().enumerate().skip(1) {
+        let sol = mpc.solve(&Vector6::zeros(), 0.3, &bad, &Vector3::zeros());
+        assert!(sol.fallback, "step {i}: fallback");
+        assert!((sol.u - planned_u).amax() < 1e-12, "step {i}: shifted plan input {} vs {planned_u}", sol.u);
+        assert_eq!(mpc.plan().age, i, "plan age");
+    }
+    let sol = mpc.solve(&Vector6::zeros(), 0.3, &bad, &Vector3::zeros());
+    assert_eq!(sol.u, Vector3::new(0.0, 0.0, vehicle.hover_thrust_n()), "plan exhausted -> hover");
+    assert!(!mpc.plan().valid, "plan invalid once exhausted");
+    mpc.reset();
+    assert_eq!(mpc.previous_input(), Vector3::new(0.0, 0.0, vehicle.hover_thrust_n()), "reset to hover");
+}
+
+#[test]
+fn exported_qp_solved_by_clarabel_matches_the_mpc() {
+    use clarabel::algebra::CscMatrix;
+    use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SupportedConeT};
+    let _g = serial();
+    let config = MpcConfig { force_clarabel: true, ..MpcConfig::default() };
+    let mut mpc = Mpc::new(config, VehicleModel::default()).expect("default");
+    let sol = mpc.solve(&Vector6::new(0.0, 0.0, 0.0, 1.0, 0.0, 0.0), 1.1, &reference(20, Vector3::new(6.0, 3.0, 1.0)), &Vector3::new(0.2, 0.0, 0.0));
+    assert_eq!(sol.status, MpcStatus::Solved, "status");
+    let qp: QpData = serde_json::from_str(&serde_json::to_string(&mpc.qp_data()).expect("serialise")).expect("deserialise");
+    assert_eq!((qp.n, qp.m), mpc.qp_size(), "sizes");
+    assert_eq!(qp.nonnegative_cone, qp.m, "one nonnegative cone");
+    let p = CscMatrix::new(qp.n, qp.n, qp.p.colptr, qp.p.rowval, qp.p.nzval);
+    let a = CscMatrix::new(qp.m, qp.n, qp.a.colptr, qp.a.rowval, qp.a.nzval);
+    let settings = DefaultSettingsBuilder::default().verbose(false).presolve_enable(false).build().expect("settings");
+    let mut solver = DefaultSolver::new(&p, &qp.q, &a, &qp.b, &[SupportedConeT::NonnegativeConeT(qp.m)], settings).expect("setup");
+    solver.solve();
+    let z = mpc.qp_vectors().z;
+    let diff = solver.solution.x.iter().zip(z).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+    assert!(diff <= 1e-6, "fresh Clarabel on the exported QP vs the MPC's updated solver: {diff:e}");
+    let structure = mpc.qp_structure();
+    let (s, c) = 1.1_f64.sin_cos();
+    let rebuilt: Vec<f64> = structure.a_const.iter().zip(&structure.a_cos).zip(&structure.a_sin).map(|((a0, ac), as_)| a0 + c * ac + s * as_).collect();
+    assert_eq!(rebuilt, mpc.qp_data().a.nzval, "A = a_const + cos a_cos + sin a_sin");
+}
+
+#[test]
+fn solve_loop_allocates_nothing_after_setup() {
+    let _g = serial();
+    let vehicle = VehicleModel::default();
+    let refs = [reference(20, Vector3::new(0.02, 0.0, 0.0)), reference(20, Vector3::new(8.0, -6.0, 2.0))];
+    let mut fast_mpc = Mpc::new(MpcConfig::default(), vehicle).expect("fast");
+    let mut forced = Mpc::new(MpcConfig { force_clarabel: true, ..MpcConfig::default() }, vehicle).expect("forced");
+    // warm up once so that lazily created solver internals exist
+    let _ = fast_mpc.solve(&Vector6::zeros(), 0.1, &refs[0], &Vector3::zeros());
+    let _ = forced.solve(&Vector6::zeros(), 0.1, &refs[1], &Vector3::zeros());
+
+    let region = Region::new(GLOBAL);
+    let mut fast_steps = 0;
+    for k in 0..50 {
+        let sol = fast_mpc.solve(&Vector6::zeros(), 0.1 + 0.01 * f64::from(k), &refs[0], &Vector3::new(0.1, 0.0, 0.0));
+        fast_steps += usize::from(sol.status == MpcStatus::FastPath);
+    }
+    let fast_stats = region.change();
+    assert_eq!(fast_steps, 50, "all steps on the fast path");
+    assert_eq!(fast_stats.allocations + fast_stats.reallocations, 0, "fast path allocations: {fast_stats:?}");
+
+    let region = Region::new(GLOBAL);
+    for k in 0..20 {
+        let sol = forced.solve(&Vector6::zeros(), 0.1 + 0.05 * f64::from(k), &refs[1], &Vector3::new(0.1, 0.0, 0.0));
+        assert_eq!(sol.status, MpcStatus::Solved, "step {k}: Clarabel path");
+    }
+    let clarabel_stats = region.change();
+    // Clarabel 0.11 `solve()` resets its timer tree, dropping the nested timer map of
+    // "IP iteration", and rebuilds it: one short-lived heap block per solve inside Clarabel
+    // (clarabel-0.11.1/src/timers/timers.rs, `InnerTimer::reset`). Nothing else allocates.
+    assert!(clarabel_stats.reallocations == 0, "Clarabel path reallocations: {clarabel_stats:?}");
+    assert!(clarabel_stats.allocations <= 20, "Clarabel path: at most one allocation per solve: {clarabel_stats:?}");
+    assert!(clarabel_stats.bytes_allocated <= 20 * 512, "Clarabel path: under 512 bytes per solve: {clarabel_stats:?}");
+    assert_eq!(clarabel_stats.allocations, clarabel_stats.deallocations, "Clarabel path: nothing retained: {clarabel_stats:?}");
+}
