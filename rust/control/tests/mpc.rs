@@ -22,6 +22,19 @@ fn assert_mat_close(expected: &DMatrix<f64>, actual: &DMatrix<f64>, tol: f64, wh
     assert!(diff <= tol, "{what}: max |diff| = {diff:e} > {tol:e}");
 }
 
+/// `1/2 z^T P z + q^T z` with `P` stored as its upper triangle.
+fn qp_objective(qp: &quadgain_control::mpc::QpData, z: &[f64]) -> f64 {
+    let mut quad = 0.0;
+    for j in 0..qp.n {
+        for k in qp.p.colptr[j]..qp.p.colptr[j + 1] {
+            let i = qp.p.rowval[k];
+            let w = if i == j { 0.5 } else { 1.0 };
+            quad += w * qp.p.nzval[k] * z[i] * z[j];
+        }
+    }
+    quad + qp.q.iter().zip(z).map(|(a, b)| a * b).sum::<f64>()
+}
+
 fn hover_reference(np: usize, p: Vector3<f64>) -> Vec<Vector6<f64>> {
     vec![Vector6::new(p.x, p.y, p.z, 0.0, 0.0, 0.0); np]
 }
@@ -212,6 +225,7 @@ fn hinf_term_changes_the_solution_at_paper_gamma() {
     assert!(pr.gamma_min > 0.5, "gamma 1.5 meaningful (not >> gamma_min): gamma_min = {}", pr.gamma_min);
     let extra = (&pr.qtilde - DMatrix::from_diagonal(&pr.qbar)).amax() / pr.qbar.amax();
     assert!(extra > 0.01, "Qtilde differs from Qbar by {extra} (relative)");
+    println!("gamma_min = {}, max abs(Qtilde - Qbar) / max Qbar = {extra}", pr.gamma_min);
 }
 
 #[test]
@@ -274,7 +288,7 @@ fn constrained_solutions_respect_every_bound() {
         let u_prev = mpc.previous_input();
         let sol = mpc.solve(&x0, yaw, &reference, &Vector3::new(0.2, -0.1, 0.1));
         assert!(sol.status.is_ok(), "step {step}: status {:?}", sol.status);
-        if sol.status != MpcStatus::FastPath {
+        if sol.status != MpcStatus::FastPath || mpc.last_active_set() > 0 {
             clarabel_steps += 1;
         }
         let plan = mpc.plan();
@@ -340,4 +354,56 @@ fn receding_horizon_converges_to_set_point_on_linear_model() {
         }
         assert!(fast > 100, "{attitude_model:?}: fast path in {fast} of 200 steps");
     }
+}
+
+#[test]
+fn active_set_fast_path_equals_clarabel_on_constrained_states() {
+    let vehicle = VehicleModel::default();
+    let tight = MpcConfig { tol_gap: 1e-10, tol_feas: 1e-10, ..MpcConfig::default() };
+    let mut fast = Mpc::new(tight.clone(), vehicle).expect("fast");
+    let mut forced = Mpc::new(MpcConfig { force_clarabel: true, ..tight }, vehicle).expect("forced");
+    let mut rng = ChaCha8Rng::seed_from_u64(21);
+    let (mut certified, mut to_clarabel) = (0, 0);
+    for trial in 0..60 {
+        fast.reset();
+        forced.reset();
+        // position errors up to 1.5 m and speeds up to 1 m/s: a few input/increment bounds active
+        let x0 = Vector6::new(
+            rng.random_range(-1.5..1.5),
+            rng.random_range(-1.5..1.5),
+            rng.random_range(-0.5..0.5),
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+            0.0,
+        );
+        let yaw = rng.random_range(-3.1..3.1);
+        let d = Vector3::from_fn(|_, _| rng.random_range(-0.3..0.3));
+        let reference = hover_reference(20, Vector3::zeros());
+        let a = fast.solve(&x0, yaw, &reference, &d);
+        let b = forced.solve(&x0, yaw, &reference, &d);
+        assert_eq!(b.status, MpcStatus::Solved, "trial {trial}: forced Clarabel");
+        if a.status == MpcStatus::FastPath && fast.last_active_set() > 0 {
+            certified += 1;
+            let (za, zb) = (fast.qp_vectors().z.to_vec(), forced.qp_vectors().z.to_vec());
+            let diff = za.iter().zip(&zb).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+            // the interior-point iterate stays ~1e-6 inside active bounds; the active-set point is
+            // exactly on them, so compare objectives too: the certified point must not be worse
+            assert!(diff <= 1e-5, "trial {trial}: active set of {} rows: |z - z_clarabel| = {diff:e}", fast.last_active_set());
+            let qp = fast.qp_data();
+            let (ja, jb) = (qp_objective(&qp, &za), qp_objective(&qp, &zb));
+            assert!(ja <= jb + 1e-9 * jb.abs().max(1.0), "trial {trial}: objective active set {ja} vs Clarabel {jb}");
+            let mut az = vec![0.0; qp.m];
+            for (j, zj) in za.iter().enumerate() {
+                for k in qp.a.colptr[j]..qp.a.colptr[j + 1] {
+                    az[qp.a.rowval[k]] += qp.a.nzval[k] * zj;
+                }
+            }
+            let viol = az.iter().zip(&qp.b).map(|(a, b)| a - b).fold(f64::NEG_INFINITY, f64::max);
+            assert!(viol <= 1e-9, "trial {trial}: active-set point violates a row by {viol:e}");
+        } else if a.status != MpcStatus::FastPath {
+            to_clarabel += 1;
+        }
+        assert!((a.u - b.u).amax() <= 1e-6, "trial {trial}: u {} vs clarabel {}", a.u, b.u);
+    }
+    assert!(certified >= 10, "active-set path certified {certified} of 60 (Clarabel: {to_clarabel})");
 }

@@ -208,6 +208,24 @@ fn solve_loop_allocates_nothing_after_setup() {
     assert_eq!(fast_steps, 50, "all steps on the fast path");
     assert_eq!(fast_stats.allocations + fast_stats.reallocations, 0, "fast path allocations: {fast_stats:?}");
 
+    // active-set fast path: a 1.5 m step saturates the tilt bounds for a few steps
+    let mut active = Mpc::new(MpcConfig::default(), vehicle).expect("active set");
+    let step_ref = reference(20, Vector3::new(1.5, -1.0, 0.3));
+    let _ = active.solve(&Vector6::zeros(), 0.2, &step_ref, &Vector3::zeros());
+    active.reset();
+    let region = Region::new(GLOBAL);
+    let (mut certified, mut clarabel) = (0, 0);
+    for k in 0..10 {
+        let sol = active.solve(&Vector6::zeros(), 0.2 + 0.01 * f64::from(k), &step_ref, &Vector3::zeros());
+        certified += usize::from(sol.status == MpcStatus::FastPath && active.last_active_set() > 0);
+        clarabel += usize::from(sol.status != MpcStatus::FastPath);
+    }
+    let active_stats = region.change();
+    assert!(certified > 0, "the active-set path was exercised ({certified} steps)");
+    // steps the active set could not certify went to Clarabel: its one timer block each (below)
+    assert_eq!(active_stats.reallocations, 0, "active-set loop reallocations: {active_stats:?}");
+    assert!(active_stats.allocations <= clarabel, "active-set loop: {active_stats:?} with {clarabel} Clarabel steps");
+
     let region = Region::new(GLOBAL);
     for k in 0..20 {
         let sol = forced.solve(&Vector6::zeros(), 0.1 + 0.05 * f64::from(k), &refs[1], &Vector3::new(0.1, 0.0, 0.0));

@@ -123,8 +123,11 @@ pub struct MpcConfig {
     pub slack_weight: f64,
     /// linear slack weight `rho` (>= 0): with `rho` large enough the soft constraints are exact
     pub slack_weight_linear: f64,
-    /// `true` always calls Clarabel, skipping the unconstrained fast path (tests, benchmarks)
+    /// `true` always calls Clarabel, skipping both fast paths (tests, benchmarks)
     pub force_clarabel: bool,
+    /// most input/increment rows the active-set fast path may hold active before it hands the
+    /// step to Clarabel (0 disables that path; at most 16)
+    pub active_set_max: usize,
     /// Clarabel iteration limit
     pub max_iterations: u32,
     /// Clarabel absolute and relative duality-gap tolerance (`tol_gap_abs`, `tol_gap_rel`)
@@ -159,6 +162,7 @@ impl Default for MpcConfig {
             slack_weight: 1.0e4,
             slack_weight_linear: 1.0e3,
             force_clarabel: false,
+            active_set_max: 16,
             max_iterations: 100,
             tol_gap: 1.0e-8,
             tol_feas: 1.0e-8,
@@ -233,6 +237,9 @@ impl MpcConfig {
         }
         positive("slack_weight", self.slack_weight)?;
         nonnegative("slack_weight_linear", self.slack_weight_linear)?;
+        if self.active_set_max > 16 {
+            return Err(invalid("active_set_max", self.active_set_max as f64, "must be in 0..=16"));
+        }
         if self.max_iterations == 0 {
             return Err(invalid("max_iterations", 0.0, "must be at least 1"));
         }

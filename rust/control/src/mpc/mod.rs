@@ -57,6 +57,16 @@
 //! conditions of the QP (the slack rows are the only active ones and their multipliers are
 //! `rho >= 0`), so it is the QP's optimum and Clarabel is not called ([`MpcStatus::FastPath`]).
 //!
+//! If it violates only hard rows (input or increment bounds), a short primal active-set
+//! sequence follows: add the most violated hard row to the working set `W`, solve the
+//! equality-constrained problem `U = U* - (2H)^{-1} A_W^T lambda`,
+//! `(A_W (2H)^{-1} A_W^T) lambda = A_W U* - b_W` with the same factor, and repeat (at most
+//! [`MpcConfig::active_set_max`] rows). The result is returned, again as `FastPath`, only when
+//! it is certified optimal by the KKT conditions: stationarity holds by construction, every row
+//! holds (`A z <= b`, soft rows with `eps = 0`) and `lambda >= 0`. Otherwise (a negative
+//! multiplier, a violated soft row, a singular working set, or too many rows) the step goes to
+//! Clarabel. [`Mpc::last_active_set`] tells how many rows were held active.
+//!
 //! # Fallback policy
 //! When Clarabel does not return a usable solution (infeasible, iteration limit, numerical
 //! error, non-finite result) or the input is not finite, [`Mpc::solve`] applies the next input
@@ -103,7 +113,9 @@ pub enum MpcStatus {
     Solved,
     /// Clarabel converged to reduced accuracy; the solution is used.
     AlmostSolved,
-    /// The unconstrained optimum satisfied every constraint; Clarabel was not called.
+    /// The optimum was found without Clarabel: the unconstrained optimum satisfied every
+    /// constraint, or a small active set of input/increment bounds was certified optimal by
+    /// the KKT conditions ([`Mpc::last_active_set`] tells which).
     FastPath,
     /// Clarabel found the problem (primal or dual) infeasible.
     Infeasible,
@@ -229,6 +241,18 @@ pub struct Mpc {
     z: Vec<f64>,
     az: Vec<f64>,
     last_yaw: f64,
+    /// dense hard rows (input and increment bounds), `soft_start x 3Nc`
+    a_hard: DMatrix<f64>,
+    /// working set of the active-set fast path
+    w_rows: Vec<usize>,
+    /// `(2H)^{-1} a_j` for each working row, columns
+    hinv_awt: DMatrix<f64>,
+    /// `A_W (2H)^{-1} A_W^T`, row-major `active_set_max^2`, and its Cholesky factor
+    s_mat: Vec<f64>,
+    s_chol: Vec<f64>,
+    lambda: Vec<f64>,
+    col_tmp: DVector<f64>,
+    active_rows: usize,
     // state
     u_prev: Vector3<f64>,
     attitude_est: Vector2<f64>,
@@ -367,6 +391,14 @@ impl Mpc {
         }
         let m = row;
         let asm = assemble(n, entries);
+        let mut a_hard = DMatrix::zeros(soft_start, nu_total);
+        for j in 0..nu_total {
+            for k in asm.colptr[j]..asm.colptr[j + 1] {
+                if asm.rowval[k] < soft_start {
+                    a_hard[(asm.rowval[k], j)] = asm.a_const[k];
+                }
+            }
+        }
         let a_nz: Vec<f64> = asm.a_const.iter().zip(&asm.a_cos).map(|(a0, ac)| a0 + ac).collect();
 
         let settings = solver_settings(&config)?;
@@ -424,6 +456,14 @@ impl Mpc {
             z: vec![0.0; n],
             az: vec![0.0; m],
             last_yaw: 0.0,
+            a_hard,
+            w_rows: Vec::with_capacity(config.active_set_max),
+            hinv_awt: DMatrix::zeros(nu_total, config.active_set_max),
+            s_mat: vec![0.0; config.active_set_max * config.active_set_max],
+            s_chol: vec![0.0; config.active_set_max * config.active_set_max],
+            lambda: vec![0.0; config.active_set_max],
+            col_tmp: DVector::zeros(nu_total),
+            active_rows: 0,
             u_prev: Vector3::zeros(),
             attitude_est: Vector2::zeros(),
             plan,
@@ -721,19 +761,12 @@ impl Mpc {
         }
 
         // fast path: unconstrained optimum, accepted if it satisfies every row
+        self.active_rows = 0;
         if !self.config.force_clarabel {
             self.u_fast.copy_from(&self.qu);
             self.u_fast.neg_mut();
             self.chol.solve_mut(&mut self.u_fast);
-            for i in 0..nut {
-                self.z[i] = self.u_fast[i];
-            }
-            for i in nut..self.n {
-                self.z[i] = 0.0;
-            }
-            csc_mul(&self.a_colptr, &self.a_rowval, &self.a_nz, &self.z, &mut self.az);
-            let feasible = self.az.iter().zip(&self.b).all(|(ax, bi)| ax <= bi);
-            if feasible && self.z.iter().all(|v| v.is_finite()) {
+            if self.active_set() {
                 return self.accept(start, MpcStatus::FastPath, 0);
             }
         }
@@ -760,6 +793,106 @@ impl Mpc {
         } else {
             let status = if status.is_ok() { MpcStatus::NumericalError } else { status };
             self.fail(start, status, iterations)
+        }
+    }
+
+    /// Rows held active by the active-set fast path in the last step (0: the unconstrained
+    /// optimum was feasible, or the step did not end on the fast path).
+    #[must_use]
+    pub fn last_active_set(&self) -> usize {
+        self.active_rows
+    }
+
+    /// Starting from the unconstrained optimum in `u_fast`, try to certify the QP optimum on a
+    /// small working set of hard rows (see the module documentation). On success `z` holds it.
+    fn active_set(&mut self) -> bool {
+        let nut = self.nu_total;
+        self.w_rows.clear();
+        loop {
+            // candidate z = [U; 0]
+            for i in 0..nut {
+                self.z[i] = self.u_fast[i];
+            }
+            for i in nut..self.n {
+                self.z[i] = 0.0;
+            }
+            {
+                let (w, k) = (self.w_rows.len(), &mut self.col_tmp);
+                k.copy_from(&self.u_fast);
+                for j in 0..w {
+                    for i in 0..nut {
+                        k[i] -= self.hinv_awt[(i, j)] * self.lambda[j];
+                    }
+                }
+                for i in 0..nut {
+                    self.z[i] = k[i];
+                }
+            }
+            if !self.z.iter().all(|v| v.is_finite()) {
+                return false;
+            }
+            csc_mul(&self.a_colptr, &self.a_rowval, &self.a_nz, &self.z, &mut self.az);
+            let mut worst = None;
+            let mut worst_violation = 0.0;
+            for (r, (ax, bi)) in self.az.iter().zip(&self.b).enumerate() {
+                let violation = ax - bi;
+                if violation > 0.0 {
+                    if r >= self.soft_start {
+                        return false; // a soft row (or slack sign) would need eps > 0: Clarabel
+                    }
+                    if self.w_rows.contains(&r) {
+                        continue; // held with equality; round-off only
+                    }
+                    if violation > worst_violation {
+                        worst_violation = violation;
+                        worst = Some(r);
+                    }
+                }
+            }
+            let Some(r) = worst else {
+                if self.lambda[..self.w_rows.len()].iter().all(|&l| l >= 0.0) {
+                    self.active_rows = self.w_rows.len();
+                    return true;
+                }
+                return false;
+            };
+            let w = self.w_rows.len();
+            if w >= self.config.active_set_max {
+                return false;
+            }
+            // append row r: column (2H)^{-1} a_r
+            for i in 0..nut {
+                self.col_tmp[i] = self.a_hard[(r, i)];
+            }
+            self.chol.solve_mut(&mut self.col_tmp);
+            for i in 0..nut {
+                self.hinv_awt[(i, w)] = self.col_tmp[i];
+            }
+            self.w_rows.push(r);
+            let wn = w + 1;
+            let cap = self.config.active_set_max;
+            for a in 0..wn {
+                for b in 0..wn {
+                    let ra = self.w_rows[a];
+                    let mut acc = 0.0;
+                    for i in 0..nut {
+                        acc += self.a_hard[(ra, i)] * self.hinv_awt[(i, b)];
+                    }
+                    self.s_mat[a * cap + b] = acc;
+                }
+            }
+            // rhs = A_W U* - b_W
+            for a in 0..wn {
+                let ra = self.w_rows[a];
+                let mut acc = -self.b[ra];
+                for i in 0..nut {
+                    acc += self.a_hard[(ra, i)] * self.u_fast[i];
+                }
+                self.lambda[a] = acc;
+            }
+            if !small_cholesky_solve(&self.s_mat, &mut self.s_chol, cap, wn, &mut self.lambda) {
+                return false;
+            }
         }
     }
 
@@ -877,6 +1010,44 @@ fn solver_settings(config: &MpcConfig) -> Result<DefaultSettings<f64>, ControlEr
         .tol_feas(config.tol_feas)
         .build()
         .map_err(|e| ControlError::SolverSetup { reason: e.to_string() })
+}
+
+/// Solve `S x = rhs` in place for the leading `n x n` block of the row-major `cap x cap`
+/// matrix `s` (symmetric positive definite) with a dense Cholesky factor written to `l`.
+/// Returns `false` if a pivot is not safely positive.
+fn small_cholesky_solve(s: &[f64], l: &mut [f64], cap: usize, n: usize, rhs: &mut [f64]) -> bool {
+    for i in 0..n {
+        for j in 0..=i {
+            let mut sum = s[i * cap + j];
+            for k in 0..j {
+                sum -= l[i * cap + k] * l[j * cap + k];
+            }
+            if i == j {
+                let floor = 1e-12 * s[i * cap + i].abs().max(1e-300);
+                if sum.is_nan() || sum <= floor {
+                    return false;
+                }
+                l[i * cap + i] = sum.sqrt();
+            } else {
+                l[i * cap + j] = sum / l[j * cap + j];
+            }
+        }
+    }
+    for i in 0..n {
+        let mut sum = rhs[i];
+        for k in 0..i {
+            sum -= l[i * cap + k] * rhs[k];
+        }
+        rhs[i] = sum / l[i * cap + i];
+    }
+    for i in (0..n).rev() {
+        let mut sum = rhs[i];
+        for k in i + 1..n {
+            sum -= l[k * cap + i] * rhs[k];
+        }
+        rhs[i] = sum / l[i * cap + i];
+    }
+    rhs[..n].iter().all(|v| v.is_finite())
 }
 
 fn elapsed_us(start: Instant) -> f64 {

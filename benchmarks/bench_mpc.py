@@ -1,0 +1,138 @@
+"""MPC solve time: the Rust MPC's `solve` versus the Python `clarabel` package on the same QPs.
+
+The Rust example `mpc_bench` flies (or replays) a closed loop, times every `Mpc::solve` and
+records each QP (constant `P`, `A(psi) = a_const + cos(psi) a_cos + sin(psi) a_sin`, per-step
+`q`, `b`) with the MPC's solution `z`. This script then solves the same QPs with Python
+Clarabel in the same run, with the same settings, through Clarabel's data-update path
+(`solver.update(q=..., b=..., A=...)` then `solver.solve()`, as the Rust MPC does), and compares.
+
+QP source: ``--source synthetic`` (lemniscate flight on the nonlinear translational model) or
+``--source replay --replay INPUTS.json`` (recorded MPC inputs, e.g. the real closed loop on
+V1_02_medium; format in ``rust/control/examples/mpc_bench.rs``). ``--record FILE`` skips the
+Rust run and reuses a QP recording.
+
+Keys: ``p50_us``, ``p99_us``, ``max_us`` (Rust `solve`, whole step), ``fast_path_rate``,
+``python_clarabel_p50_us`` (Python `solve()` wall time), ``speedup_p50`` (Python p50 / Rust p50),
+``max_solution_diff`` (max |z_python - z_rust|, infinity norm over all QPs), plus details:
+``rust_clarabel_forced_*`` is the same flight with the fast paths off (Rust Clarabel on every QP).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pathlib
+import tempfile
+import time
+
+import numpy as np
+
+from common import cargo_example_json
+
+
+def add_arguments(parser) -> None:
+    """Options of the MPC benchmark."""
+    parser.add_argument("--source", choices=["synthetic", "replay"], default="synthetic")
+    parser.add_argument("--replay", help="recorded MPC inputs (JSON) for --source replay")
+    parser.add_argument("--steps", type=int, default=5000, help="MPC solves")
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--omega", type=float, default=1.0, help="lemniscate rate, rad/s (synthetic)")
+    parser.add_argument("--record", help="existing QP recording to reuse (skips the Rust run)")
+    parser.add_argument("--keep-record", help="write the QP recording here and keep it")
+
+
+def _percentile(values: list[float], q: float) -> float:
+    return float(np.percentile(np.asarray(values), q)) if values else float("nan")
+
+
+def _solve_python(record: dict) -> dict:
+    import clarabel
+    from scipy import sparse
+
+    s = record["structure"]
+    n, m = s["n"], s["m"]
+    p = s["p"]
+    P = sparse.csc_matrix((p["nzval"], p["rowval"], p["colptr"]), shape=(n, n))
+    a_const, a_cos, a_sin = (np.asarray(s[k]) for k in ("a_const", "a_cos", "a_sin"))
+    settings = clarabel.DefaultSettings()
+    for key, value in record["settings"].items():
+        setattr(settings, key, value)
+    cones = [clarabel.NonnegativeConeT(s["nonnegative_cone"])]
+
+    solver = None
+    times, iterations, diffs, diffs_clarabel = [], [], [], []
+    statuses: dict[str, int] = {}
+    for step in record["steps"]:
+        c, sn = np.cos(step["yaw"]), np.sin(step["yaw"])
+        a_nz = a_const + c * a_cos + sn * a_sin
+        q, b = step["q"], step["b"]
+        if solver is None:
+            A = sparse.csc_matrix((a_nz, s["a_rowval"], s["a_colptr"]), shape=(m, n))
+            solver = clarabel.DefaultSolver(P, np.asarray(q), A, np.asarray(b), cones, settings)
+        else:
+            solver.update(q=list(q), b=list(b), A=a_nz.tolist())
+        t0 = time.perf_counter()
+        sol = solver.solve()
+        times.append((time.perf_counter() - t0) * 1e6)
+        iterations.append(sol.iterations)
+        statuses[str(sol.status)] = statuses.get(str(sol.status), 0) + 1
+        diff = float(np.max(np.abs(np.asarray(sol.x) - np.asarray(step["z"]))))
+        diffs.append(diff)
+        if step["status"] != "FastPath":
+            diffs_clarabel.append(diff)
+    return {
+        "python_clarabel_p50_us": _percentile(times, 50),
+        "python_clarabel_p99_us": _percentile(times, 99),
+        "python_clarabel_mean_iterations": float(np.mean(iterations)),
+        "python_statuses": statuses,
+        "max_solution_diff": max(diffs),
+        "max_solution_diff_clarabel_steps": max(diffs_clarabel) if diffs_clarabel else 0.0,
+        "p99_solution_diff": _percentile(diffs, 99),
+    }
+
+
+def run(args) -> dict:
+    """Run the Rust recording and timing, then Python Clarabel on the same QPs."""
+    rust: dict = {}
+    tmp = None
+    if args.record:
+        path = pathlib.Path(args.record)
+    else:
+        if args.keep_record:
+            path = pathlib.Path(args.keep_record).resolve()
+        else:
+            tmp = tempfile.NamedTemporaryFile(prefix="mpc_qps_", suffix=".json", delete=False)
+            tmp.close()
+            path = pathlib.Path(tmp.name)
+        extra = ["--replay", str(pathlib.Path(args.replay).resolve())] if args.source == "replay" else []
+        rust = cargo_example_json(
+            "quadgain-control", "mpc_bench",
+            "--source", args.source, *extra, "--steps", str(args.steps), "--seed", str(args.seed), "--omega", str(args.omega),
+            "--record", str(path),
+        )
+        # the same flight with the fast paths off: Rust Clarabel on every QP (same engine as Python)
+        forced = cargo_example_json(
+            "quadgain-control", "mpc_bench",
+            "--source", args.source, *extra, "--steps", str(args.steps), "--seed", str(args.seed),
+            "--omega", str(args.omega), "--force-clarabel",
+        )
+        for key in ("p50_us", "p99_us", "max_us", "clarabel_mean_iterations"):
+            rust[f"rust_clarabel_forced_{key}"] = forced[key]
+    try:
+        record = json.loads(path.read_text())
+    finally:
+        if tmp is not None:
+            os.unlink(path)
+    py = _solve_python(record)
+    out = {f"rust_{k}" if k in ("source", "record") else k: v for k, v in rust.items()}
+    out.pop("rust_record", None)
+    out.update(py)
+    if "p50_us" in out:
+        out["speedup_p50"] = py["python_clarabel_p50_us"] / out["p50_us"]
+        forced_p50 = out.get("rust_clarabel_forced_p50_us")
+        if forced_p50:
+            out["speedup_p50_clarabel_forced"] = py["python_clarabel_p50_us"] / forced_p50
+    out["qps"] = len(record["steps"])
+    out["cpu_load_1min"] = os.getloadavg()[0]
+    out["cpu_count"] = os.cpu_count()
+    return out
