@@ -131,7 +131,7 @@ pub enum ScenarioError {
         line: usize,
         /// 1-based column of the error
         column: usize,
-        /// serde_json's message
+        /// `serde_json`'s message
         message: String,
     },
     /// The scenario parsed but a value in it is invalid.

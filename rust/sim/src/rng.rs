@@ -8,11 +8,11 @@
 //! ```
 //!
 //! i.e. the same 256-bit key (expanded from `s` by `rand_core`'s PCG32-based
-//! `seed_from_u64`) and a distinct 64-bit ChaCha stream id (nonce). Distinct stream ids give
+//! `seed_from_u64`) and a distinct 64-bit `ChaCha` stream id (nonce). Distinct stream ids give
 //! independent, non-overlapping keystreams, so adding draws to one component never shifts
 //! another's numbers. Stream ids: [`STREAM_SENSORS`], [`STREAM_FAULTS`], and
 //! `STREAM_DISTURBANCE_BASE + i` for the `i`-th disturbance component.
-//! The generators are serialised with the state (rand_chacha's `serde` feature), so a
+//! The generators are serialised with the state (`rand_chacha`'s `serde` feature), so a
 //! restored snapshot continues bit-identically.
 
 use rand::SeedableRng;

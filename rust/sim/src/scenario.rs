@@ -22,7 +22,7 @@
 //! custom configuration. Built-in scenarios are the files in `scenarios/` at the repository
 //! root, embedded in the binary. A parse error names the source, the line and column and
 //! the dotted path of the field at the error position (reconstructed from the text, since
-//! serde_json reports positions only); a validation error names the field.
+//! `serde_json` reports positions only); a validation error names the field.
 
 use std::path::Path;
 
@@ -276,7 +276,7 @@ impl Scenario {
     /// Pretty JSON text of this scenario.
     ///
     /// # Errors
-    /// Never for these types in practice; serde_json's error is passed through.
+    /// Never for these types in practice; `serde_json`'s error is passed through.
     pub fn to_json_string(&self) -> Result<String, serde_json::Error> {
         serde_json::to_string_pretty(self)
     }
@@ -349,7 +349,11 @@ fn json_path_at(text: &str, line: usize, column: usize) -> String {
                 path.push_str(k);
             }
             Frame::Object { key: None, .. } => {}
-            Frame::Array { index } => path.push_str(&format!("[{index}]")),
+            Frame::Array { index } => {
+                path.push('[');
+                path.push_str(&index.to_string());
+                path.push(']');
+            }
         }
     }
     if path.is_empty() {

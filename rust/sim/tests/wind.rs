@@ -105,8 +105,8 @@ fn random_gusts_occur_at_the_configured_rate() {
     // P = exp(-rate * mean duration) = exp(-0.5 * 0.75)
     let expected = 0.5 * 2000.0 * (-0.5_f64 * 0.75).exp();
     assert!((f64::from(onsets) / expected - 1.0).abs() < 0.12, "gust onsets {onsets}, expected about {expected}");
-    let peak = out.iter().map(|v| v.norm()).fold(0.0, f64::max);
-    assert!(peak <= 2.0 * 4.0 + 1e-9 && peak >= 1.0, "peak gust speed {peak} m/s within overlap bounds");
+    let peak = out.iter().map(Vector3::norm).fold(0.0, f64::max);
+    assert!((1.0..=2.0 * 4.0 + 1e-9).contains(&peak), "peak gust speed {peak} m/s within overlap bounds");
 }
 
 #[test]
@@ -190,7 +190,7 @@ fn fan_switches_and_jet_decays_with_distance() {
     let mut d = Disturbances::new(cfg, 0.01, 9).expect("fan");
     let mut far = Vec::new();
     for k in 0..20_000 {
-        far.push(d.sample(k as f64 * 0.01, &Vector3::new(3.0, 0.0, 1.0), &Vector3::zeros()).velocity);
+        far.push(d.sample(f64::from(k) * 0.01, &Vector3::new(3.0, 0.0, 1.0), &Vector3::zeros()).velocity);
     }
     let on_fraction = near.iter().filter(|v| v.x > 2.0).count() as f64 / near.len() as f64;
     assert!(on_fraction > 0.25 && on_fraction < 0.75, "fan on about half the time: {on_fraction}");
@@ -219,7 +219,7 @@ fn canyon_channels_wind_and_wakes_oscillate() {
     assert!(no_wake.sample(0.0, &Vector3::new(0.0, 5.0, 10.0)).norm() < 1e-12, "zero at the wall");
     let deficit = c.sample(0.0, &Vector3::new(0.0, 0.0, 10.0)).x / centre.x;
     assert!(deficit < 0.9 && deficit > 0.5, "wake deficit factor {deficit}");
-    let lateral: Vec<f64> = (0..500).map(|k| c.sample(k as f64 * 0.01, &Vector3::new(0.0, 0.0, 10.0)).y).collect();
+    let lateral: Vec<f64> = (0..500).map(|k| c.sample(f64::from(k) * 0.01, &Vector3::new(0.0, 0.0, 10.0)).y).collect();
     let (lo, hi) = lateral.iter().fold((0.0_f64, 0.0_f64), |(a, b), &v| (a.min(v), b.max(v)));
     assert!(lo < -0.1 && hi > 0.1, "lateral wake oscillation both ways: [{lo}, {hi}]");
 }

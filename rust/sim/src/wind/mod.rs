@@ -283,7 +283,7 @@ impl Disturbances {
     }
 }
 
-/// Preset component lists (coordinates chosen to cover the EuRoC sequences' flight volumes).
+/// Preset component lists (coordinates chosen to cover the `EuRoC` sequences' flight volumes).
 mod presets {
     use super::{
         CanyonConfig, DisturbanceComponent as C, DraftConfig, DraftFront, DrydenConfig, FanConfig, GustConfig,
@@ -305,7 +305,7 @@ mod presets {
         })
     }
 
-    /// MH_01_easy: ventilation airflow, moderate: steady sheared wind + light Dryden.
+    /// `MH_01_easy`: ventilation airflow, moderate: steady sheared wind + light Dryden.
     pub(super) fn ventilation() -> Vec<C> {
         vec![
             C::Shear(ShearWind {
@@ -319,7 +319,7 @@ mod presets {
         ]
     }
 
-    /// V1_01_easy: man-made wind, low: an intermittent fan + rare weak gusts.
+    /// `V1_01_easy`: man-made wind, low: an intermittent fan + rare weak gusts.
     pub(super) fn fan_gusts() -> Vec<C> {
         vec![
             C::Fan(FanConfig {
@@ -338,7 +338,7 @@ mod presets {
         ]
     }
 
-    /// V1_02_medium: vortexes in a confined space, high: wandering vortex + moderate Dryden.
+    /// `V1_02_medium`: vortexes in a confined space, high: wandering vortex + moderate Dryden.
     pub(super) fn confined_vortex() -> Vec<C> {
         vec![
             C::Vortex(VortexConfig {
@@ -355,7 +355,7 @@ mod presets {
         ]
     }
 
-    /// V2_02_medium: drafts from doors and windows, moderate: two draft fronts + 1-cosine gusts.
+    /// `V2_02_medium`: drafts from doors and windows, moderate: two draft fronts + 1-cosine gusts.
     pub(super) fn door_drafts() -> Vec<C> {
         vec![
             C::DraftFronts(DraftConfig {
@@ -392,7 +392,7 @@ mod presets {
         ]
     }
 
-    /// V2_03_difficult: thermal convection, extremely high: pulsating thermals + strong
+    /// `V2_03_difficult`: thermal convection, extremely high: pulsating thermals + strong
     /// Dryden + frequent strong gusts.
     pub(super) fn thermal_convection() -> Vec<C> {
         let col = |x: f64, y: f64, r: f64, w: f64, period: f64| ThermalColumn {
