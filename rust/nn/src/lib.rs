@@ -1,4 +1,69 @@
 //! # quadgain-nn
 //!
-//! Pure-Rust inference of the Table-2 gain-scheduling Transformer.
+//! Pure-Rust inference of the Table-2 gain-scheduling Transformer (Zhou et al., Sci.
+//! Rep. 2026, Eqs. 9-12, 16) exported by `training/export.py`: safetensors weights (exact
+//! f32) plus a JSON manifest. A leaf crate: it depends on no other quadgain crate.
+//!
+//! ## The forward pass
+//!
+//! Input: a window `X` of `W` feature vectors (`W x F`, `F = 20`, oldest step first).
+//! With `d` = `d_model`, `H` heads of `d_k = d / H`, LayerNorm
+//! `LN(v) = (v - mean(v)) / sqrt(var(v) + eps) * gamma + beta` (biased variance,
+//! `eps = 1e-5`) and linear layers `Lin(v) = v W^T + b` (PyTorch layout):
+//!
+//! ```text
+//! X_n   = (X - mean) / std                         feature-wise, manifest `normalization`
+//! H_0   = Lin_embed(X_n) + P                       P: learned positions, W x d
+//! for l = 1..L:                                    pre-norm (norm_first = true):
+//!     A      = LN1(H)                                  post-norm: A = H
+//!     [Q|K|V] = Lin_qkv(A)                         W x 3d; head h: columns h d_k .. (h+1) d_k
+//!     C_h    = softmax(Q_h K_h^T / sqrt(d_k)) V_h  row softmax with max subtraction
+//!     H      = H + Lin_out([C_1 .. C_H])               post-norm: H = LN1(H + ...)
+//!     H      = H + Lin_fc2(act(Lin_fc1(LN2(H))))       post-norm: H = LN2(H + FFN(H))
+//! z     = LN_final(H[W-1])                         pre-norm only; post-norm: z = H[W-1]
+//! alpha = tanh(Lin_head(z))                        12 values in (-1, 1)
+//! ```
+//!
+//! `act` is ReLU or the exact (erf) GELU. Only the last token's representation is used,
+//! so the last layer computes `K` and `V` for all `W` tokens but the query, attention,
+//! output projection and FFN for the last token only (about 3.6 MFLOP in total for the
+//! Table-2 network at `W = 16`).
+//!
+//! ## Numerics and speed
+//!
+//! f32 throughout, like PyTorch (LayerNorm moments accumulated in f64; scores divided by
+//! `sqrt(d_k)` before the softmax as PyTorch does). Parity with PyTorch is checked to
+//! `1e-5` on the committed fixtures (`tests/basic_parity.rs`). Weights are stored
+//! transposed (`in x out`) at load; the matrix products use a register-blocked kernel
+//! (4 rows x 2 SIMD vectors of output, FMA) written against [`pulp`]'s safe `Simd`
+//! trait, dispatched at run time to AVX2+FMA where the CPU has it (scalar fallback
+//! otherwise), so the binary stays portable and the crate has no `unsafe`. This was
+//! measured faster than plain autovectorised loops built for the baseline x86-64 target
+//! (SSE2, no FMA); see `training/README.md` for the numbers.
+//!
+//! ## Use
+//!
+//! ```no_run
+//! use quadgain_nn::{Transformer, Workspace};
+//! # fn main() -> Result<(), quadgain_nn::NnError> {
+//! let model = Transformer::load("model.safetensors".as_ref(), "model.json".as_ref())?;
+//! let mut ws = Workspace::new(&model); // once
+//! let window = vec![0.0f32; model.window_len()]; // W * 20, oldest first
+//! let mut alpha = [0.0f32; 12];
+//! model.forward(&mut ws, &window, &mut alpha)?; // allocates nothing
+//! # Ok(()) }
+//! ```
 #![deny(missing_docs)]
+// The docs are maths prose: LayerNorm, PyTorch, d_k are names, not code items.
+#![allow(clippy::doc_markdown)]
+
+mod error;
+mod kernels;
+mod manifest;
+mod model;
+mod sha256;
+
+pub use error::NnError;
+pub use manifest::{Activation, Architecture, Manifest, FORMAT_NAME, FORMAT_VERSION, OUTPUTS};
+pub use model::{BatchWorkspace, Transformer, Workspace};
+pub use sha256::{sha256, sha256_hex};

@@ -1,0 +1,292 @@
+"""The Table-2 gain-scheduling Transformer (Zhou et al., Sci. Rep. 2026, Eqs. 9-12, Table 2).
+
+The network maps a window of the last ``W`` feature vectors (20 features per control step,
+oldest first) to the 12 gain-adjustment factors ``alpha in (-1, 1)^12``::
+
+    x_n   = (x - mean) / std                         # fixed input normalisation (buffers)
+    h_0   = x_n @ embed.weight.T + embed.bias + pos_embed        # (W, d_model)
+    for each encoder layer l (pre-norm by default, see ``ModelConfig.norm_first``):
+        a   = LN1(h)
+        h   = h + MHA(a)                              # H heads, d_k = d_model / H
+        h   = h + FFN(LN2(h))                         # Linear -> act -> Linear
+    z     = final_norm(h[-1])                         # pre-norm only
+    alpha = tanh(z @ head.weight.T + head.bias)
+
+Attention is written out explicitly (no ``nn.MultiheadAttention``) so that the Rust
+inference path in ``rust/nn`` reproduces exactly the same arithmetic and there is no fused
+eval-mode fast path to chase. Choices where the paper is silent:
+
+* positional encoding: a *learned* ``(W, d_model)`` embedding (initialised N(0, 0.02));
+* activation: ReLU by default (``"gelu"`` = exact erf GELU is also supported);
+* LayerNorm placement: pre-norm by default (``norm_first=True``), with a final LayerNorm on
+  the last token; post-norm (the original 2017 layout, no final LayerNorm) is supported too;
+* LayerNorm eps = 1e-5; dropout is not used at all (the model is a regressor for a control
+  loop and Table 2 lists no dropout);
+* initialisation: Xavier-uniform on every ``nn.Linear`` weight matrix (embedding, fused QKV
+  projection, attention output, both FFN layers, head); all biases zero; LayerNorm
+  weight 1 / bias 0.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import torch
+from torch import nn
+
+#: Names of the 12 outputs, in order: Kp, Ki, Kd factors for roll, pitch, yaw, thrust.
+OUTPUT_NAMES: tuple[str, ...] = tuple(
+    f"{gain}_{channel}"
+    for gain in ("kp", "ki", "kd")
+    for channel in ("roll", "pitch", "yaw", "thrust")
+)
+
+#: LayerNorm epsilon used everywhere (PyTorch's default).
+LAYER_NORM_EPS: float = 1e-5
+
+
+@dataclasses.dataclass(frozen=True)
+class ModelConfig:
+    """Hyper-parameters of :class:`GainTransformer` (defaults: the paper's Table 2).
+
+    Attributes:
+        window: Number of tokens ``W`` (control steps) per input window.
+        d_model: Embedding dimension.
+        heads: Number of attention heads ``H``; ``d_k = d_model / heads``.
+        layers: Number of encoder layers ``L``.
+        ffn: Hidden size of the feed-forward network in each encoder layer.
+        features: Input features per token (Eq. 9).
+        outputs: Number of outputs (the 12 gain-adjustment factors).
+        activation: FFN activation, ``"relu"`` or ``"gelu"`` (exact erf form).
+        norm_first: Pre-norm (``True``) or post-norm (``False``) encoder layers.
+    """
+
+    window: int = 16
+    d_model: int = 64
+    heads: int = 4
+    layers: int = 3
+    ffn: int = 256
+    features: int = 20
+    outputs: int = 12
+    activation: str = "relu"
+    norm_first: bool = True
+
+    def __post_init__(self) -> None:
+        """Validate the hyper-parameters.
+
+        Raises:
+            ValueError: If a dimension is not positive, ``d_model`` is not divisible by
+                ``heads`` or ``activation`` is unknown.
+        """
+        for name in ("window", "d_model", "heads", "layers", "ffn", "features", "outputs"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"ModelConfig.{name} must be positive, got {getattr(self, name)}")
+        if self.d_model % self.heads != 0:
+            raise ValueError(f"d_model={self.d_model} is not divisible by heads={self.heads}")
+        if self.activation not in ("relu", "gelu"):
+            raise ValueError(f"activation must be 'relu' or 'gelu', got {self.activation!r}")
+
+    @property
+    def d_k(self) -> int:
+        """Per-head key/query/value dimension ``d_model / heads``."""
+        return self.d_model // self.heads
+
+
+class SelfAttention(nn.Module):
+    """Multi-head self-attention with a fused QKV projection.
+
+    ``qkv.weight`` is ``(3 d_model, d_model)``: rows ``[0, d)`` give Q, ``[d, 2d)`` K and
+    ``[2d, 3d)`` V; head ``h`` uses features ``[h d_k, (h + 1) d_k)`` of each.
+    """
+
+    def __init__(self, cfg: ModelConfig) -> None:
+        """Create the projections.
+
+        Args:
+            cfg: Model hyper-parameters.
+        """
+        super().__init__()
+        self.heads = cfg.heads
+        self.d_k = cfg.d_k
+        self.qkv = nn.Linear(cfg.d_model, 3 * cfg.d_model)
+        self.out = nn.Linear(cfg.d_model, cfg.d_model)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Attend over the window.
+
+        Args:
+            x: ``(B, W, d_model)`` token representations.
+
+        Returns:
+            ``(B, W, d_model)`` attention output after the output projection.
+        """
+        b, w, d = x.shape
+        q, k, v = self.qkv(x).split(d, dim=-1)
+        q = q.view(b, w, self.heads, self.d_k).transpose(1, 2)  # (B, H, W, d_k)
+        k = k.view(b, w, self.heads, self.d_k).transpose(1, 2)
+        v = v.view(b, w, self.heads, self.d_k).transpose(1, 2)
+        scores = (q @ k.transpose(-2, -1)) / math.sqrt(self.d_k)
+        weights = torch.softmax(scores, dim=-1)
+        ctx = (weights @ v).transpose(1, 2).reshape(b, w, d)
+        return self.out(ctx)
+
+
+class FeedForward(nn.Module):
+    """Position-wise FFN ``fc2(act(fc1(x)))``."""
+
+    def __init__(self, cfg: ModelConfig) -> None:
+        """Create the two linear layers.
+
+        Args:
+            cfg: Model hyper-parameters.
+        """
+        super().__init__()
+        self.fc1 = nn.Linear(cfg.d_model, cfg.ffn)
+        self.fc2 = nn.Linear(cfg.ffn, cfg.d_model)
+        self.act: nn.Module = nn.ReLU() if cfg.activation == "relu" else nn.GELU()
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Apply the FFN to every token.
+
+        Args:
+            x: ``(..., d_model)`` input.
+
+        Returns:
+            ``(..., d_model)`` output.
+        """
+        return self.fc2(self.act(self.fc1(x)))
+
+
+class EncoderLayer(nn.Module):
+    """One Transformer encoder layer (pre- or post-norm residual blocks)."""
+
+    def __init__(self, cfg: ModelConfig) -> None:
+        """Create the sub-blocks.
+
+        Args:
+            cfg: Model hyper-parameters.
+        """
+        super().__init__()
+        self.norm_first = cfg.norm_first
+        self.norm1 = nn.LayerNorm(cfg.d_model, eps=LAYER_NORM_EPS)
+        self.attn = SelfAttention(cfg)
+        self.norm2 = nn.LayerNorm(cfg.d_model, eps=LAYER_NORM_EPS)
+        self.ffn = FeedForward(cfg)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Apply the layer.
+
+        Args:
+            x: ``(B, W, d_model)`` input.
+
+        Returns:
+            ``(B, W, d_model)`` output.
+        """
+        if self.norm_first:
+            x = x + self.attn(self.norm1(x))
+            return x + self.ffn(self.norm2(x))
+        x = self.norm1(x + self.attn(x))
+        return self.norm2(x + self.ffn(x))
+
+
+class GainTransformer(nn.Module):
+    """Feature window ``(B, W, 20)`` -> gain-adjustment factors ``alpha`` ``(B, 12)``.
+
+    The module's ``state_dict`` keys (minus the ``input_mean`` / ``input_std`` buffers, which
+    go into the manifest) are exactly the tensor names of the safetensors export; see
+    ``training/README.md``.
+    """
+
+    def __init__(
+        self,
+        cfg: ModelConfig | None = None,
+        mean: torch.Tensor | None = None,
+        std: torch.Tensor | None = None,
+    ) -> None:
+        """Build the network with Xavier-uniform weights.
+
+        Args:
+            cfg: Hyper-parameters; Table 2 defaults if ``None``.
+            mean: Fixed per-feature input mean ``(features,)``; zeros if ``None``.
+            std: Fixed per-feature input scale ``(features,)``; ones if ``None``.
+
+        Raises:
+            ValueError: If ``mean`` / ``std`` have the wrong shape or ``std`` is not positive.
+        """
+        super().__init__()
+        self.cfg = cfg if cfg is not None else ModelConfig()
+        c = self.cfg
+        mean_t = torch.zeros(c.features) if mean is None else torch.as_tensor(mean, dtype=torch.float32)
+        std_t = torch.ones(c.features) if std is None else torch.as_tensor(std, dtype=torch.float32)
+        if mean_t.shape != (c.features,) or std_t.shape != (c.features,):
+            raise ValueError(f"mean and std must have shape ({c.features},)")
+        if not bool(torch.all(std_t > 0)) or not bool(torch.all(torch.isfinite(std_t))):
+            raise ValueError("std must be finite and positive")
+        self.register_buffer("input_mean", mean_t.clone())
+        self.register_buffer("input_std", std_t.clone())
+        self.embed = nn.Linear(c.features, c.d_model)
+        self.pos_embed = nn.Parameter(torch.zeros(c.window, c.d_model))
+        self.layers = nn.ModuleList(EncoderLayer(c) for _ in range(c.layers))
+        self.final_norm: nn.LayerNorm | None = (
+            nn.LayerNorm(c.d_model, eps=LAYER_NORM_EPS) if c.norm_first else None
+        )
+        self.head = nn.Linear(c.d_model, c.outputs)
+        self.reset_parameters()
+
+    def reset_parameters(self) -> None:
+        """Xavier-uniform on every Linear weight, zero biases, N(0, 0.02) positions."""
+        for module in self.modules():
+            if isinstance(module, nn.Linear):
+                nn.init.xavier_uniform_(module.weight)
+                nn.init.zeros_(module.bias)
+            elif isinstance(module, nn.LayerNorm):
+                nn.init.ones_(module.weight)
+                nn.init.zeros_(module.bias)
+        nn.init.normal_(self.pos_embed, mean=0.0, std=0.02)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Compute alpha for a batch of windows.
+
+        Args:
+            x: ``(B, W, features)`` windows, oldest step first.
+
+        Returns:
+            ``(B, outputs)`` gain-adjustment factors in ``(-1, 1)``.
+
+        Raises:
+            ValueError: If ``x`` does not have shape ``(B, window, features)``.
+        """
+        c = self.cfg
+        if x.dim() != 3 or x.shape[1] != c.window or x.shape[2] != c.features:
+            raise ValueError(f"expected (B, {c.window}, {c.features}) input, got {tuple(x.shape)}")
+        h = self.embed((x - self.input_mean) / self.input_std) + self.pos_embed
+        for layer in self.layers:
+            h = layer(h)
+        z = h[:, -1, :]
+        if self.final_norm is not None:
+            z = self.final_norm(z)
+        return torch.tanh(self.head(z))
+
+
+def build_model(
+    cfg: ModelConfig | None = None,
+    seed: int = 0,
+    mean: torch.Tensor | None = None,
+    std: torch.Tensor | None = None,
+) -> GainTransformer:
+    """Construct a :class:`GainTransformer` deterministically from a seed, in eval mode.
+
+    Args:
+        cfg: Hyper-parameters; Table 2 defaults if ``None``.
+        seed: Seed of the generator used for the initial weights.
+        mean: Optional fixed input mean.
+        std: Optional fixed input scale.
+
+    Returns:
+        The freshly initialised model.
+    """
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(seed)
+        model = GainTransformer(cfg, mean=mean, std=std)
+    return model.eval()
