@@ -189,16 +189,23 @@ fn moments<S: Simd>(simd: S, row: &[f32], eps: f32) -> (f32, f32) {
 }
 
 /// `row = softmax(row * inv_scale)` with max subtraction (`inv_scale = 1 / sqrt(d_k)`,
-/// exact for the power-of-four `d_k` of Table 2).
+/// exact for the power-of-four `d_k` of Table 2), the exponentials in SIMD lanes.
 #[inline(always)]
-pub(crate) fn softmax_scaled(row: &mut [f32], inv_scale: f32) {
+pub(crate) fn softmax_scaled<S: Simd>(simd: S, row: &mut [f32], inv_scale: f32) {
     let mut max = f32::NEG_INFINITY;
     for v in row.iter_mut() {
         *v *= inv_scale;
         max = max.max(*v);
     }
-    let mut sum = 0.0f32;
-    for v in row.iter_mut() {
+    let m = simd.splat_f32s(max);
+    let (head, tail) = S::as_mut_simd_f32s(row);
+    let mut acc = simd.splat_f32s(0.0);
+    for v in head.iter_mut() {
+        *v = exp_nonpositive(simd, simd.sub_f32s(*v, m));
+        acc = simd.add_f32s(acc, *v);
+    }
+    let mut sum = simd.reduce_sum_f32s(acc);
+    for v in tail.iter_mut() {
         *v = (*v - max).exp();
         sum += *v;
     }
@@ -206,6 +213,42 @@ pub(crate) fn softmax_scaled(row: &mut [f32], inv_scale: f32) {
     for v in row.iter_mut() {
         *v *= inv;
     }
+}
+
+/// `exp(x)` for `x <= 0` (inputs below -87 are clamped: `exp(-87) ~ 1.6e-38`), about
+/// 1 ulp: Cephes' `expf` (range reduction by `n = round(x log2 e)` with a two-part
+/// `ln 2`, a degree-6 polynomial, then scaling by `2^n` built in the exponent bits).
+#[inline(always)]
+pub(crate) fn exp_nonpositive<S: Simd>(simd: S, x: S::f32s) -> S::f32s {
+    let x = simd.max_f32s(x, simd.splat_f32s(-87.0));
+    // Adding 1.5 * 2^23 rounds to an integer and leaves it in the low mantissa bits.
+    let magic = simd.splat_f32s(12_582_912.0);
+    let t = simd.mul_add_e_f32s(x, simd.splat_f32s(std::f32::consts::LOG2_E), magic);
+    let n = simd.sub_f32s(t, magic);
+    let r = simd.mul_add_e_f32s(n, simd.splat_f32s(-0.693_359_4), x);
+    let r = simd.mul_add_e_f32s(n, simd.splat_f32s(2.121_944_4e-4), r);
+    let mut p = simd.splat_f32s(1.987_569_1e-4);
+    for c in [
+        1.398_199_9e-3,
+        8.333_452e-3,
+        4.166_579_6e-2,
+        1.666_666_5e-1,
+        5.000_000_1e-1,
+    ] {
+        p = simd.mul_add_e_f32s(p, r, simd.splat_f32s(c));
+    }
+    let p = simd.mul_add_e_f32s(
+        p,
+        simd.mul_f32s(r, r),
+        simd.add_f32s(r, simd.splat_f32s(1.0)),
+    );
+    // bits(t) = 0x4B40_0000 + n, so (bits(t) - 0x4B40_0000 + 127) << 23 = bits(2^n).
+    let bits = simd.sub_u32s(
+        simd.transmute_u32s_f32s(t),
+        simd.splat_u32s(0x4B40_0000 - 127),
+    );
+    let scale = simd.transmute_f32s_u32s(simd.mul_u32s(bits, simd.splat_u32s(1 << 23)));
+    simd.mul_f32s(p, scale)
 }
 
 /// In-place ReLU.
@@ -250,6 +293,32 @@ pub(crate) fn erf(x: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::{erf, gemm, Gemm};
+
+    struct Exp<'a>(&'a [f32], &'a mut [f32]);
+
+    impl pulp::WithSimd for Exp<'_> {
+        type Output = ();
+        fn with_simd<S: pulp::Simd>(self, simd: S) {
+            for (x, y) in self.0.iter().zip(self.1.iter_mut()) {
+                let v = super::exp_nonpositive(simd, simd.splat_f32s(*x));
+                let mut out = [0.0f32; 16];
+                simd.partial_store_f32s(&mut out, v);
+                *y = out[0];
+            }
+        }
+    }
+
+    #[test]
+    fn simd_exp_is_accurate() {
+        let xs: Vec<f32> = (0..20_000).map(|i| -87.0 * i as f32 / 20_000.0).collect();
+        let mut ys = vec![0.0f32; xs.len()];
+        pulp::Arch::new().dispatch(Exp(&xs, &mut ys));
+        for (x, y) in xs.iter().zip(&ys) {
+            let want = f64::from(*x).exp();
+            let rel = ((f64::from(*y) - want) / want).abs();
+            assert!(rel < 3e-7, "exp({x}) = {y} vs {want} (rel {rel:e})");
+        }
+    }
 
     #[test]
     fn erf_reference_values() {

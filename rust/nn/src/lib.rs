@@ -31,15 +31,23 @@
 //!
 //! ## Numerics and speed
 //!
-//! f32 throughout, like PyTorch (LayerNorm moments accumulated in f64; scores divided by
-//! `sqrt(d_k)` before the softmax as PyTorch does). Parity with PyTorch is checked to
-//! `1e-5` on the committed fixtures (`tests/basic_parity.rs`). Weights are stored
-//! transposed (`in x out`) at load; the matrix products use a register-blocked kernel
-//! (4 rows x 2 SIMD vectors of output, FMA) written against [`pulp`]'s safe `Simd`
-//! trait, dispatched at run time to AVX2+FMA where the CPU has it (scalar fallback
-//! otherwise), so the binary stays portable and the crate has no `unsafe`. This was
-//! measured faster than plain autovectorised loops built for the baseline x86-64 target
-//! (SSE2, no FMA); see `training/README.md` for the numbers.
+//! f32 throughout, like PyTorch: LayerNorm with biased variance in two f32 SIMD passes;
+//! attention scores multiplied by `1 / sqrt(d_k)` (exact for `d_k = 16`) before a softmax
+//! with max subtraction, whose exponentials use a vectorised Cephes `expf` (about 1 ulp);
+//! GELU, when selected, uses an erf with absolute error below 1.2e-7. Parity with PyTorch
+//! is about 1.5e-6 max abs on alpha, checked to `1e-5` on the committed fixtures
+//! (`tests/basic_parity.rs`).
+//!
+//! Weights are stored transposed (`in x out`) at load. The matrix products use a
+//! register-blocked kernel (4 rows x 3 SIMD vectors of output for token blocks, 1 row x 8
+//! vectors for the last-token products, FMA) written against [`pulp`]'s safe `Simd`
+//! trait and dispatched at run time to AVX2+FMA where the CPU has it (scalar fallback
+//! otherwise): the binary stays portable (no `target-cpu=native`) and the crate has no
+//! `unsafe`. `matrixmultiply::sgemm` was not used: it is an `unsafe fn` and allocates
+//! its packing buffers on every call. Measured on the 2-core AMD EPYC (Zen 4, shared)
+//! development machine, batch 1, W = 16, one thread: p50 about 52-75 us depending on
+//! the load of the machine, against about 400 us for PyTorch
+//! (`python benchmarks/run.py nn`).
 //!
 //! ## Use
 //!

@@ -632,7 +632,7 @@ impl WithSimd for Forward<'_> {
                     };
                     gemm(simd, &s, scores);
                     for row in scores.chunks_exact_mut(w) {
-                        softmax_scaled(row, model.inv_scale);
+                        softmax_scaled(simd, row, model.inv_scale);
                     }
                     let o = Gemm {
                         a: scores,
@@ -704,7 +704,7 @@ impl WithSimd for Forward<'_> {
                     accumulate: false,
                 };
                 gemm(simd, &s, row);
-                softmax_scaled(row, model.inv_scale);
+                softmax_scaled(simd, row, model.inv_scale);
                 let o = Gemm {
                     a: row,
                     lda: w,

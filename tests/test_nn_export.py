@@ -1,0 +1,133 @@
+"""Export format of the regulator network: round trip, manifest, and parity with Rust."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import pathlib
+import shutil
+import subprocess
+import sys
+
+import pytest
+import torch
+from safetensors.torch import load_file, save_file
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from training.export import (  # noqa: E402
+    FORMAT_VERSION,
+    export,
+    load,
+    random_windows,
+    randomize_all,
+    tensor_names,
+)
+from training.model import OUTPUT_NAMES, ModelConfig, build_model  # noqa: E402
+
+FIXTURES = ROOT / "rust" / "nn" / "tests" / "fixtures"
+
+
+@pytest.fixture(autouse=True)
+def _one_thread() -> None:
+    """Keep torch at one thread on the shared machines."""
+    torch.set_num_threads(1)
+
+
+def _model(cfg: ModelConfig | None = None, seed: int = 3) -> torch.nn.Module:
+    """A model with non-trivial biases, LayerNorms and normalisation."""
+    gen = torch.Generator().manual_seed(seed)
+    features = (cfg or ModelConfig()).features
+    mean = torch.randn(features, generator=gen)
+    std = 0.5 + torch.rand(features, generator=gen)
+    return randomize_all(build_model(cfg, seed=seed, mean=mean, std=std), seed=seed + 1)
+
+
+@pytest.mark.parametrize(
+    "cfg",
+    [ModelConfig(), ModelConfig(window=8, d_model=32, heads=2, layers=2, ffn=64,
+                                activation="gelu", norm_first=False)],
+    ids=["table2", "postnorm-gelu"],
+)
+def test_round_trip_is_exact(tmp_path: pathlib.Path, cfg: ModelConfig) -> None:
+    """Every tensor and the outputs come back bit-identical."""
+    model = _model(cfg)
+    export(model, tmp_path, "m")
+    back = load(tmp_path, "m")
+    assert back.cfg == model.cfg
+    sd, sd_back = model.state_dict(), back.state_dict()
+    assert sd.keys() == sd_back.keys()
+    for key in sd:
+        assert torch.equal(sd[key], sd_back[key]), key
+    x = random_windows(cfg, 32, model.input_mean, model.input_std, seed=9)
+    with torch.no_grad():
+        assert torch.equal(model(x), back(x))
+
+
+def test_manifest_contents(tmp_path: pathlib.Path) -> None:
+    """The manifest lists the architecture, normalisation, outputs, tensors and checksum."""
+    model = _model()
+    weights, manifest_path = export(model, tmp_path / "out")
+    m = json.loads(manifest_path.read_text())
+    assert m["format"] == "quadgain-gain-transformer"
+    assert m["format_version"] == FORMAT_VERSION
+    arch = m["architecture"]
+    assert (arch["window"], arch["d_model"], arch["heads"], arch["d_k"], arch["layers"],
+            arch["ffn"], arch["features"], arch["outputs"]) == (16, 64, 4, 16, 3, 256, 20, 12)
+    assert arch["activation"] == "relu" and arch["norm_first"] is True
+    assert arch["layer_norm_eps"] == 1e-5 and arch["positional_encoding"] == "learned"
+    assert m["window"] == 16
+    assert m["outputs"] == list(OUTPUT_NAMES) and m["outputs"][0] == "kp_roll"
+    assert torch.equal(torch.tensor(m["normalization"]["mean"]), model.input_mean)
+    assert torch.equal(torch.tensor(m["normalization"]["std"]), model.input_std)
+    assert m["sha256"] == hashlib.sha256(weights.read_bytes()).hexdigest()
+    assert m["weights_file"] == weights.name
+    stored = load_file(str(weights))
+    assert [t["name"] for t in m["tensors"]] == tensor_names(model.cfg)
+    assert set(stored) == set(tensor_names(model.cfg))
+    for t in m["tensors"]:
+        assert t["dtype"] == "F32"
+        assert list(stored[t["name"]].shape) == t["shape"], t["name"]
+        assert stored[t["name"]].dtype == torch.float32
+    assert "input_mean" not in stored
+
+
+def test_load_rejects_tampered_weights(tmp_path: pathlib.Path) -> None:
+    """A changed weights file fails the checksum."""
+    weights, _ = export(_model(), tmp_path)
+    data = bytearray(weights.read_bytes())
+    data[-1] ^= 1
+    weights.write_bytes(bytes(data))
+    with pytest.raises(ValueError, match="sha256"):
+        load(tmp_path)
+
+
+def test_committed_fixture_matches_torch() -> None:
+    """The committed Rust fixture's outputs are what PyTorch computes for its model."""
+    for name, parity in (("model", "parity"), ("alt", "alt_parity")):
+        model = load(FIXTURES, name)
+        data = load_file(str(FIXTURES / f"{parity}.safetensors"))
+        with torch.no_grad():
+            got = model(data["inputs"])
+        assert torch.allclose(got, data["outputs"], atol=1e-6, rtol=0), name
+    assert load_file(str(FIXTURES / "parity.safetensors"))["inputs"].shape[0] >= 1000
+
+
+@pytest.mark.skipif(shutil.which("cargo") is None, reason="cargo is not installed")
+def test_rust_matches_torch_on_fresh_windows(tmp_path: pathlib.Path) -> None:
+    """The Rust forward pass (example ``nn_bench``) matches PyTorch to 1e-5."""
+    model = _model(seed=21)
+    weights, manifest = export(model, tmp_path)
+    x = random_windows(model.cfg, 300, model.input_mean, model.input_std, seed=22)
+    with torch.no_grad():
+        y = model(x).contiguous()
+    inputs = tmp_path / "inputs.safetensors"
+    save_file({"inputs": x, "outputs": y}, str(inputs))
+    cmd = ["cargo", "run", "--release", "--quiet", "-p", "quadgain-nn", "--example", "nn_bench",
+           "--", str(weights), str(manifest), str(inputs), "100"]
+    out = subprocess.run(cmd, cwd=ROOT, check=True, capture_output=True, text=True).stdout
+    report = json.loads(out)
+    assert report["windows"] == 300
+    assert report["max_abs_diff"] <= 1e-5, report
+    assert report["batch_vs_single_max_abs_diff"] <= 1e-6, report
