@@ -48,6 +48,49 @@ pub enum ControlError {
         /// number of samples received
         got: usize,
     },
+    /// A name (controller, scenario, ...) that is not one of the valid ones.
+    #[error("unknown {what} `{name}`; valid: {valid}")]
+    UnknownName {
+        /// what kind of name
+        what: &'static str,
+        /// the name given
+        name: String,
+        /// the valid names, comma separated
+        valid: String,
+    },
+    /// A scenario or its path could not be built (the message names the file and field).
+    #[error("scenario: {0}")]
+    Scenario(String),
+    /// A configuration document (JSON) is malformed; the message names the field.
+    #[error("{0}")]
+    Config(String),
+    /// A snapshot does not fit the loop it is restored into.
+    #[error("snapshot does not fit: {0}")]
+    Snapshot(String),
+    /// A step was asked of a run or episode that has ended.
+    #[error("the run has ended (crashed or finished); reset it before stepping again")]
+    Finished,
+    /// An action entry is NaN or infinite.
+    #[error("action[{index}] is not finite ({value})")]
+    NonFiniteAction {
+        /// index in the 12-vector
+        index: usize,
+        /// the value
+        value: f64,
+    },
+    /// An action entry of a batch is NaN or infinite.
+    #[error("actions[{env}, {index}] is not finite ({value})")]
+    NonFiniteBatchAction {
+        /// env row
+        env: usize,
+        /// index in the 12-vector
+        index: usize,
+        /// the value
+        value: f64,
+    },
+    /// The learned regulator failed (bad window, network error).
+    #[error("regulator: {0}")]
+    Regulator(String),
     /// The H-infinity attenuation level is at or below the smallest admissible value.
     #[error(
         "H-infinity gamma = {gamma} is inadmissible: gamma^2 I - Gamma_s^T Qbar Gamma_s must be positive \

@@ -5,18 +5,25 @@
 #![deny(missing_docs)]
 
 pub mod error;
+pub mod eval;
 pub mod features;
+pub mod learned;
+pub mod flight;
+pub mod gym;
 pub mod log;
 pub mod metrics;
 pub mod mpc;
 pub mod pid;
 pub mod regulator;
 pub mod smdob;
+pub mod tune;
+pub mod tuned;
 
 pub use error::ControlError;
+pub use flight::{ControllerKind, FlightConfig, FlightLoop, FlightStatus};
 pub use features::{FeatureWindow, FEATURES_PER_STEP, FEATURE_NAMES};
 pub use log::{FlightLog, FlightRecord, MpcStepStatus};
-pub use mpc::{Mpc, MpcConfig, MpcSolution, MpcStatus, VehicleModel};
+pub use mpc::{Mpc, MpcConfig, MpcMemory, MpcSolution, MpcStatus, VehicleModel};
 pub use metrics::{Metrics, MetricsConfig, RunOutcome, StepSpec};
 pub use pid::{AdaptivePid, PidConfig, PidGains, PidInput, PidOutput};
 pub use regulator::{ConstantRegulator, ExternalRegulator, Regulator, ZeroRegulator};

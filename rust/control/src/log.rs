@@ -22,6 +22,8 @@ pub enum MpcStepStatus {
     NotRun,
     /// solved to tolerance
     Solved,
+    /// the unconstrained optimum satisfied every constraint (no solver call)
+    FastPath,
     /// solved to reduced tolerance
     AlmostSolved,
     /// infeasible; a fallback command was used
@@ -39,6 +41,7 @@ impl MpcStepStatus {
         match self {
             Self::NotRun => "not_run",
             Self::Solved => "solved",
+            Self::FastPath => "fast_path",
             Self::AlmostSolved => "almost_solved",
             Self::Infeasible => "infeasible",
             Self::MaxIterations => "max_iterations",

@@ -183,6 +183,17 @@ pub struct MpcPlan {
     pub age: usize,
 }
 
+/// What an [`Mpc`] carries from one step to the next (see [`Mpc::memory`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MpcMemory {
+    /// previous applied input (deviation from hover): `[phi rad, theta rad, T - m g N]`
+    u_prev: Vector3<f64>,
+    /// internal roll/pitch estimate (first-order attitude model), rad
+    attitude_est: Vector2<f64>,
+    /// the last plan
+    plan: MpcPlan,
+}
+
 /// The per-step QP vectors in the workspace (see [`Mpc::qp_vectors`]).
 #[derive(Debug, Clone, Copy)]
 pub struct QpVectors<'a> {
@@ -549,6 +560,34 @@ impl Mpc {
         self.plan.inputs.iter_mut().for_each(|u| *u = Vector3::new(0.0, 0.0, hover));
         self.plan.states.iter_mut().for_each(|x| *x = Vector6::zeros());
         self.plan.attitude.iter_mut().for_each(|a| *a = Vector2::zeros());
+    }
+
+    /// The state that carries over between steps (previous input, attitude estimate, plan),
+    /// for snapshots: a fresh `Mpc` of the same configuration given this memory by
+    /// [`restore_memory`](Self::restore_memory) continues exactly as this one.
+    #[must_use]
+    pub fn memory(&self) -> MpcMemory {
+        MpcMemory { u_prev: self.u_prev, attitude_est: self.attitude_est, plan: self.plan.clone() }
+    }
+
+    /// Continue from [`memory`](Self::memory) taken from an `Mpc` of the same configuration.
+    ///
+    /// # Errors
+    /// [`ControlError::DimensionMismatch`] if the plan's horizon differs from this `Mpc`'s.
+    pub fn restore_memory(&mut self, memory: &MpcMemory) -> Result<(), ControlError> {
+        for (what, expected, got) in [
+            ("memory.plan.inputs", self.plan.inputs.len(), memory.plan.inputs.len()),
+            ("memory.plan.states", self.plan.states.len(), memory.plan.states.len()),
+            ("memory.plan.attitude", self.plan.attitude.len(), memory.plan.attitude.len()),
+        ] {
+            if got != expected {
+                return Err(ControlError::DimensionMismatch { what, expected, got });
+            }
+        }
+        self.u_prev = memory.u_prev;
+        self.attitude_est = memory.attitude_est;
+        self.plan.clone_from(&memory.plan);
+        Ok(())
     }
 
     /// The last successful plan: predicted inputs and states over the horizon, world frame.

@@ -1,0 +1,155 @@
+//! Evaluation: fly a (scenario, controller, seed) triple with its calm twin and report a row.
+//!
+//! The **calm twin** is the same run (same scenario, controller, seed, so the same sensor-noise
+//! and fault draws) with every disturbance scaled to zero; the DRR compares the two (see
+//! [`crate::metrics`]). Every controller is evaluated by this one function, so every figure is
+//! computed identically.
+use std::sync::Arc;
+
+use quadgain_sim::path::Path;
+use quadgain_sim::Scenario;
+use serde::{Deserialize, Serialize};
+
+use crate::error::ControlError;
+use crate::flight::{ControllerKind, FlightConfig, FlightLoop, FlightStatus};
+use crate::log::FlightLog;
+use crate::metrics::Metrics;
+use crate::regulator::Regulator;
+use crate::tuned;
+
+/// One row of a comparison (JSON field names are part of the CLI's documented output).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EvalRow {
+    /// scenario name
+    pub scenario: String,
+    /// controller name
+    pub controller: String,
+    /// master seed
+    pub seed: u64,
+    /// what supplied `alpha` (`zero` = the fixed base gains)
+    pub regulator: String,
+    /// no crash and no geofence breach
+    pub success: bool,
+    /// why the run ended early, if it did
+    pub crash_reason: Option<String>,
+    /// seconds flown
+    pub flown_s: f64,
+    /// position RMSE, m
+    pub rmse_m: f64,
+    /// position RMSE as % of the reference path length flown
+    pub rmse_pct_path: Option<f64>,
+    /// largest position error, m
+    pub max_err_m: f64,
+    /// RMS of the high-pass filtered body rates, rad/s
+    pub attitude_osc: f64,
+    /// total variation per second of the PID torques, N m/s (mean of roll, pitch, yaw)
+    pub chattering: f64,
+    /// disturbance rejection ratio in [0, 1] (`None` for a scenario without disturbance)
+    pub drr: Option<f64>,
+    /// position-step rise time (10-90 %), s (step scenario only)
+    pub rise_time_s: Option<f64>,
+    /// position-step settling time (5 % band), s (step scenario only)
+    pub settling_time_s: Option<f64>,
+    /// position-step overshoot, % (step scenario only)
+    pub overshoot_pct: Option<f64>,
+    /// MPC solve time median, us
+    pub mpc_p50_us: Option<f64>,
+    /// MPC solve time 99th percentile, us
+    pub mpc_p99_us: Option<f64>,
+    /// MPC solve time maximum, us
+    pub mpc_max_us: Option<f64>,
+    /// MPC steps that used the fallback command
+    pub mpc_fallbacks: usize,
+}
+
+/// A factory of fresh regulators (one per run; the calm twin gets its own).
+pub type RegulatorFactory<'a> = &'a (dyn Fn() -> Result<Box<dyn Regulator>, ControlError> + Sync);
+
+/// Fly one run to the end; returns the loop (for its metrics config) and the log.
+///
+/// # Errors
+/// Loop construction or regulator errors.
+pub fn fly(
+    scenario: &Scenario,
+    path: Arc<Path>,
+    kind: ControllerKind,
+    config: &FlightConfig,
+    seed: u64,
+    regulator: &mut dyn Regulator,
+) -> Result<(FlightLoop, FlightLog), ControlError> {
+    let mut flight = FlightLoop::with_path(scenario, path, kind, config.clone(), seed)?;
+    let mut log = FlightLog::with_capacity(flight.periods() as usize + 1);
+    flight.run(regulator, Some(&mut log))?;
+    Ok((flight, log))
+}
+
+/// The loop configuration `kind` is evaluated with (its tuned gains).
+#[must_use]
+pub fn config_for(kind: ControllerKind) -> FlightConfig {
+    let mut c = FlightConfig::default();
+    c.apply_gains(&tuned::gains(kind));
+    c
+}
+
+/// Evaluate one triple (and its calm twin).
+///
+/// # Errors
+/// Loop construction, regulator or metrics errors.
+pub fn evaluate(
+    scenario: &Scenario,
+    path: Arc<Path>,
+    kind: ControllerKind,
+    seed: u64,
+    regulators: RegulatorFactory<'_>,
+) -> Result<(EvalRow, FlightLog), ControlError> {
+    let config = config_for(kind);
+    let mut regulator = regulators()?;
+    let regulator_name = regulator.name().to_string();
+    let (flight, log) = fly(scenario, Arc::clone(&path), kind, &config, seed, regulator.as_mut())?;
+    let mut calm = scenario.clone();
+    calm.disturbance.intensity_scale = 0.0;
+    let (_, calm_log) = fly(&calm, path, kind, &config, seed, regulators()?.as_mut())?;
+    let m = flight.metrics(&log, Some(&calm_log))?;
+    let mut r = row(scenario, kind, seed, &flight, &m, &log);
+    r.regulator = regulator_name;
+    Ok((r, log))
+}
+
+fn row(scenario: &Scenario, kind: ControllerKind, seed: u64, flight: &FlightLoop, m: &Metrics, log: &FlightLog) -> EvalRow {
+    let crash_reason = match flight.status() {
+        FlightStatus::Crashed(r) => Some(r.describe().to_string()),
+        _ => None,
+    };
+    let fallbacks = log
+        .records()
+        .iter()
+        .filter(|r| {
+            matches!(
+                r.mpc_status,
+                crate::log::MpcStepStatus::Infeasible | crate::log::MpcStepStatus::MaxIterations | crate::log::MpcStepStatus::NumericalError
+            )
+        })
+        .count();
+    EvalRow {
+        scenario: scenario.name.clone(),
+        controller: kind.name().to_string(),
+        seed,
+        regulator: String::new(),
+        success: m.success,
+        crash_reason,
+        flown_s: flight.time(),
+        rmse_m: m.position_rmse_m,
+        rmse_pct_path: m.position_rmse_pct_path,
+        max_err_m: m.max_position_error_m,
+        attitude_osc: m.attitude_oscillation_rad_s,
+        chattering: (m.chattering_pid[0] + m.chattering_pid[1] + m.chattering_pid[2]) / 3.0,
+        drr: m.drr,
+        rise_time_s: m.step.as_ref().and_then(|s| s.rise_time_s),
+        settling_time_s: m.step.as_ref().and_then(|s| s.settling_time_s),
+        overshoot_pct: m.step.as_ref().map(|s| s.overshoot_pct),
+        mpc_p50_us: m.mpc_solve_time.as_ref().map(|s| s.p50_s * 1e6),
+        mpc_p99_us: m.mpc_solve_time.as_ref().map(|s| s.p99_s * 1e6),
+        mpc_max_us: m.mpc_solve_time.as_ref().map(|s| s.max_s * 1e6),
+        mpc_fallbacks: fallbacks,
+    }
+}

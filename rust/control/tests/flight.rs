@@ -1,0 +1,167 @@
+//! The closed loop: every controller flies every EuRoC scenario; rates, names, seeds, snapshots.
+use std::sync::Arc;
+
+use quadgain_control::eval;
+use quadgain_control::flight::{ControllerKind, FlightConfig, FlightLoop, FlightStatus};
+use quadgain_control::learned::LearnedRegulator;
+use quadgain_control::regulator::{Regulator, ZeroRegulator};
+use quadgain_control::{tune, tuned, ControlError};
+use quadgain_nn::Transformer;
+use quadgain_sim::Scenario;
+
+const EUROC: [&str; 5] = ["MH_01_easy", "V1_01_easy", "V1_02_medium", "V2_02_medium", "V2_03_difficult"];
+
+fn fixture_net() -> Arc<Transformer> {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../nn/tests/fixtures");
+    let w = std::path::Path::new(dir).join("model.safetensors");
+    let m = std::path::Path::new(dir).join("model.json");
+    Arc::new(Transformer::load(&w, &m).expect("the committed nn fixture loads"))
+}
+
+fn regulator_for(kind: ControllerKind) -> Box<dyn Regulator> {
+    if kind.adapts_gains() {
+        Box::new(LearnedRegulator::new(fixture_net()).expect("fixture net fits the loop"))
+    } else {
+        Box::new(ZeroRegulator)
+    }
+}
+
+#[test]
+fn every_controller_flies_every_euroc_scenario_to_the_end() {
+    for name in EUROC {
+        let sc = Scenario::builtin(name).unwrap();
+        let path = Arc::new(sc.path.build(&sc.path_options).unwrap());
+        for kind in ControllerKind::ALL {
+            let mut f = FlightLoop::with_path(&sc, Arc::clone(&path), kind, eval::config_for(kind), sc.seed).unwrap();
+            let mut reg = regulator_for(kind);
+            let outcome = f.run(reg.as_mut(), None).unwrap();
+            assert_eq!(f.status(), FlightStatus::Finished, "{name} / {kind}: ended {:?} at t = {:.2} s", f.status(), f.time());
+            assert!(!outcome.crashed && !outcome.geofence_breach, "{name} / {kind}");
+            assert!((f.time() - f.duration()).abs() <= 0.05 + 1e-9, "{name} / {kind}: flew {} of {} s", f.time(), f.duration());
+        }
+    }
+}
+
+#[test]
+fn unknown_controller_lists_the_valid_names() {
+    let e = ControllerKind::from_name("pid-only").unwrap_err().to_string();
+    for k in ControllerKind::ALL {
+        assert!(e.contains(k.name()), "`{e}` should list {}", k.name());
+    }
+    assert!(e.contains("pid-only"));
+}
+
+#[test]
+fn rates_must_divide_evenly() {
+    let sc = Scenario::builtin("hover").unwrap();
+    let mut c = FlightConfig::default();
+    c.inner_hz = 300;
+    let e = FlightLoop::new(&sc, ControllerKind::HybridFixed, c, 1).err().unwrap();
+    assert!(matches!(e, ControlError::InvalidParameter { name: "inner_hz", .. }), "{e}");
+    let mut c = FlightConfig::default();
+    c.outer_hz = 30;
+    let e = FlightLoop::new(&sc, ControllerKind::HybridFixed, c, 1).err().unwrap();
+    assert!(matches!(e, ControlError::InvalidParameter { name: "outer_hz", .. }), "{e}");
+    let mut c = FlightConfig::default();
+    c.outer_hz = 50;
+    let e = FlightLoop::new(&sc, ControllerKind::HybridFixed, c.clone(), 1).err().unwrap();
+    assert!(matches!(e, ControlError::InvalidParameter { name: "mpc.dt_s", .. }), "{e}");
+    c.mpc.dt_s = 0.02;
+    FlightLoop::new(&sc, ControllerKind::HybridFixed, c, 1).expect("50 Hz outer loop with a 20 ms MPC period is valid");
+}
+
+fn positions(kind: ControllerKind, seed: u64, periods: usize) -> Vec<[f64; 3]> {
+    let sc = Scenario::builtin("V2_03_difficult").unwrap();
+    let mut f = FlightLoop::new(&sc, kind, eval::config_for(kind), seed).unwrap();
+    (0..periods).map(|_| f.step(&[0.2; 12]).unwrap().p).collect()
+}
+
+#[test]
+fn same_seed_is_bit_identical_and_seeds_differ() {
+    for kind in [ControllerKind::CascadePid, ControllerKind::Hybrid] {
+        let a = positions(kind, 5, 60);
+        assert_eq!(a, positions(kind, 5, 60), "{kind}: same seed");
+        assert_ne!(a, positions(kind, 6, 60), "{kind}: different seeds");
+    }
+}
+
+#[test]
+fn snapshot_restore_continues_bit_identically() {
+    let sc = Scenario::builtin("V1_02_medium").unwrap();
+    let kind = ControllerKind::Hybrid;
+    let mut f = FlightLoop::new(&sc, kind, eval::config_for(kind), 3).unwrap();
+    let mut alpha = [0.0; 12];
+    for k in 0..40 {
+        alpha[k % 12] = 0.5 - (k as f64) / 40.0;
+        f.step(&alpha).unwrap();
+    }
+    let snap = f.snapshot();
+    let json = serde_json::to_string(&snap).unwrap();
+    let first: Vec<_> = (0..60).map(|_| f.step(&alpha).unwrap().p).collect();
+    let mut g = FlightLoop::new(&sc, kind, eval::config_for(kind), 99).unwrap();
+    g.restore(&serde_json::from_str(&json).unwrap()).unwrap();
+    let second: Vec<_> = (0..60).map(|_| g.step(&alpha).unwrap().p).collect();
+    assert_eq!(first, second);
+    let cascade = FlightLoop::new(&sc, ControllerKind::CascadePid, eval::config_for(ControllerKind::CascadePid), 3).unwrap();
+    let e = g.restore(&cascade.snapshot()).unwrap_err();
+    assert!(matches!(e, ControlError::Snapshot(_)), "{e}");
+}
+
+#[test]
+fn disabling_the_observer_changes_nothing_else() {
+    // identical configuration apart from the kind's observer flag ...
+    let a = eval::config_for(ControllerKind::HybridFixed);
+    let b = eval::config_for(ControllerKind::HybridNoSmdob);
+    assert_eq!(a, b, "hybrid-no-smdob flies hybrid-fixed's gains, rates and MPC");
+    assert!(ControllerKind::HybridFixed.uses_hinf() && ControllerKind::HybridNoSmdob.uses_hinf());
+    // ... and the observer acts only through its estimates: with them scaled to zero, the
+    // hybrid flies bit-identically to the hybrid without an observer
+    let sc = Scenario::builtin("V2_03_difficult").unwrap();
+    let path = Arc::new(sc.path.build(&sc.path_options).unwrap());
+    let fly = |kind: ControllerKind, config: FlightConfig| {
+        let mut f = FlightLoop::with_path(&sc, Arc::clone(&path), kind, config, 4).unwrap();
+        (0..300).map(|_| f.step(&[0.0; 12]).unwrap().p).collect::<Vec<_>>()
+    };
+    let mut zeroed = a.clone();
+    zeroed.observer_scale = 0.0;
+    assert_eq!(fly(ControllerKind::HybridFixed, zeroed), fly(ControllerKind::HybridNoSmdob, b));
+    assert_ne!(fly(ControllerKind::HybridFixed, a.clone()), fly(ControllerKind::HybridNoSmdob, a), "the observer matters");
+}
+
+#[test]
+fn the_embedded_gains_file_parses() {
+    let t = tuned::embedded();
+    for name in t.controllers.keys() {
+        ControllerKind::from_name(name).unwrap();
+    }
+    let _ = tuned::gains(ControllerKind::Hybrid);
+}
+
+#[test]
+fn training_scenarios_are_not_evaluation_scenarios() {
+    let train = tune::training_scenarios().unwrap();
+    for s in &train {
+        assert!(!Scenario::builtin_names().contains(&s.name.as_str()), "{} is an evaluation scenario", s.name);
+        s.path.build(&s.path_options).unwrap();
+    }
+    for seed in tune::TRAINING_SEEDS {
+        for name in Scenario::builtin_names() {
+            let sc = Scenario::builtin(name).unwrap();
+            assert!(!(sc.seed..sc.seed + 20).contains(&seed), "training seed {seed} overlaps {name}'s evaluation seeds");
+        }
+    }
+}
+
+#[test]
+fn a_crash_is_a_status_with_a_reason() {
+    let sc = Scenario::builtin("hover").unwrap();
+    let mut c = eval::config_for(ControllerKind::CascadePid);
+    // absurd attitude gains destabilise the inner loop
+    c.pid.base.kp = [1.0e5, 1.0e5, 50.0, 22.0];
+    c.pid.base.kd = [0.1, 0.1, 11.0, 7.4];
+    let mut f = FlightLoop::new(&sc, ControllerKind::CascadePid, c, 1).unwrap();
+    let outcome = f.run(&mut ZeroRegulator, None).unwrap();
+    assert!(outcome.crashed, "{:?}", f.status());
+    assert!(matches!(f.status(), FlightStatus::Crashed(_)));
+    assert!(matches!(f.step(&[0.0; 12]), Err(ControlError::Finished)));
+}
