@@ -30,11 +30,31 @@ enum Command {
     /// Reference paths: list the shipped EuRoC sequences, summarise a path as it will be flown.
     #[command(subcommand)]
     Path(cmd::path::PathCommand),
+    /// Built-in scenarios: list them, print one as JSON.
+    #[command(subcommand)]
+    Scenario(cmd::scenario::ScenarioCommand),
+    /// Fly one scenario with one controller and print its metrics.
+    Fly(cmd::fly::FlyArgs),
+    /// Compare controllers on scenarios over several seeds (JSON rows or Markdown tables).
+    Compare(cmd::compare::CompareArgs),
+    /// Position-step response of a controller: rise time, settling time, overshoot.
+    Step(cmd::step::StepArgs),
+    /// Tune the controllers' fixed gains (one optimiser, one budget) on the training scenarios.
+    Tune(cmd::tune::TuneArgs),
+    /// Benchmarks: closed-loop real-time factor, regulator and control-period latency.
+    #[command(subcommand)]
+    Bench(cmd::bench::BenchCommand),
 }
 
 fn run(cli: &Cli) -> Result<(), CliError> {
     match &cli.command {
         Command::Path(c) => cmd::path::run(c),
+        Command::Scenario(c) => cmd::scenario::run(c),
+        Command::Fly(a) => cmd::fly::run(a),
+        Command::Compare(a) => cmd::compare::run(a),
+        Command::Step(a) => cmd::step::run(a),
+        Command::Tune(a) => cmd::tune::run(a),
+        Command::Bench(c) => cmd::bench::run(c),
     }
 }
 

@@ -1,0 +1,139 @@
+//! `quadgain bench`: closed-loop speed and regulator latency, as JSON figures.
+use std::io::Write;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Instant;
+
+use clap::Subcommand;
+use quadgain_control::eval;
+use quadgain_control::flight::FlightLoop;
+use quadgain_control::learned::LearnedRegulator;
+use quadgain_control::regulator::Regulator;
+use quadgain_control::ControllerKind;
+use quadgain_nn::{Transformer, Workspace};
+use quadgain_sim::Scenario;
+
+use super::common::{self, RegulatorSource};
+use crate::error::CliError;
+
+/// Benchmarks (one thread; medians over repeats).
+#[derive(Debug, Subcommand)]
+pub enum BenchCommand {
+    /// Closed-loop real-time factor (simulated s per wall s) of each controller.
+    Loop {
+        /// scenario flown
+        #[arg(long, default_value = "V1_02_medium")]
+        scenario: String,
+        /// controllers (comma list or `all`)
+        #[arg(long, default_value = "all")]
+        controllers: String,
+        /// repeats per controller (the median is reported)
+        #[arg(long, default_value_t = 3)]
+        repeats: usize,
+        /// exported regulator for the adaptive controllers (required for `hybrid`)
+        #[arg(long)]
+        regulator: Option<PathBuf>,
+    },
+    /// Regulator forward-pass latency (batch 1) and the whole control-period latency.
+    Nn {
+        /// exported regulator (manifest .json or .safetensors)
+        #[arg(long)]
+        regulator: PathBuf,
+        /// forward passes timed
+        #[arg(long, default_value_t = 5000)]
+        iterations: usize,
+        /// scenario flown for the control-period latency
+        #[arg(long, default_value = "V1_02_medium")]
+        scenario: String,
+    },
+}
+
+fn percentile(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    let rank = ((q * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len());
+    sorted[rank - 1]
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    percentile(v, 0.5)
+}
+
+/// Run a benchmark and print one JSON object.
+///
+/// # Errors
+/// Bad names or files.
+pub fn run(cmd: &BenchCommand) -> Result<(), CliError> {
+    let value = match cmd {
+        BenchCommand::Loop { scenario, controllers, repeats, regulator } => {
+            let sc = Scenario::builtin(scenario)?;
+            let path = Arc::new(sc.path.build(&sc.path_options)?);
+            let regs = RegulatorSource::load(regulator.as_ref())?;
+            let mut rtf = serde_json::Map::new();
+            let mut sim_s = 0.0;
+            for kind in common::controllers(controllers)? {
+                if kind == ControllerKind::Hybrid && !regs.is_some() {
+                    continue;
+                }
+                let mut rates = Vec::new();
+                for _ in 0..(*repeats).max(1) {
+                    let config = eval::config_for(kind);
+                    let mut flight = FlightLoop::with_path(&sc, Arc::clone(&path), kind, config, sc.seed)?;
+                    let mut reg = regs.make(kind)?;
+                    let start = Instant::now();
+                    flight.run(reg.as_mut(), None)?;
+                    let wall = start.elapsed().as_secs_f64();
+                    sim_s = flight.time();
+                    rates.push(sim_s / wall);
+                }
+                rtf.insert(kind.name().to_string(), serde_json::json!(median(&mut rates)));
+            }
+            serde_json::json!({"scenario": scenario, "simulated_s": sim_s, "repeats": repeats, "rtf": rtf})
+        }
+        BenchCommand::Nn { regulator, iterations, scenario } => {
+            let (w, m) = common::export_paths(regulator);
+            let net = Arc::new(Transformer::load(&w, &m)?);
+            let mut ws = Workspace::new(&net);
+            let n = net.window_len();
+            let window: Vec<f32> = (0..n).map(|i| ((i * 7919) % 1000) as f32 / 500.0 - 1.0).collect();
+            let mut out = [0.0f32; 12];
+            for _ in 0..200 {
+                net.forward(&mut ws, &window, &mut out)?;
+            }
+            let mut lat = Vec::with_capacity(*iterations);
+            for _ in 0..*iterations {
+                let t = Instant::now();
+                net.forward(&mut ws, &window, &mut out)?;
+                lat.push(t.elapsed().as_secs_f64() * 1e6);
+            }
+            lat.sort_by(f64::total_cmp);
+            // the whole control period: MPC + observers + PID + regulator (+ the physics steps)
+            let sc = Scenario::builtin(scenario)?;
+            let mut flight = FlightLoop::new(&sc, ControllerKind::Hybrid, eval::config_for(ControllerKind::Hybrid), sc.seed)?;
+            let mut reg = LearnedRegulator::new(Arc::clone(&net))?;
+            let mut periods = Vec::new();
+            let mut alpha = [0.0; 12];
+            while flight.status() == quadgain_control::flight::FlightStatus::Running {
+                let t = Instant::now();
+                reg.alpha(flight.features(), &mut alpha)?;
+                flight.step(&alpha)?;
+                periods.push(t.elapsed().as_secs_f64() * 1e6);
+            }
+            periods.sort_by(f64::total_cmp);
+            serde_json::json!({
+                "rust_p50_us": percentile(&lat, 0.5),
+                "rust_p99_us": percentile(&lat, 0.99),
+                "iterations": iterations,
+                "control_step_p50_us": percentile(&periods, 0.5),
+                "control_step_p99_us": percentile(&periods, 0.99),
+                "control_step_max_us": percentile(&periods, 1.0),
+                "control_steps": periods.len(),
+                "control_step_includes": "regulator forward + MPC + 25 PID/SMDOB steps + 50 RK4 physics steps",
+            })
+        }
+    };
+    writeln!(std::io::stdout().lock(), "{}", serde_json::to_string_pretty(&value)?)?;
+    Ok(())
+}

@@ -1,0 +1,197 @@
+//! `quadgain compare`: controllers x scenarios x seeds, as JSON rows or Markdown tables.
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::io::Write;
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use quadgain_control::eval::{self, EvalRow};
+use quadgain_control::{ControlError, ControllerKind};
+use quadgain_sim::path::Path;
+use quadgain_sim::Scenario;
+use rayon::prelude::*;
+
+use super::common::{self, RegulatorSource};
+use crate::error::CliError;
+
+/// The five EuRoC scenarios of the paper's Table 5.
+pub const EUROC: [&str; 5] = ["MH_01_easy", "V1_01_easy", "V1_02_medium", "V2_02_medium", "V2_03_difficult"];
+
+/// Compare controllers on scenarios over several seeds.
+///
+/// Seeds: run i of a scenario uses the scenario's own seed + i. Every controller flies the same
+/// seeds. `--json` prints a list of rows (fields in docs/CLI.md); `--markdown` prints
+/// per-scenario means and the cross-scenario summary with ratios against the paper's.
+#[derive(Debug, Args)]
+pub struct CompareArgs {
+    /// scenario names (comma list), `euroc` (the five EuRoC ones) or `all` (every built-in)
+    #[arg(long, default_value = "euroc")]
+    pub scenarios: String,
+    /// controller names (comma list) or `all`
+    #[arg(long, default_value = "all")]
+    pub controllers: String,
+    /// seeds per scenario
+    #[arg(long, default_value_t = 5)]
+    pub seeds: u64,
+    /// exported regulator for the adaptive controllers (without it `hybrid` is skipped and the
+    /// ablations fly alpha = 0)
+    #[arg(long)]
+    pub regulator: Option<PathBuf>,
+    /// worker threads (default: all cores)
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// print the rows as JSON
+    #[arg(long, conflicts_with = "markdown")]
+    pub json: bool,
+    /// print Markdown tables (the default output)
+    #[arg(long)]
+    pub markdown: bool,
+}
+
+fn scenario_names(list: &str) -> Vec<String> {
+    match list {
+        "euroc" => EUROC.iter().map(ToString::to_string).collect(),
+        "all" => Scenario::builtin_names().iter().map(ToString::to_string).collect(),
+        _ => list.split(',').map(|s| s.trim().to_string()).collect(),
+    }
+}
+
+/// Run `compare`.
+///
+/// # Errors
+/// Bad names, regulator or output errors; a failed *flight* is a row with `success: false`.
+pub fn run(args: &CompareArgs) -> Result<(), CliError> {
+    let mut scenarios = Vec::new();
+    for name in scenario_names(&args.scenarios) {
+        let s = Scenario::builtin(&name)?;
+        let path = Arc::new(s.path.build(&s.path_options)?);
+        scenarios.push((s, path));
+    }
+    let regulators = RegulatorSource::load(args.regulator.as_ref())?;
+    let mut kinds = common::controllers(&args.controllers)?;
+    if !regulators.is_some() && kinds.contains(&ControllerKind::Hybrid) {
+        if args.controllers == "all" {
+            eprintln!("note: no --regulator given: skipping `hybrid` (the ablations fly alpha = 0)");
+            kinds.retain(|k| *k != ControllerKind::Hybrid);
+        } else {
+            regulators.make(ControllerKind::Hybrid)?;
+        }
+    }
+    let jobs: Vec<(usize, ControllerKind, u64)> = (0..scenarios.len())
+        .flat_map(|i| kinds.iter().flat_map(move |&k| (0..args.seeds).map(move |s| (i, k, s))))
+        .collect();
+    let bar = ProgressBar::new(jobs.len() as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} flights  {elapsed_precise} (eta {eta})")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let fly = |&(i, kind, s): &(usize, ControllerKind, u64)| -> Result<EvalRow, ControlError> {
+        let (scenario, path): &(Scenario, Arc<Path>) = &scenarios[i];
+        let factory = || regulators.make(kind);
+        let r = eval::evaluate(scenario, Arc::clone(path), kind, scenario.seed + s, &factory).map(|(row, _)| row);
+        bar.inc(1);
+        r
+    };
+    let rows: Vec<Result<EvalRow, ControlError>> = match args.threads {
+        Some(n) => rayon::ThreadPoolBuilder::new()
+            .num_threads(n.max(1))
+            .build()
+            .map_err(|e| CliError::Usage(format!("thread pool: {e}")))?
+            .install(|| jobs.par_iter().map(fly).collect()),
+        None => jobs.par_iter().map(fly).collect(),
+    };
+    bar.finish_and_clear();
+    let rows: Vec<EvalRow> = rows.into_iter().collect::<Result<_, _>>()?;
+    let mut out = std::io::stdout().lock();
+    if args.json {
+        writeln!(out, "{}", serde_json::to_string_pretty(&rows)?)?;
+    } else {
+        write!(out, "{}", markdown(&rows, &kinds, args.seeds))?;
+    }
+    Ok(())
+}
+
+fn mean(v: &[f64]) -> f64 {
+    if v.is_empty() {
+        f64::NAN
+    } else {
+        v.iter().sum::<f64>() / v.len() as f64
+    }
+}
+
+/// Per-scenario means over seeds, then the cross-scenario summary against the paper.
+#[must_use]
+pub fn markdown(rows: &[EvalRow], kinds: &[ControllerKind], seeds: u64) -> String {
+    let mut s = String::new();
+    let mut by: BTreeMap<(String, String), Vec<&EvalRow>> = BTreeMap::new();
+    for r in rows {
+        by.entry((r.scenario.clone(), r.controller.clone())).or_default().push(r);
+    }
+    let scenarios: Vec<String> = {
+        let mut v: Vec<String> = rows.iter().map(|r| r.scenario.clone()).collect();
+        v.dedup();
+        let mut seen = Vec::new();
+        for x in v {
+            if !seen.contains(&x) {
+                seen.push(x);
+            }
+        }
+        seen
+    };
+    let _ = writeln!(s, "Means over {seeds} seeds per scenario (seed = scenario seed + 0..{seeds}).\n");
+    let _ = writeln!(s, "| scenario | controller | success | RMSE [m] | RMSE [% path] | max err [m] | att. osc. [rad/s] | DRR | MPC p50 / p99 [us] |");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|");
+    for sc in &scenarios {
+        for k in kinds {
+            let Some(rs) = by.get(&(sc.clone(), k.name().to_string())) else { continue };
+            let ok = rs.iter().filter(|r| r.success).count();
+            let f = |g: &dyn Fn(&EvalRow) -> Option<f64>| mean(&rs.iter().filter_map(|r| g(r)).collect::<Vec<_>>());
+            let _ = writeln!(
+                s,
+                "| {sc} | {} | {ok}/{} | {:.3} | {:.2} | {:.3} | {:.3} | {:.3} | {:.0} / {:.0} |",
+                k.name(),
+                rs.len(),
+                f(&|r| Some(r.rmse_m)),
+                f(&|r| r.rmse_pct_path),
+                f(&|r| Some(r.max_err_m)),
+                f(&|r| Some(r.attitude_osc)),
+                f(&|r| r.drr),
+                f(&|r| r.mpc_p50_us),
+                f(&|r| r.mpc_p99_us),
+            );
+        }
+    }
+    let _ = writeln!(s, "\nSummary over all scenarios and seeds (ratios against mpc-pid; paper in brackets):\n");
+    let _ = writeln!(s, "| controller | success | mean RMSE [m] | RMSE / mpc-pid | mean DRR | att. osc. / hybrid-fixed |");
+    let _ = writeln!(s, "|---|---|---|---|---|---|");
+    let summary = |name: &str, g: &dyn Fn(&EvalRow) -> Option<f64>| {
+        mean(&rows.iter().filter(|r| r.controller == name).filter_map(|r| g(r)).collect::<Vec<_>>())
+    };
+    let base_rmse = summary("mpc-pid", &|r| Some(r.rmse_m));
+    let base_osc = summary("hybrid-fixed", &|r| Some(r.attitude_osc));
+    let paper_ratio = |name: &str| match name {
+        "cascade-pid" => " [8.42/5.87 = 1.43]",
+        "mpc-pid" => " [1.00]",
+        "hybrid" => " [3.92/5.87 = 0.67]",
+        _ => "",
+    };
+    for k in kinds {
+        let n = k.name();
+        let total = rows.iter().filter(|r| r.controller == n).count();
+        let ok = rows.iter().filter(|r| r.controller == n && r.success).count();
+        let _ = writeln!(
+            s,
+            "| {n} | {ok}/{total} | {:.3} | {:.2}{} | {:.3}{} | {:.2}{} |",
+            summary(n, &|r| Some(r.rmse_m)),
+            summary(n, &|r| Some(r.rmse_m)) / base_rmse,
+            paper_ratio(n),
+            summary(n, &|r| r.drr),
+            if n == "hybrid" { " [0.92]" } else { "" },
+            summary(n, &|r| Some(r.attitude_osc)) / base_osc,
+            if n == "hybrid-no-smdob" { " [3.07 vs the hybrid]" } else { "" },
+        );
+    }
+    s
+}
