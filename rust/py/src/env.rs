@@ -1,0 +1,294 @@
+//! `Env` and `BatchEnv`: thin wrappers over `quadgain_control::gym`.
+use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::prelude::*;
+use pyo3::types::{PyBytes, PyDict};
+use quadgain_control::flight::{FlightStatus, StepInfo};
+use quadgain_control::gym::{AutoReset, BatchEnv, BatchOutput, Env, EnvConfig, EnvSnapshot, ResetOptions};
+use quadgain_control::FEATURES_PER_STEP;
+
+use crate::errors::{raise, IntoPy};
+
+fn options(py: Python<'_>, json: Option<&str>) -> PyResult<ResetOptions> {
+    match json {
+        None => Ok(ResetOptions::default()),
+        Some(text) => ResetOptions::from_json(text).py_err(py),
+    }
+}
+
+fn crash_reason(info: &StepInfo) -> Option<&'static str> {
+    match info.status {
+        FlightStatus::Crashed(r) => Some(r.describe()),
+        _ => None,
+    }
+}
+
+fn status_name(info: &StepInfo) -> &'static str {
+    match info.mpc_status {
+        None => "not_run",
+        Some(s) => match s {
+            quadgain_control::mpc::MpcStatus::Solved => "solved",
+            quadgain_control::mpc::MpcStatus::AlmostSolved => "almost_solved",
+            quadgain_control::mpc::MpcStatus::FastPath => "fast_path",
+            quadgain_control::mpc::MpcStatus::Infeasible => "infeasible",
+            quadgain_control::mpc::MpcStatus::MaxIterations => "max_iterations",
+            quadgain_control::mpc::MpcStatus::NumericalError => "numerical_error",
+        },
+    }
+}
+
+fn info_dict<'py>(py: Python<'py>, info: &StepInfo) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("t", info.t)?;
+    d.set_item("position", info.p.to_vec())?;
+    d.set_item("position_ref", info.p_ref.to_vec())?;
+    d.set_item("position_error_m", info.position_error_m)?;
+    d.set_item("mpc_status", status_name(info))?;
+    d.set_item("mpc_solve_time_us", info.mpc_solve_time_us)?;
+    d.set_item("mpc_fallback", info.mpc_fallback)?;
+    d.set_item("chattering", info.chattering)?;
+    d.set_item("control_increment", info.control_increment)?;
+    d.set_item("alpha", info.alpha.to_vec())?;
+    d.set_item("crash_reason", crash_reason(info))?;
+    Ok(d)
+}
+
+/// One environment (see `quadgain.QuadgainEnv` for the documented Python face).
+#[pyclass(name = "Env", module = "quadgain._core")]
+pub struct PyEnv {
+    inner: Env,
+    obs: Vec<f32>,
+}
+
+impl PyEnv {
+    fn observation<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        self.inner.write_observation(&mut self.obs).py_err(py)?;
+        PyArray1::from_slice(py, &self.obs).reshape([self.inner.config().window, FEATURES_PER_STEP])
+    }
+}
+
+#[pymethods]
+impl PyEnv {
+    /// Build from a JSON `EnvConfig` and reset with `seed`.
+    #[new]
+    fn new(py: Python<'_>, config_json: &str, seed: u64) -> PyResult<Self> {
+        let config = EnvConfig::from_json(config_json).py_err(py)?;
+        let inner = Env::new(config, seed).py_err(py)?;
+        let obs = vec![0.0; inner.observation_len()];
+        Ok(Self { inner, obs })
+    }
+
+    /// Start an episode; returns the first observation `(W, 20)` float32.
+    #[pyo3(signature = (seed, options_json=None))]
+    fn reset<'py>(&mut self, py: Python<'py>, seed: u64, options_json: Option<&str>) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        let opts = options(py, options_json)?;
+        self.inner.reset(seed, &opts).py_err(py)?;
+        self.observation(py)
+    }
+
+    /// One period: `(obs, reward, terminated, truncated, info)`.
+    #[allow(clippy::type_complexity)]
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        action: PyReadonlyArray1<'py, f64>,
+    ) -> PyResult<(Bound<'py, PyArray2<f32>>, f64, bool, bool, Bound<'py, PyDict>)> {
+        let a = action.as_slice().map_err(|e| raise(py, "InvalidActionError", format!("action: {e}")))?;
+        if a.len() != 12 {
+            return Err(raise(py, "InvalidActionError", format!("action has shape ({},), expected (12,)", a.len())));
+        }
+        let mut arr = [0.0; 12];
+        arr.copy_from_slice(a);
+        let tr = self.inner.step(&arr).py_err(py)?;
+        let info = info_dict(py, &tr.info)?;
+        Ok((self.observation(py)?, tr.reward, tr.terminated, tr.truncated, info))
+    }
+
+    /// The env's state as bytes (JSON); `restore` continues bit-identically.
+    fn snapshot<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyBytes>> {
+        let bytes = serde_json::to_vec(&self.inner.snapshot())
+            .map_err(|e| raise(py, "SnapshotError", format!("cannot serialise the snapshot: {e}")))?;
+        Ok(PyBytes::new(py, &bytes))
+    }
+
+    /// Continue from `snapshot()` bytes.
+    fn restore(&mut self, py: Python<'_>, data: &[u8]) -> PyResult<()> {
+        let snap: EnvSnapshot =
+            serde_json::from_slice(data).map_err(|e| raise(py, "SnapshotError", format!("malformed snapshot: {e}")))?;
+        self.inner.restore(&snap).py_err(py)
+    }
+
+    /// True state for rendering: `(position m, euler rad, reference position m, t s)`.
+    #[allow(clippy::type_complexity)]
+    fn render_state(&self) -> ([f64; 3], [f64; 3], [f64; 3], f64) {
+        let f = self.inner.flight();
+        let x = f.world().true_state();
+        let t = f.time();
+        let r = f.path().sample(t);
+        (x.p.into(), x.euler.into(), r.p.into(), t)
+    }
+
+    /// `n` reference positions evenly spaced in time over the path, `(n, 3)`.
+    fn path_points<'py>(&self, py: Python<'py>, n: usize) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let f = self.inner.flight();
+        let d = f.duration();
+        let mut v = Vec::with_capacity(3 * n);
+        for i in 0..n {
+            let t = if n > 1 { d * i as f64 / (n - 1) as f64 } else { 0.0 };
+            let r = f.path().sample(t);
+            v.extend_from_slice(&[r.p.x, r.p.y, r.p.z]);
+        }
+        PyArray1::from_vec(py, v).reshape([n, 3])
+    }
+
+    /// Observation window W.
+    #[getter]
+    fn window(&self) -> usize {
+        self.inner.config().window
+    }
+
+    /// Seconds per step.
+    #[getter]
+    fn period_s(&self) -> f64 {
+        1.0 / f64::from(self.inner.config().outer_hz)
+    }
+
+    /// Name of the current episode's scenario.
+    #[getter]
+    fn scenario_name(&self) -> String {
+        self.inner.scenario().name.clone()
+    }
+
+    /// Steps in a full episode of the current scenario.
+    #[getter]
+    fn episode_periods(&self) -> u64 {
+        self.inner.flight().periods()
+    }
+}
+
+/// `N` environments stepped in one call, in parallel, with the GIL released.
+#[pyclass(name = "BatchEnv", module = "quadgain._core")]
+pub struct PyBatchEnv {
+    inner: BatchEnv,
+    obs: Vec<f32>,
+    rewards: Vec<f64>,
+    terminated: Vec<bool>,
+    truncated: Vec<bool>,
+    infos: Vec<Option<StepInfo>>,
+    window: usize,
+}
+
+impl PyBatchEnv {
+    fn obs_array<'py>(&self, py: Python<'py>, data: &[f32]) -> PyResult<Bound<'py, PyArray3<f32>>> {
+        PyArray1::from_slice(py, data).reshape([self.inner.len(), self.window, FEATURES_PER_STEP])
+    }
+}
+
+#[pymethods]
+impl PyBatchEnv {
+    /// `num_envs` envs of one JSON `EnvConfig`, stepped by `num_threads` threads; env `i` is
+    /// first reset with `seed + i`.
+    #[new]
+    fn new(py: Python<'_>, config_json: &str, num_envs: usize, num_threads: usize, seed: u64) -> PyResult<Self> {
+        let config = EnvConfig::from_json(config_json).py_err(py)?;
+        let window = config.window;
+        let inner = py.allow_threads(|| BatchEnv::new(&config, num_envs, num_threads, seed)).py_err(py)?;
+        let n = inner.len();
+        Ok(Self {
+            obs: vec![0.0; n * inner.observation_len()],
+            rewards: vec![0.0; n],
+            terminated: vec![false; n],
+            truncated: vec![false; n],
+            infos: vec![None; n],
+            inner,
+            window,
+        })
+    }
+
+    /// Reset every env (with `seeds[i]`, or each env's next seed); returns `(N, W, 20)`.
+    #[pyo3(signature = (seeds=None, options_json=None))]
+    fn reset<'py>(
+        &mut self,
+        py: Python<'py>,
+        seeds: Option<Vec<u64>>,
+        options_json: Option<&str>,
+    ) -> PyResult<Bound<'py, PyArray3<f32>>> {
+        let opts = options(py, options_json)?;
+        let (inner, obs) = (&mut self.inner, &mut self.obs);
+        py.allow_threads(|| inner.reset(seeds.as_deref(), &opts, obs)).py_err(py)?;
+        self.obs_array(py, &self.obs)
+    }
+
+    /// Step all envs with `actions` `(N, 12)`; `same_step` selects the SB3 autoreset
+    /// convention (else Gymnasium's NEXT_STEP). Returns `(obs, rewards, terminated, truncated,
+    /// info)` where info holds per-env arrays and `_key` masks (Gymnasium's vector convention).
+    #[allow(clippy::type_complexity)]
+    #[pyo3(signature = (actions, same_step=false))]
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        actions: PyReadonlyArray2<'py, f64>,
+        same_step: bool,
+    ) -> PyResult<(
+        Bound<'py, PyArray3<f32>>,
+        Bound<'py, PyArray1<f64>>,
+        Bound<'py, PyArray1<bool>>,
+        Bound<'py, PyArray1<bool>>,
+        Bound<'py, PyDict>,
+    )> {
+        let n = self.inner.len();
+        let shape = actions.as_array().shape().to_vec();
+        if shape != [n, 12] {
+            return Err(raise(py, "InvalidActionError", format!("actions have shape {shape:?}, expected ({n}, 12)")));
+        }
+        let a = actions.as_slice().map_err(|e| raise(py, "InvalidActionError", format!("actions: {e}")))?;
+        let mode = if same_step { AutoReset::SameStep } else { AutoReset::NextStep };
+        let Self { inner, obs, rewards, terminated, truncated, infos, .. } = self;
+        py.allow_threads(|| {
+            inner.step(a, mode, BatchOutput { obs, rewards, terminated, truncated, infos })
+        })
+        .py_err(py)?;
+        let info = PyDict::new(py);
+        let mask: Vec<bool> = self.infos.iter().map(Option::is_some).collect();
+        let col = |f: &dyn Fn(&StepInfo) -> f64| -> Vec<f64> { self.infos.iter().map(|i| i.as_ref().map_or(0.0, f)).collect() };
+        for (key, values) in [
+            ("t", col(&|i| i.t)),
+            ("position_error_m", col(&|i| i.position_error_m)),
+            ("mpc_solve_time_us", col(&|i| i.mpc_solve_time_us)),
+            ("chattering", col(&|i| i.chattering)),
+            ("control_increment", col(&|i| i.control_increment)),
+        ] {
+            info.set_item(key, PyArray1::from_vec(py, values))?;
+            info.set_item(format!("_{key}"), PyArray1::from_slice(py, &mask))?;
+        }
+        let fallback: Vec<bool> = self.infos.iter().map(|i| i.as_ref().is_some_and(|i| i.mpc_fallback)).collect();
+        info.set_item("mpc_fallback", PyArray1::from_vec(py, fallback))?;
+        info.set_item("_mpc_fallback", PyArray1::from_slice(py, &mask))?;
+        let crashed: Vec<bool> = self.infos.iter().map(|i| i.as_ref().is_some_and(|i| crash_reason(i).is_some())).collect();
+        info.set_item("crashed", PyArray1::from_vec(py, crashed))?;
+        info.set_item("_crashed", PyArray1::from_slice(py, &mask))?;
+        Ok((
+            self.obs_array(py, &self.obs)?,
+            PyArray1::from_slice(py, &self.rewards),
+            PyArray1::from_slice(py, &self.terminated),
+            PyArray1::from_slice(py, &self.truncated),
+            info,
+        ))
+    }
+
+    /// Final observations `(N, W, 20)` of the episodes that ended in the last `same_step` step.
+    fn terminal_observations<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray3<f32>>> {
+        self.obs_array(py, self.inner.terminal_observations())
+    }
+
+    /// Number of envs.
+    #[getter]
+    fn num_envs(&self) -> usize {
+        self.inner.len()
+    }
+
+    /// Threads stepping the batch.
+    #[getter]
+    fn num_threads(&self) -> usize {
+        self.inner.num_threads()
+    }
+}

@@ -1,0 +1,50 @@
+//! The one place where core errors become Python exceptions.
+//!
+//! The exception classes live in `quadgain.exceptions` (Python), because configuration errors
+//! must subclass both the package's base error and `ValueError`, which needs multiple
+//! inheritance. Each core error variant maps to one class here.
+use pyo3::exceptions::PyRuntimeError;
+use pyo3::prelude::*;
+use pyo3::sync::GILOnceCell;
+use pyo3::types::PyType;
+use quadgain_control::ControlError;
+
+/// Python exception classes, by name, cached after the first lookup.
+fn class<'py>(py: Python<'py>, name: &'static str) -> PyResult<Bound<'py, PyType>> {
+    static MODULE: GILOnceCell<Py<PyModule>> = GILOnceCell::new();
+    let module = MODULE.get_or_try_init(py, || py.import("quadgain.exceptions").map(Bound::unbind))?;
+    Ok(module.bind(py).getattr(name)?.downcast_into::<PyType>()?)
+}
+
+/// Build an exception of class `name` with `message`.
+pub fn raise(py: Python<'_>, name: &'static str, message: String) -> PyErr {
+    match class(py, name) {
+        Ok(cls) => PyErr::from_type(cls, message),
+        Err(e) => PyRuntimeError::new_err(format!("{message} (and quadgain.exceptions could not be loaded: {e})")),
+    }
+}
+
+/// Map a control-crate error to its Python exception.
+pub fn control(py: Python<'_>, e: ControlError) -> PyErr {
+    let name = match &e {
+        ControlError::NonFiniteAction { .. } | ControlError::NonFiniteBatchAction { .. } => "InvalidActionError",
+        ControlError::Snapshot(_) => "SnapshotError",
+        ControlError::Finished => "EpisodeFinishedError",
+        ControlError::Scenario(_) => "ScenarioError",
+        ControlError::Regulator(_) => "RegulatorError",
+        _ => "ConfigError",
+    };
+    raise(py, name, e.to_string())
+}
+
+/// Convert a `Result<T, ControlError>` into a `PyResult<T>`.
+pub trait IntoPy<T> {
+    /// The conversion.
+    fn py_err(self, py: Python<'_>) -> PyResult<T>;
+}
+
+impl<T> IntoPy<T> for Result<T, ControlError> {
+    fn py_err(self, py: Python<'_>) -> PyResult<T> {
+        self.map_err(|e| control(py, e))
+    }
+}
