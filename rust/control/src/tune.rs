@@ -15,6 +15,9 @@
 //! gain = default * exp(clamp(theta, -1.6, 1.6))
 //! ```
 //!
+//! Candidates a layer refuses (e.g. MPC weights large enough that the paper's `gamma = 1.5`
+//! becomes inadmissible for the H-infinity controllers) score as crashed flights.
+//!
 //! CEM: `theta ~ N(mu, diag(sigma^2))`, `mu_0 = 0`, `sigma_0 = 0.4`; each iteration draws
 //! `population` candidates from the seeded stream, scores them, and refits `mu, sigma` to the
 //! `elite` best (with a floor on sigma). The score of a candidate is the mean over the training
@@ -56,7 +59,7 @@ pub struct TuneConfig {
 
 impl Default for TuneConfig {
     fn default() -> Self {
-        Self { iterations: 6, population: 12, elite: 4, sigma0: 0.4, sigma_min: 0.05, seed: 2026 }
+        Self { iterations: 10, population: 16, elite: 4, sigma0: 0.4, sigma_min: 0.05, seed: 2026 }
     }
 }
 
@@ -141,8 +144,9 @@ pub fn score(kind: ControllerKind, gains: &ControllerGains, scenarios: &[Scenari
             config.apply_gains(gains);
             let mut flight = match FlightLoop::new(sc, kind, config, seed) {
                 Ok(f) => f,
-                // gains outside a layer's admissible range score as a crash
-                Err(ControlError::InvalidParameter { .. }) => {
+                // gains outside a layer's admissible range (including MPC weights for which the
+                // paper's gamma = 1.5 is no longer admissible) score as a crash
+                Err(ControlError::InvalidParameter { .. } | ControlError::InadmissibleGamma { .. }) => {
                     total += 20.0;
                     n += 1.0;
                     continue;
