@@ -39,9 +39,11 @@ test-py: build-py
 
 test: build test-rs test-py
 
+# The main job on built-in defaults: every controller on the five EuRoC scenarios, 5 seeds
+# each, as the paper's comparison table (means per scenario, summary ratios vs the paper).
 demo: build
 	$(BIN) scenario list
-	$(BIN) path info V1_02_medium
+	$(BIN) compare --scenarios euroc --controllers all --seeds 5 --markdown
 
 bench: build
 	$(PY) benchmarks/run.py --all --json

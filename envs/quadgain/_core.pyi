@@ -1,0 +1,63 @@
+"""Type stubs of the Rust extension ``quadgain._core`` (hand-written; see rust/py)."""
+
+from typing import Final, final
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: Final[str]
+FEATURE_NAMES: Final[list[str]]
+FEATURE_CLIP: Final[float]
+SCENARIOS: Final[list[str]]
+
+@final
+class Env:
+    """One environment built from a JSON ``EnvConfig`` (see ``quadgain.env.build_config``)."""
+
+    def __init__(self, config_json: str, seed: int) -> None: ...
+    def reset(self, seed: int, options_json: str | None = None) -> npt.NDArray[np.float32]:
+        """Start an episode; returns the first ``(W, 20)`` observation."""
+    def step(
+        self, action: npt.NDArray[np.float64]
+    ) -> tuple[npt.NDArray[np.float32], float, bool, bool, dict[str, object]]:
+        """One control period: ``(obs, reward, terminated, truncated, info)``."""
+    def snapshot(self) -> bytes:
+        """The evolving state as bytes (JSON)."""
+    def restore(self, data: bytes) -> None:
+        """Continue bit-identically from ``snapshot()`` bytes."""
+    def render_state(self) -> tuple[list[float], list[float], list[float], float]:
+        """``(position m, euler rad, reference position m, t s)`` of the true state."""
+    def path_points(self, n: int) -> npt.NDArray[np.float64]:
+        """``n`` reference positions evenly spaced in time, ``(n, 3)``."""
+    @property
+    def window(self) -> int: ...
+    @property
+    def period_s(self) -> float: ...
+    @property
+    def scenario_name(self) -> str: ...
+    @property
+    def episode_periods(self) -> int: ...
+
+@final
+class BatchEnv:
+    """``num_envs`` envs stepped in one call, in parallel, with the GIL released."""
+
+    def __init__(self, config_json: str, num_envs: int, num_threads: int, seed: int) -> None: ...
+    def reset(self, seeds: list[int] | None = None, options_json: str | None = None) -> npt.NDArray[np.float32]:
+        """Reset every env; returns ``(N, W, 20)``."""
+    def step(
+        self, actions: npt.NDArray[np.float64], same_step: bool = False
+    ) -> tuple[
+        npt.NDArray[np.float32],
+        npt.NDArray[np.float64],
+        npt.NDArray[np.bool_],
+        npt.NDArray[np.bool_],
+        dict[str, npt.NDArray[np.generic]],
+    ]:
+        """Step every env with ``(N, 12)`` actions."""
+    def terminal_observations(self) -> npt.NDArray[np.float32]:
+        """Final observations of the episodes that ended in the last same-step step."""
+    @property
+    def num_envs(self) -> int: ...
+    @property
+    def num_threads(self) -> int: ...
