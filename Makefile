@@ -7,7 +7,7 @@ export VIRTUAL_ENV := $(abspath $(VENV))
 # one thread per torch process on these small machines
 export OMP_NUM_THREADS ?= 1
 
-.PHONY: demo test install build build-py build-bin test-rs test-py bench clean
+.PHONY: demo test install build build-py build-bin test-rs test-py bench bench-peers clean
 
 $(PY):
 	python3 -m venv $(VENV)
@@ -45,6 +45,32 @@ demo: build
 
 bench: build
 	$(PY) benchmarks/run.py --all --json
+
+# The peers that `benchmarks/run.py env` runs side by side, each in its own virtualenv and driven
+# through a subprocess: PyFlyt pins numpy<2 (it would downgrade the project venv's numpy), and
+# RotorPy's learning env and Dryden wind need torch, then stable-baselines3, torchdiffeq and roma
+# (--no-deps, so they cannot re-resolve the torch/gymnasium already in). PyPI's Linux torch is a
+# CUDA build that runs on the CPU: .venv-rotorpy is about 6 GB, .venv-pyflyt about 0.8 GB.
+PEER_PYTHON ?= python3
+VENV_PYFLYT ?= .venv-pyflyt
+VENV_ROTORPY ?= .venv-rotorpy
+
+$(VENV_PYFLYT)/.deps:
+	$(PEER_PYTHON) -m venv $(VENV_PYFLYT)
+	$(VENV_PYFLYT)/bin/python -m pip install -q --upgrade pip
+	$(VENV_PYFLYT)/bin/python -m pip install -q "pyflyt==0.29.0"
+	$(VENV_PYFLYT)/bin/python -c 'import PyFlyt.gym_envs, numpy; print("pyflyt ok, numpy", numpy.__version__)'
+	touch $@
+
+$(VENV_ROTORPY)/.deps:
+	$(PEER_PYTHON) -m venv $(VENV_ROTORPY)
+	$(VENV_ROTORPY)/bin/python -m pip install -q --upgrade pip
+	$(VENV_ROTORPY)/bin/python -m pip install -q "rotorpy==3.0.0" torch
+	$(VENV_ROTORPY)/bin/python -m pip install -q --no-deps stable-baselines3 torchdiffeq roma
+	$(VENV_ROTORPY)/bin/python -c 'from rotorpy.learning.quadrotor_environments import make_default_vec_env; print("rotorpy ok")'
+	touch $@
+
+bench-peers: $(VENV_PYFLYT)/.deps $(VENV_ROTORPY)/.deps
 
 clean:
 	cargo clean
