@@ -58,13 +58,14 @@ def add_arguments(parser):
 # ---------------------------------------------------------------- quadgain
 
 
-def _single(env, steps: int) -> tuple[float, float, int]:
-    """(steps/s counting step() only, steps/s counting resets too, resets)."""
+def _single(env, steps: int) -> tuple[float, float, int, float]:
+    """(steps/s counting step() only, steps/s counting resets too, resets, steps per CPU s)."""
     env.reset(seed=0)
     act = np.zeros(12)
     env.step(act)  # untimed: the env's first step builds solver state lazily (ms)
     stepping = 0.0
     resets = 0
+    cpu0 = time.process_time()
     t_all = time.perf_counter()
     for _ in range(steps):
         t = time.perf_counter()
@@ -73,7 +74,8 @@ def _single(env, steps: int) -> tuple[float, float, int]:
         if term or trunc:
             env.reset()
             resets += 1
-    return steps / stepping, steps / (time.perf_counter() - t_all), resets
+    wall_all = time.perf_counter() - t_all
+    return steps / stepping, steps / wall_all, resets, steps / (time.process_time() - cpu0)
 
 
 def _vector_calls(envs, calls: int) -> tuple[float, float]:
@@ -300,6 +302,8 @@ def run(args) -> dict:
         rtf_single=single * PERIOD_S,
         steps_per_s_single_with_resets=med(s[1] for s in singles),
         single_resets_per_timing=singles[0][2],
+        # per CPU second of this process (resets included): what an idle core would give
+        rtf_single_per_cpu_s=med(s[3] for s in singles) * PERIOD_S,
     )
 
     # Thread scaling: both thread counts on the same envs, alternating, so load drifts hit both.
