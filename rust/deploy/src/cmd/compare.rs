@@ -148,9 +148,13 @@ pub fn markdown(rows: &[EvalRow], kinds: &[ControllerKind], seeds: u64) -> Strin
             let Some(rs) = by.get(&(sc.clone(), k.name().to_string())) else { continue };
             let ok = rs.iter().filter(|r| r.success).count();
             let f = |g: &dyn Fn(&EvalRow) -> Option<f64>| mean(&rs.iter().filter_map(|r| g(r)).collect::<Vec<_>>());
+            let mpc = match (f(&|r| r.mpc_p50_us), f(&|r| r.mpc_p99_us)) {
+                (a, b) if a.is_nan() || b.is_nan() => "-".to_string(),
+                (a, b) => format!("{a:.0} / {b:.0}"),
+            };
             let _ = writeln!(
                 s,
-                "| {sc} | {} | {ok}/{} | {:.3} | {:.2} | {:.3} | {:.3} | {:.3} | {:.0} / {:.0} |",
+                "| {sc} | {} | {ok}/{} | {:.3} | {:.2} | {:.3} | {:.3} | {:.3} | {mpc} |",
                 k.name(),
                 rs.len(),
                 f(&|r| Some(r.rmse_m)),
@@ -158,8 +162,6 @@ pub fn markdown(rows: &[EvalRow], kinds: &[ControllerKind], seeds: u64) -> Strin
                 f(&|r| Some(r.max_err_m)),
                 f(&|r| Some(r.attitude_osc)),
                 f(&|r| r.drr),
-                f(&|r| r.mpc_p50_us),
-                f(&|r| r.mpc_p99_us),
             );
         }
     }
