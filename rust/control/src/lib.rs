@@ -20,7 +20,7 @@ pub mod tune;
 pub mod tuned;
 
 pub use error::ControlError;
-pub use flight::{ControllerKind, FlightConfig, FlightLoop, FlightStatus};
+pub use flight::{ControllerKind, FlightConfig, FlightLoop, FlightStatus, MpcInput};
 pub use features::{FeatureWindow, FEATURES_PER_STEP, FEATURE_NAMES};
 pub use log::{FlightLog, FlightRecord, MpcStepStatus};
 pub use mpc::{Mpc, MpcConfig, MpcMemory, MpcSolution, MpcStatus, VehicleModel};

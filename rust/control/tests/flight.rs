@@ -165,3 +165,29 @@ fn a_crash_is_a_status_with_a_reason() {
     assert!(matches!(f.status(), FlightStatus::Crashed(_)));
     assert!(matches!(f.step(&[0.0; 12]), Err(ControlError::Finished)));
 }
+
+#[test]
+fn mpc_accessors_re_pose_the_flights_qps_exactly() {
+    use quadgain_control::mpc::Mpc;
+    let sc = Scenario::builtin("V1_02_medium").unwrap();
+    let kind = ControllerKind::HybridFixed;
+    let mut f = FlightLoop::new(&sc, kind, eval::config_for(kind), sc.seed).unwrap();
+    assert!(f.mpc_input().is_none(), "no MPC step yet");
+    let mpc = f.mpc().expect("hybrid-fixed flies an MPC");
+    let mut fresh = Mpc::new(mpc.config().clone(), *mpc.vehicle()).unwrap();
+    for k in 0..60 {
+        let memory = f.mpc().unwrap().memory();
+        f.step(&[0.0; 12]).unwrap();
+        let input = f.mpc_input().expect("an MPC step was taken");
+        fresh.restore_memory(&memory).unwrap();
+        let sol = fresh.solve_with_attitude(&input.x0, &input.attitude, input.yaw, input.reference, &input.d_hat);
+        let (flown, replayed) = (f.mpc().unwrap().qp_vectors(), fresh.qp_vectors());
+        assert_eq!((flown.yaw, flown.q, flown.b), (replayed.yaw, replayed.q, replayed.b), "step {k}: same QP");
+        assert_eq!(flown.z, replayed.z, "step {k}: same solution ({:?})", sol.status);
+        assert_eq!(f.mpc().unwrap().previous_input(), sol.u, "step {k}: same command");
+    }
+    f.reset(sc.seed).unwrap();
+    assert!(f.mpc_input().is_none(), "reset forgets the last MPC input");
+    let cascade = FlightLoop::new(&sc, ControllerKind::CascadePid, eval::config_for(ControllerKind::CascadePid), sc.seed).unwrap();
+    assert!(cascade.mpc().is_none() && cascade.mpc_input().is_none(), "the cascade flies no MPC");
+}

@@ -373,6 +373,34 @@ pub struct StepInfo {
     pub status: FlightStatus,
 }
 
+/// The inputs the loop gave the MPC in its last MPC step (see [`FlightLoop::mpc_input`]).
+///
+/// With the MPC's memory from before that step ([`Mpc::memory`]), they re-pose its QP exactly:
+/// a fresh [`Mpc`] of the same configuration given that memory by [`Mpc::restore_memory`] and
+/// these inputs by [`Mpc::solve_with_attitude`] builds the same `q`, `b` and `A(yaw)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MpcInput<'a> {
+    /// measured `[p m, v m/s]`, world frame
+    pub x0: Vector6<f64>,
+    /// measured `[roll, pitch]`, rad
+    pub attitude: Vector2<f64>,
+    /// measured yaw, rad
+    pub yaw: f64,
+    /// reference rows `[p_ref, v_ref]` for steps `k+1 ..= k+Np`
+    pub reference: &'a [Vector6<f64>],
+    /// disturbance estimate handed to the MPC (zero without the SMDOB), m/s^2
+    pub d_hat: Vector3<f64>,
+}
+
+/// The copyable part of [`MpcInput`] (the reference rows live in `FlightLoop::reference_rows`).
+#[derive(Debug, Clone, Copy)]
+struct MpcInputState {
+    x0: Vector6<f64>,
+    attitude: Vector2<f64>,
+    yaw: f64,
+    d_hat: Vector3<f64>,
+}
+
 /// The immutable part of a loop shared by its copies (path, geofence, nominal parameters).
 #[derive(Debug)]
 struct Setup {
@@ -422,6 +450,8 @@ pub struct FlightLoop {
     inner_per_outer: usize,
     physics_per_inner: usize,
     reference_rows: Vec<Vector6<f64>>,
+    /// inputs of the last MPC step (cleared by `reset` and `restore`)
+    mpc_input: Option<MpcInputState>,
     s: FlightSnapshot,
 }
 
@@ -510,6 +540,7 @@ impl FlightLoop {
             inner_per_outer,
             physics_per_inner,
             reference_rows: vec![Vector6::zeros(); np],
+            mpc_input: None,
             s,
         })
     }
@@ -531,6 +562,7 @@ impl FlightLoop {
             m.reset();
         }
         self.s.mpc = None;
+        self.mpc_input = None;
         let hover = self.setup.nominal.hover_thrust();
         self.s.u_ref = [0.0, 0.0, start.yaw, hover];
         self.s.z_plan = [[start.p.z, 0.0]; 2];
@@ -553,6 +585,27 @@ impl FlightLoop {
     #[must_use]
     pub fn config(&self) -> &FlightConfig {
         &self.config
+    }
+
+    /// The loop's MPC (`None` for controllers without one), read-only: after a
+    /// [`step`](Self::step), [`Mpc::qp_vectors`] and [`Mpc::qp_data`] give the QP that step
+    /// posed and its solution; [`Mpc::memory`] taken before a step is what that step started from.
+    #[must_use]
+    pub fn mpc(&self) -> Option<&Mpc> {
+        self.mpc.as_ref()
+    }
+
+    /// The inputs given to the MPC in the last step (`None` before the first step, after
+    /// [`reset`](Self::reset) or [`restore`](Self::restore), and for controllers without an MPC).
+    #[must_use]
+    pub fn mpc_input(&self) -> Option<MpcInput<'_>> {
+        self.mpc_input.map(|m| MpcInput {
+            x0: m.x0,
+            attitude: m.attitude,
+            yaw: m.yaw,
+            reference: &self.reference_rows,
+            d_hat: m.d_hat,
+        })
     }
 
     /// The reference path.
@@ -649,6 +702,7 @@ impl FlightLoop {
         }
         self.s = snapshot.clone();
         self.s.mpc = None;
+        self.mpc_input = None;
         Ok(())
     }
 
@@ -730,6 +784,7 @@ impl FlightLoop {
             };
             let att = Vector2::new(y.euler.x, y.euler.y);
             let sol = mpc.solve_with_attitude(&x0, &att, y.euler.z, &self.reference_rows, &d_hat);
+            self.mpc_input = Some(MpcInputState { x0, attitude: att, yaw: y.euler.z, d_hat });
             self.s.u_ref = [sol.u.x, sol.u.y, yaw_ref, sol.u.z];
             let plan = mpc.plan();
             let next = plan.states.first().copied().unwrap_or(x0);
