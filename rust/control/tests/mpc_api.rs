@@ -18,6 +18,20 @@ fn serial() -> MutexGuard<'static, ()> {
     SERIAL.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
+/// Allocation counts of `f`, the quietest of three runs: the test harness's own threads
+/// (result printing, output capture) allocate now and then while a test runs, and the global
+/// allocator counts them too; an allocation made by `f` itself shows in every run.
+fn quietest(mut f: impl FnMut()) -> stats_alloc::Stats {
+    (0..3)
+        .map(|_| {
+            let region = Region::new(GLOBAL);
+            f();
+            region.change()
+        })
+        .min_by_key(|s| (s.allocations + s.reallocations, s.bytes_allocated))
+        .expect("three runs")
+}
+
 fn reference(np: usize, p: Vector3<f64>) -> Vec<Vector6<f64>> {
     vec![Vector6::new(p.x, p.y, p.z, 0.0, 0.0, 0.0); np]
 }
@@ -198,40 +212,42 @@ fn solve_loop_allocates_nothing_after_setup() {
     let _ = fast_mpc.solve(&Vector6::zeros(), 0.1, &refs[0], &Vector3::zeros());
     let _ = forced.solve(&Vector6::zeros(), 0.1, &refs[1], &Vector3::zeros());
 
-    let region = Region::new(GLOBAL);
     let mut fast_steps = 0;
-    for k in 0..50 {
-        let sol = fast_mpc.solve(&Vector6::zeros(), 0.1 + 0.01 * f64::from(k), &refs[0], &Vector3::new(0.1, 0.0, 0.0));
-        fast_steps += usize::from(sol.status == MpcStatus::FastPath);
-    }
-    let fast_stats = region.change();
-    assert_eq!(fast_steps, 50, "all steps on the fast path");
+    let fast_stats = quietest(|| {
+        for k in 0..50 {
+            let sol = fast_mpc.solve(&Vector6::zeros(), 0.1 + 0.01 * f64::from(k), &refs[0], &Vector3::new(0.1, 0.0, 0.0));
+            fast_steps += usize::from(sol.status == MpcStatus::FastPath);
+        }
+    });
+    assert_eq!(fast_steps, 150, "all steps on the fast path");
     assert_eq!(fast_stats.allocations + fast_stats.reallocations, 0, "fast path allocations: {fast_stats:?}");
 
     // active-set fast path: a 1.5 m step saturates the tilt bounds for a few steps
     let mut active = Mpc::new(MpcConfig::default(), vehicle).expect("active set");
     let step_ref = reference(20, Vector3::new(1.5, -1.0, 0.3));
     let _ = active.solve(&Vector6::zeros(), 0.2, &step_ref, &Vector3::zeros());
-    active.reset();
-    let region = Region::new(GLOBAL);
     let (mut certified, mut clarabel) = (0, 0);
-    for k in 0..10 {
-        let sol = active.solve(&Vector6::zeros(), 0.2 + 0.01 * f64::from(k), &step_ref, &Vector3::zeros());
-        certified += usize::from(sol.status == MpcStatus::FastPath && active.last_active_set() > 0);
-        clarabel += usize::from(sol.status != MpcStatus::FastPath);
-    }
-    let active_stats = region.change();
+    let active_stats = quietest(|| {
+        // the same ten steps from reset in each run
+        active.reset();
+        (certified, clarabel) = (0, 0);
+        for k in 0..10 {
+            let sol = active.solve(&Vector6::zeros(), 0.2 + 0.01 * f64::from(k), &step_ref, &Vector3::zeros());
+            certified += usize::from(sol.status == MpcStatus::FastPath && active.last_active_set() > 0);
+            clarabel += usize::from(sol.status != MpcStatus::FastPath);
+        }
+    });
     assert!(certified > 0, "the active-set path was exercised ({certified} steps)");
     // steps the active set could not certify went to Clarabel: its one timer block each (below)
     assert_eq!(active_stats.reallocations, 0, "active-set loop reallocations: {active_stats:?}");
     assert!(active_stats.allocations <= clarabel, "active-set loop: {active_stats:?} with {clarabel} Clarabel steps");
 
-    let region = Region::new(GLOBAL);
-    for k in 0..20 {
-        let sol = forced.solve(&Vector6::zeros(), 0.1 + 0.05 * f64::from(k), &refs[1], &Vector3::new(0.1, 0.0, 0.0));
-        assert_eq!(sol.status, MpcStatus::Solved, "step {k}: Clarabel path");
-    }
-    let clarabel_stats = region.change();
+    let clarabel_stats = quietest(|| {
+        for k in 0..20 {
+            let sol = forced.solve(&Vector6::zeros(), 0.1 + 0.05 * f64::from(k), &refs[1], &Vector3::new(0.1, 0.0, 0.0));
+            assert_eq!(sol.status, MpcStatus::Solved, "step {k}: Clarabel path");
+        }
+    });
     // Clarabel 0.11 `solve()` resets its timer tree, dropping the nested timer map of
     // "IP iteration", and rebuilds it: one short-lived heap block per solve inside Clarabel
     // (clarabel-0.11.1/src/timers/timers.rs, `InnerTimer::reset`). Nothing else allocates.
