@@ -6,15 +6,21 @@ records each QP (constant `P`, `A(psi) = a_const + cos(psi) a_cos + sin(psi) a_s
 Clarabel in the same run, with the same settings, through Clarabel's data-update path
 (`solver.update(q=..., b=..., A=...)` then `solver.solve()`, as the Rust MPC does), and compares.
 
-QP source: ``--source synthetic`` (lemniscate flight on the nonlinear translational model) or
-``--source replay --replay INPUTS.json`` (recorded MPC inputs, e.g. the real closed loop on
-V1_02_medium; format in ``rust/control/examples/mpc_bench.rs``). ``--record FILE`` skips the
-Rust run and reuses a QP recording.
+QP source: ``--source flight`` (default: the real closed loop, ``FlightLoop`` with
+``hybrid-fixed``, ``eval::config_for``, alpha = 0, on the built-in ``V1_02_medium``, seeds
+``scenario.seed + i`` until ``--steps`` MPC steps are recorded; each step's MPC inputs and the
+MPC's memory from before the step are replayed in a fresh ``Mpc``, restoring the memory before
+each timed solve, so the timed QPs are exactly the flight's: ``replay_max_qp_diff`` = 0),
+``--source synthetic`` (lemniscate flight on the nonlinear translational model) or
+``--source replay --replay INPUTS.json`` (recorded MPC inputs; format in
+``rust/control/examples/mpc_bench.rs``). ``--record FILE`` skips the Rust run and reuses a QP
+recording. Python Clarabel solves every recorded QP (``python_samples``).
 
 Keys: ``p50_us``, ``p99_us``, ``max_us`` (Rust `solve`, whole step), ``fast_path_rate``,
 ``python_clarabel_p50_us`` (Python `solve()` wall time), ``speedup_p50`` (Python p50 / Rust p50),
 ``max_solution_diff`` (max |z_python - z_rust|, infinity norm over all QPs), plus details:
-``rust_clarabel_forced_*`` is the same flight with the fast paths off (Rust Clarabel on every QP).
+``rust_clarabel_forced_*`` is the same QPs with the fast paths off (Rust Clarabel on every QP;
+for ``flight`` a second replay in the same Rust run, otherwise a second run with ``--force-clarabel``).
 """
 
 from __future__ import annotations
@@ -32,7 +38,9 @@ from common import cargo_example_json
 
 def add_arguments(parser) -> None:
     """Options of the MPC benchmark."""
-    parser.add_argument("--source", choices=["synthetic", "replay"], default="synthetic")
+    parser.add_argument("--source", choices=["flight", "synthetic", "replay"], default="flight")
+    parser.add_argument("--scenario", default="V1_02_medium", help="built-in scenario flown (flight)")
+    parser.add_argument("--controller", default="hybrid-fixed", help="controller flown (flight)")
     parser.add_argument("--replay", help="recorded MPC inputs (JSON) for --source replay")
     parser.add_argument("--steps", type=int, default=5000, help="MPC solves")
     parser.add_argument("--seed", type=int, default=1)
@@ -88,6 +96,7 @@ def _solve_python(record: dict) -> dict:
         "max_solution_diff": max(diffs),
         "max_solution_diff_clarabel_steps": max(diffs_clarabel) if diffs_clarabel else 0.0,
         "p99_solution_diff": _percentile(diffs, 99),
+        "python_samples": len(times),
     }
 
 
@@ -104,20 +113,23 @@ def run(args) -> dict:
             tmp = tempfile.NamedTemporaryFile(prefix="mpc_qps_", suffix=".json", delete=False)
             tmp.close()
             path = pathlib.Path(tmp.name)
-        extra = ["--replay", str(pathlib.Path(args.replay).resolve())] if args.source == "replay" else []
-        rust = cargo_example_json(
-            "quadgain-control", "mpc_bench",
-            "--source", args.source, *extra, "--steps", str(args.steps), "--seed", str(args.seed), "--omega", str(args.omega),
-            "--record", str(path),
-        )
-        # the same flight with the fast paths off: Rust Clarabel on every QP (same engine as Python)
-        forced = cargo_example_json(
-            "quadgain-control", "mpc_bench",
-            "--source", args.source, *extra, "--steps", str(args.steps), "--seed", str(args.seed),
-            "--omega", str(args.omega), "--force-clarabel",
-        )
-        for key in ("p50_us", "p99_us", "max_us", "clarabel_mean_iterations"):
-            rust[f"rust_clarabel_forced_{key}"] = forced[key]
+        if args.source == "replay":
+            extra = ["--replay", str(pathlib.Path(args.replay).resolve())]
+        elif args.source == "flight":
+            extra = ["--scenario", args.scenario, "--controller", args.controller]
+        else:
+            extra = ["--omega", str(args.omega)]
+        common_args = ["--source", args.source, *extra, "--steps", str(args.steps), "--seed", str(args.seed)]
+        rust = cargo_example_json("quadgain-control", "mpc_bench", *common_args, "--record", str(path))
+        # the same QPs with the fast paths off: Rust Clarabel on every QP (same engine as Python)
+        if "clarabel_forced_p50_us" in rust:
+            for key in ("p50_us", "p99_us", "max_us", "mean_iterations", "max_z_diff"):
+                rust[f"rust_clarabel_forced_{key}"] = rust.pop(f"clarabel_forced_{key}")
+        else:
+            forced = cargo_example_json("quadgain-control", "mpc_bench", *common_args, "--force-clarabel")
+            for key in ("p50_us", "p99_us", "max_us"):
+                rust[f"rust_clarabel_forced_{key}"] = forced[key]
+            rust["rust_clarabel_forced_mean_iterations"] = forced["clarabel_mean_iterations"]
     try:
         record = json.loads(path.read_text())
     finally:
