@@ -65,13 +65,15 @@
 // The docs are maths prose: LayerNorm, PyTorch, d_k are names, not code items.
 #![allow(clippy::doc_markdown)]
 
+mod checksum;
 mod error;
 mod kernels;
 mod manifest;
 mod model;
-mod sha256;
+mod paths;
 
 pub use error::NnError;
 pub use manifest::{Activation, Architecture, Manifest, FORMAT_NAME, FORMAT_VERSION, OUTPUTS};
 pub use model::{BatchWorkspace, Transformer, Workspace};
-pub use sha256::{sha256, sha256_hex};
+pub use checksum::sha256_hex;
+pub use paths::export_paths;

@@ -93,7 +93,7 @@ pub fn run(cmd: &BenchCommand) -> Result<(), CliError> {
             serde_json::json!({"scenario": scenario, "simulated_s": sim_s, "repeats": repeats, "rtf": rtf})
         }
         BenchCommand::Nn { regulator, iterations, scenario } => {
-            let (w, m) = common::export_paths(regulator);
+            let (w, m) = quadgain_nn::export_paths(regulator);
             let net = Arc::new(Transformer::load(&w, &m)?);
             let mut ws = Workspace::new(&net);
             let n = net.window_len();

@@ -5,22 +5,11 @@ use std::sync::Arc;
 use quadgain_control::learned::LearnedRegulator;
 use quadgain_control::regulator::{Regulator, ZeroRegulator};
 use quadgain_control::{ControlError, ControllerKind};
-use quadgain_nn::Transformer;
+use quadgain_nn::{export_paths, Transformer};
 use quadgain_sim::path::PathSpec;
 use quadgain_sim::Scenario;
 
 use crate::error::CliError;
-
-/// The two files of an export from any one of them (or their common stem):
-/// `(stem.safetensors, stem.json)`.
-#[must_use]
-pub fn export_paths(file: &std::path::Path) -> (PathBuf, PathBuf) {
-    match file.extension().and_then(|e| e.to_str()) {
-        Some("json") => (file.with_extension("safetensors"), file.to_path_buf()),
-        Some("safetensors") => (file.to_path_buf(), file.with_extension("json")),
-        _ => (file.with_extension("safetensors"), file.with_extension("json")),
-    }
-}
 
 /// A scenario by built-in name or file, optionally with its path replaced by a trajectory file.
 ///
