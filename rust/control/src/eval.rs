@@ -83,11 +83,25 @@ pub fn fly(
     Ok((flight, log))
 }
 
-/// The loop configuration `kind` is evaluated with (its tuned gains).
+/// The loop configuration `kind` is evaluated with (its tuned gains, the default window and
+/// rates): `config_with(kind, DEFAULT_WINDOW, 20)`.
 #[must_use]
 pub fn config_for(kind: ControllerKind) -> FlightConfig {
+    let d = FlightConfig::default();
+    config_with(kind, d.window, d.outer_hz)
+}
+
+/// The one builder of a loop configuration: `kind`'s tuned gains, observation window `window`
+/// (periods) and MPC + regulator rate `outer_hz` (the MPC's period follows it). The CLI's
+/// flights ([`config_for`]) and the learning environment (`gym::EnvConfig`) both call it, so a
+/// flight of the binary and an env episode with the same seed fly the same loop.
+#[must_use]
+pub fn config_with(kind: ControllerKind, window: usize, outer_hz: u32) -> FlightConfig {
     let mut c = FlightConfig::default();
     c.apply_gains(&tuned::gains(kind));
+    c.window = window;
+    c.outer_hz = outer_hz;
+    c.mpc.dt_s = 1.0 / f64::from(outer_hz.max(1));
     c
 }
 

@@ -12,7 +12,7 @@
 //!   the episode (`terminated`).
 //! * **Truncation**: the scenario's duration is flown, or `max_episode_steps` periods (when set).
 //! * **Domain randomisation** at every reset, from the env's own seeded stream: scenario drawn
-//!   from `scenarios`, mass/inertia/k_f/k_m scaled independently by `U(1 - p, 1 + p)` with
+//!   from `scenarios`, mass, inertia, `k_f` and `k_m` scaled independently by `U(1 - p, 1 + p)` with
 //!   `p = perturbation` (the paper tests up to 0.25), the disturbance intensity scaled by
 //!   `U(wind_scale[0], wind_scale[1])`. [`ResetOptions`] can pin any of them.
 use std::collections::HashMap;
@@ -28,7 +28,6 @@ use serde::{Deserialize, Serialize};
 use crate::error::ControlError;
 use crate::features::FEATURES_PER_STEP;
 use crate::flight::{ControllerKind, FlightConfig, FlightLoop, FlightSnapshot, FlightStatus, StepInfo};
-use crate::tuned;
 
 /// Stream id of the env's randomisation generator (the flight itself uses the world's streams).
 const STREAM_RANDOMISATION: u64 = 0x5eed_0001;
@@ -186,13 +185,9 @@ impl EnvConfig {
         self.reward.validate()
     }
 
+    /// The loop configuration (the same builder as the CLI's flights: [`crate::eval::config_with`]).
     fn flight_config(&self) -> FlightConfig {
-        let mut c = FlightConfig::default();
-        c.apply_gains(&tuned::gains(self.controller));
-        c.window = self.window;
-        c.outer_hz = self.outer_hz;
-        c.mpc.dt_s = 1.0 / f64::from(self.outer_hz.max(1));
-        c
+        crate::eval::config_with(self.controller, self.window, self.outer_hz)
     }
 }
 
@@ -585,6 +580,7 @@ impl BatchEnv {
     /// # Errors
     /// Wrong buffer lengths or a non-finite action (naming env and index); on error no env has
     /// been stepped.
+    #[allow(clippy::needless_pass_by_value)] // `out` is a bundle of `&mut` slices, moved in by design
     pub fn step(&mut self, actions: &[f64], mode: AutoReset, out: BatchOutput<'_>) -> Result<(), ControlError> {
         let n = self.envs.len();
         let ol = self.obs_len;

@@ -3,7 +3,7 @@
 //! The paper's baseline gains were lost, so each controller's gains are set by the same
 //! **cross-entropy method** (CEM) with the same budget, on **training** scenarios and seeds that
 //! the evaluation never uses (synthetic circle / lemniscate / helix paths under the ventilation,
-//! door-draft and thermal presets, seeds 9001-9002; the evaluation flies the EuRoC paths with
+//! door-draft and thermal presets, seeds 9001-9002; the evaluation flies the `EuRoC` paths with
 //! their own seeds).
 //!
 //! Search space: 9 log-multipliers on the defaults, the same count for every controller:

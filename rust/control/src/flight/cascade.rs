@@ -89,8 +89,8 @@ impl CascadeOuter {
         let phi = phi_raw.clamp(-tilt_max, tilt_max);
         let saturated = theta != theta_raw || phi != phi_raw;
         if !saturated {
-            for i in 0..2 {
-                self.integral[i] = (self.integral[i] + e[i] * dt).clamp(-g.i_max, g.i_max);
+            for (integral, e) in self.integral.iter_mut().zip(&e[..2]) {
+                *integral = (*integral + e * dt).clamp(-g.i_max, g.i_max);
             }
         }
         let tilt = (y.euler.x.cos() * y.euler.y.cos()).max(0.5);

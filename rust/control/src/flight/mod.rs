@@ -485,9 +485,9 @@ impl FlightLoop {
         let hover = setup.nominal.hover_thrust();
         let s = FlightSnapshot {
             world,
-            pid: AdaptivePid::new(config.pid.clone())?,
-            attitude_observer: AttitudeObserver::new(config.attitude_observer.clone())?,
-            translational_observer: TranslationalObserver::new(config.translational_observer.clone())?,
+            pid: AdaptivePid::new(config.pid)?,
+            attitude_observer: AttitudeObserver::new(config.attitude_observer)?,
+            translational_observer: TranslationalObserver::new(config.translational_observer)?,
             cascade: CascadeOuter::default(),
             features: FeatureWindow::new(config.window)?,
             mpc: None,
@@ -522,9 +522,9 @@ impl FlightLoop {
         let params = *self.s.world.params();
         let start = self.setup.path.start();
         self.s.world.reset(&start_state(&start, &params), seed);
-        self.s.pid = AdaptivePid::new(self.config.pid.clone())?;
-        self.s.attitude_observer = AttitudeObserver::new(self.config.attitude_observer.clone())?;
-        self.s.translational_observer = TranslationalObserver::new(self.config.translational_observer.clone())?;
+        self.s.pid = AdaptivePid::new(self.config.pid)?;
+        self.s.attitude_observer = AttitudeObserver::new(self.config.attitude_observer)?;
+        self.s.translational_observer = TranslationalObserver::new(self.config.translational_observer)?;
         self.s.cascade = CascadeOuter::default();
         self.s.features.clear();
         if let Some(m) = self.mpc.as_mut() {
