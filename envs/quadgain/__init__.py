@@ -7,6 +7,9 @@ Importing the package registers the environments (Gymnasium 1.x has no plugin en
 * ``quadgain/Step-v0``: a position step (rise and settling);
 * ``quadgain/UrbanCanyon-v0``: channelled wind and wakes between geofence walls.
 
+A trained regulator runs without torch: :func:`quadgain.load_regulator` loads an export of
+``training/export.py`` into the Rust forward pass (``regulator(obs) -> alpha``).
+
 Each id has a ``vector_entry_point`` (one Rust batch for N envs); see
 :class:`quadgain.env.QuadgainEnv` for spaces, reward and episode end.
 """
@@ -23,6 +26,7 @@ from quadgain.exceptions import (
     ScenarioError,
     SnapshotError,
 )
+from quadgain.regulator import RustRegulator, load_regulator
 
 __all__ = [
     "FEATURE_CLIP",
@@ -33,9 +37,11 @@ __all__ = [
     "InvalidActionError",
     "QuadgainError",
     "RegulatorError",
+    "RustRegulator",
     "ScenarioError",
     "SnapshotError",
     "__version__",
+    "load_regulator",
 ]
 
 # Quadrotor

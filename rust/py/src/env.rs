@@ -66,6 +66,8 @@ impl PyEnv {
     }
 }
 
+// PyO3 extracts arguments by value (readonly array handles, `Vec`s).
+#[allow(clippy::needless_pass_by_value)]
 #[pymethods]
 impl PyEnv {
     /// Build from a JSON `EnvConfig` and reset with `seed`.
@@ -183,6 +185,8 @@ impl PyBatchEnv {
     }
 }
 
+// PyO3 extracts arguments by value (readonly array handles, `Vec`s).
+#[allow(clippy::needless_pass_by_value)]
 #[pymethods]
 impl PyBatchEnv {
     /// `num_envs` envs of one JSON `EnvConfig`, stepped by `num_threads` threads; env `i` is
@@ -219,7 +223,7 @@ impl PyBatchEnv {
     }
 
     /// Step all envs with `actions` `(N, 12)`; `same_step` selects the SB3 autoreset
-    /// convention (else Gymnasium's NEXT_STEP). Returns `(obs, rewards, terminated, truncated,
+    /// convention (else Gymnasium's `NEXT_STEP`). Returns `(obs, rewards, terminated, truncated,
     /// info)` where info holds per-env arrays and `_key` masks (Gymnasium's vector convention).
     #[allow(clippy::type_complexity)]
     #[pyo3(signature = (actions, same_step=false))]

@@ -8,6 +8,7 @@ use pyo3::prelude::*;
 use pyo3::sync::GILOnceCell;
 use pyo3::types::PyType;
 use quadgain_control::ControlError;
+use quadgain_nn::NnError;
 
 /// Python exception classes, by name, cached after the first lookup.
 fn class<'py>(py: Python<'py>, name: &'static str) -> PyResult<Bound<'py, PyType>> {
@@ -25,8 +26,8 @@ pub fn raise(py: Python<'_>, name: &'static str, message: String) -> PyErr {
 }
 
 /// Map a control-crate error to its Python exception.
-pub fn control(py: Python<'_>, e: ControlError) -> PyErr {
-    let name = match &e {
+pub fn control(py: Python<'_>, e: &ControlError) -> PyErr {
+    let name = match e {
         ControlError::NonFiniteAction { .. } | ControlError::NonFiniteBatchAction { .. } => "InvalidActionError",
         ControlError::Snapshot(_) => "SnapshotError",
         ControlError::Finished => "EpisodeFinishedError",
@@ -37,7 +38,14 @@ pub fn control(py: Python<'_>, e: ControlError) -> PyErr {
     raise(py, name, e.to_string())
 }
 
-/// Convert a `Result<T, ControlError>` into a `PyResult<T>`.
+/// Map a regulator-network error to its Python exception: every `NnError` (unreadable file,
+/// manifest field, tensor name / shape / dtype, checksum, input length, non-finite input) is a
+/// `RegulatorError`, with the core's message, which names the field, tensor or index.
+pub fn nn(py: Python<'_>, e: &NnError) -> PyErr {
+    raise(py, "RegulatorError", e.to_string())
+}
+
+/// Convert a core `Result` into a `PyResult<T>`.
 pub trait IntoPy<T> {
     /// The conversion.
     fn py_err(self, py: Python<'_>) -> PyResult<T>;
@@ -45,6 +53,12 @@ pub trait IntoPy<T> {
 
 impl<T> IntoPy<T> for Result<T, ControlError> {
     fn py_err(self, py: Python<'_>) -> PyResult<T> {
-        self.map_err(|e| control(py, e))
+        self.map_err(|e| control(py, &e))
+    }
+}
+
+impl<T> IntoPy<T> for Result<T, NnError> {
+    fn py_err(self, py: Python<'_>) -> PyResult<T> {
+        self.map_err(|e| nn(py, &e))
     }
 }

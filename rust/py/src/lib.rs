@@ -1,9 +1,10 @@
 //! Python bindings for quadgain: `quadgain._core`. Translation only: every method converts
 //! its arguments, calls the core crates and converts the result; errors map to the classes of
 //! `quadgain.exceptions` in one place (`errors.rs`). Rust panics surface as Python exceptions
-//! (PyO3's `PanicException`), never as an abort.
+//! (`PyO3`'s `PanicException`), never as an abort.
 mod env;
 mod errors;
+mod regulator;
 
 use pyo3::prelude::*;
 
@@ -13,6 +14,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_class::<env::PyEnv>()?;
     m.add_class::<env::PyBatchEnv>()?;
+    m.add_class::<regulator::PyRegulator>()?;
     m.add("FEATURE_NAMES", quadgain_control::FEATURE_NAMES.to_vec())?;
     m.add("FEATURE_CLIP", f64::from(quadgain_control::features::FEATURE_CLIP))?;
     m.add("SCENARIOS", quadgain_sim::Scenario::builtin_names().to_vec())?;
