@@ -3,13 +3,18 @@
 Batch 1, window 16, the Table-2 network, one thread on both sides. A randomly initialised
 model is exported with ``training/export.py``; PyTorch's outputs on random windows are
 passed to the Rust example ``nn_bench``, which reports its latency and the max abs
-difference of its alpha from PyTorch's.
+difference of its alpha from PyTorch's. The same export is then flown by the release binary
+(``quadgain bench nn --regulator``, built first): the latency of a whole control period
+(regulator forward + MPC + 25 PID/SMDOB steps + 50 RK4 physics steps) over a V1_02_medium
+flight of the ``hybrid`` controller gives ``control_step_p50_us`` / ``control_step_p99_us``.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import pathlib
+import subprocess
 import sys
 import tempfile
 import time
@@ -34,6 +39,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--windows", type=int, default=256, help="distinct input windows")
     parser.add_argument("--rust-iters", type=int, default=20000, help="timed Rust calls")
     parser.add_argument("--torch-iters", type=int, default=3000, help="timed PyTorch calls")
+    parser.add_argument("--scenario", default="V1_02_medium",
+                        help="scenario flown for the control-period latency")
 
 
 def _torch_latency(model: torch.nn.Module, x: torch.Tensor, iters: int) -> np.ndarray:
@@ -60,6 +67,23 @@ def _torch_latency(model: torch.nn.Module, x: torch.Tensor, iters: int) -> np.nd
     return out
 
 
+def _control_step(manifest: pathlib.Path, scenario: str) -> dict:
+    """Run ``quadgain bench nn`` (release binary, built first) on an export.
+
+    Args:
+        manifest: The export's ``.json`` manifest.
+        scenario: Built-in scenario flown by the ``hybrid`` controller.
+
+    Returns:
+        The binary's JSON figures (``control_step_p50_us``, ``control_step_p99_us``, ...).
+    """
+    subprocess.run(["cargo", "build", "--release", "--quiet", "-p", "quadgain-deploy"], cwd=ROOT, check=True)
+    cmd = [str(ROOT / "target" / "release" / "quadgain"), "bench", "nn", "--regulator", str(manifest),
+           "--scenario", scenario]
+    out = subprocess.run(cmd, cwd=ROOT, check=True, capture_output=True, text=True).stdout
+    return json.loads(out)
+
+
 def run(args: argparse.Namespace) -> dict:
     """Run both sides and return the figures.
 
@@ -68,7 +92,9 @@ def run(args: argparse.Namespace) -> dict:
 
     Returns:
         ``rust_p50_us``, ``rust_p99_us``, ``torch_p50_us``, ``torch_p99_us``,
-        ``speedup_p50`` (torch / rust), ``max_abs_diff`` and context figures.
+        ``speedup_p50`` (torch / rust), ``max_abs_diff``, ``control_step_p50_us``,
+        ``control_step_p99_us`` (whole control period in the binary, same export) and context
+        figures.
     """
     torch.set_num_threads(1)
     model = build_model(seed=args.seed)
@@ -84,6 +110,7 @@ def run(args: argparse.Namespace) -> dict:
             "quadgain-nn", "nn_bench", str(weights), str(manifest),
             str(d / "inputs.safetensors"), str(args.rust_iters),
         )
+        loop = _control_step(manifest, args.scenario)
     torch_p50 = float(np.percentile(torch_us, 50))
     return {
         "rust_p50_us": rust["rust_p50_us"],
@@ -94,4 +121,9 @@ def run(args: argparse.Namespace) -> dict:
         "max_abs_diff": rust["max_abs_diff"],
         "rust_simd": rust["simd"],
         "windows": args.windows,
+        "control_step_p50_us": loop["control_step_p50_us"],
+        "control_step_p99_us": loop["control_step_p99_us"],
+        "control_step_max_us": loop["control_step_max_us"],
+        "control_steps": loop["control_steps"],
+        "control_step_scenario": args.scenario,
     }
