@@ -1,5 +1,7 @@
 """Type stubs of the Rust extension ``quadgain._core`` (hand-written; see rust/py)."""
 
+import os
+import pathlib
 from typing import Final, final
 
 import numpy as np
@@ -61,3 +63,22 @@ class BatchEnv:
     def num_envs(self) -> int: ...
     @property
     def num_threads(self) -> int: ...
+
+@final
+class Regulator:
+    """An exported Table-2 Transformer run by the pure-Rust forward pass (no torch)."""
+
+    def __init__(self, path: str | os.PathLike[str]) -> None:
+        """Load an export: its ``.json`` manifest, its ``.safetensors`` weights or their stem."""
+    def __call__(self, obs: npt.NDArray[np.float32]) -> npt.NDArray[np.float64]:
+        """``(W, 20)`` -> ``(12,)`` alpha, or ``(N, W, 20)`` -> ``(N, 12)`` (batched)."""
+    @property
+    def window(self) -> int: ...
+    @property
+    def features(self) -> int: ...
+    @property
+    def output_names(self) -> list[str]: ...
+    @property
+    def weights_path(self) -> pathlib.Path: ...
+    @property
+    def manifest_path(self) -> pathlib.Path: ...
