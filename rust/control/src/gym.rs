@@ -28,6 +28,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::ControlError;
 use crate::features::FEATURES_PER_STEP;
 use crate::flight::{ControllerKind, FlightConfig, FlightLoop, FlightSnapshot, FlightStatus, StepInfo};
+use crate::mpc::{MpcConfig, MpcShared, VehicleModel};
 use crate::tuned;
 
 /// Stream id of the env's randomisation generator (the flight itself uses the world's streams).
@@ -266,7 +267,8 @@ impl Env {
             None => Scenario::builtin(&config.scenarios[0]).map_err(|e| ControlError::Config(e.to_string()))?,
         };
         let path = Self::cached_path(&scenario)?;
-        let flight = FlightLoop::with_path(&scenario, path, config.controller, flight_config.clone(), seed)?;
+        let flight =
+            FlightLoop::with_shared_mpc(&scenario, path, config.controller, flight_config.clone(), seed, &Self::cached_mpc)?;
         let mut env = Self {
             config,
             flight_config,
@@ -292,6 +294,26 @@ impl Env {
         let p = Arc::new(scenario.path.build(&scenario.path_options).map_err(|e| ControlError::Scenario(e.to_string()))?);
         cache.lock().map_err(|_| ControlError::Config("path cache poisoned".into()))?.insert(key, Arc::clone(&p));
         Ok(p)
+    }
+
+    /// The immutable part of the MPC (prediction, factorised QP, Clarabel solver; about 0.9 MB)
+    /// for `config` and `vehicle`, shared process-wide like the paths: every env whose loop
+    /// flies the same MPC configuration and nominal vehicle holds one `Arc` of it, so a batch
+    /// builds it once and re-creating a loop on a scenario change reuses it. The key is the
+    /// exact serialised pair (floats round-trip), so a shared part is only ever used for the
+    /// configuration it was built for. Entries live as long as the process, like the paths.
+    fn cached_mpc(config: &MpcConfig, vehicle: &VehicleModel) -> Result<Arc<MpcShared>, ControlError> {
+        static CACHE: OnceLock<Mutex<HashMap<String, Arc<MpcShared>>>> = OnceLock::new();
+        let key = serde_json::to_string(&(config, vehicle)).map_err(|e| ControlError::Config(e.to_string()))?;
+        let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
+        // held while building, so concurrent resets of a batch build one part, not several
+        let mut cache = cache.lock().map_err(|_| ControlError::Config("MPC cache poisoned".into()))?;
+        if let Some(m) = cache.get(&key) {
+            return Ok(Arc::clone(m));
+        }
+        let m = Arc::new(MpcShared::new(config.clone(), *vehicle)?);
+        cache.insert(key, Arc::clone(&m));
+        Ok(m)
     }
 
     /// Start a new episode: draw the scenario, perturbation and wind scale from the stream
@@ -331,7 +353,14 @@ impl Env {
             self.flight.reset(seed)?;
         } else {
             let path = Self::cached_path(&scenario)?;
-            self.flight = FlightLoop::with_path(&scenario, path, self.config.controller, self.flight_config.clone(), seed)?;
+            self.flight = FlightLoop::with_shared_mpc(
+                &scenario,
+                path,
+                self.config.controller,
+                self.flight_config.clone(),
+                seed,
+                &Self::cached_mpc,
+            )?;
             self.scenario = scenario;
         }
         self.steps = 0;
@@ -426,8 +455,14 @@ impl Env {
     pub fn restore(&mut self, snapshot: &EnvSnapshot) -> Result<(), ControlError> {
         if snapshot.scenario != self.scenario {
             let path = Self::cached_path(&snapshot.scenario)?;
-            self.flight =
-                FlightLoop::with_path(&snapshot.scenario, path, self.config.controller, self.flight_config.clone(), 0)?;
+            self.flight = FlightLoop::with_shared_mpc(
+                &snapshot.scenario,
+                path,
+                self.config.controller,
+                self.flight_config.clone(),
+                0,
+                &Self::cached_mpc,
+            )?;
             self.scenario = snapshot.scenario.clone();
         }
         self.flight.restore(&snapshot.flight)?;

@@ -165,3 +165,58 @@ fn a_crash_is_a_status_with_a_reason() {
     assert!(matches!(f.status(), FlightStatus::Crashed(_)));
     assert!(matches!(f.step(&[0.0; 12]), Err(ControlError::Finished)));
 }
+
+#[test]
+fn loops_sharing_one_mpc_fly_exactly_like_independent_loops() {
+    use quadgain_control::mpc::{MpcConfig, MpcShared, MpcStatus, VehicleModel};
+    use std::sync::Mutex;
+    let sc = Scenario::builtin("V2_03_difficult").unwrap();
+    let path = Arc::new(sc.path.build(&sc.path_options).unwrap());
+    let kind = ControllerKind::Hybrid;
+    let mut config = eval::config_for(kind);
+    // every MPC step through the one shared Clarabel solver, the loops' yaws differing
+    config.mpc.force_clarabel = true;
+    let mut clarabel = 0;
+    // a source that builds once and hands the same part out afterwards
+    let built: Mutex<Option<Arc<MpcShared>>> = Mutex::new(None);
+    let builds = Mutex::new(0);
+    let source = |c: &MpcConfig, v: &VehicleModel| {
+        let mut slot = built.lock().unwrap();
+        if slot.is_none() {
+            *builds.lock().unwrap() += 1;
+            *slot = Some(Arc::new(MpcShared::new(c.clone(), *v)?));
+        }
+        Ok(Arc::clone(slot.as_ref().unwrap()))
+    };
+    let mut shared = vec![
+        FlightLoop::with_shared_mpc(&sc, Arc::clone(&path), kind, config.clone(), 11, &source).unwrap(),
+        FlightLoop::with_shared_mpc(&sc, Arc::clone(&path), kind, config.clone(), 12, &source).unwrap(),
+    ];
+    shared.push(shared[0].fork(kind, config.clone(), 13).unwrap());
+    assert_eq!(*builds.lock().unwrap(), 1, "one MPC part built for three loops");
+    let mut independent: Vec<_> =
+        [11, 12, 13].iter().map(|&s| FlightLoop::with_path(&sc, Arc::clone(&path), kind, config.clone(), s).unwrap()).collect();
+    let mut alpha = [0.0; 12];
+    for k in 0..200 {
+        alpha[k % 12] = 0.6 - (k as f64) / 200.0;
+        for (a, b) in independent.iter_mut().zip(shared.iter_mut()) {
+            let (ia, ib) = (a.step(&alpha).unwrap(), b.step(&alpha).unwrap());
+            clarabel += usize::from(ia.mpc_status != Some(MpcStatus::FastPath));
+            assert_eq!(
+                (ia.t, ia.p, ia.p_ref, ia.position_error_m, ia.mpc_status, ia.mpc_fallback, ia.chattering, ia.control_increment),
+                (ib.t, ib.p, ib.p_ref, ib.position_error_m, ib.mpc_status, ib.mpc_fallback, ib.chattering, ib.control_increment),
+                "period {k}"
+            );
+            assert_eq!(ia.status, ib.status, "period {k}");
+        }
+    }
+    assert_eq!(clarabel, 600, "every period solved by Clarabel");
+    for (a, b) in independent.iter().zip(&shared) {
+        assert_eq!(a.snapshot(), b.snapshot(), "whole state after 200 periods");
+    }
+    // a source handing out a part of another configuration is refused
+    let other = Arc::new(MpcShared::new(MpcConfig { np: 10, nc: 4, ..config.mpc.clone() }, VehicleModel::default()).unwrap());
+    let wrong = |_: &MpcConfig, _: &VehicleModel| Ok(Arc::clone(&other));
+    let e = FlightLoop::with_shared_mpc(&sc, path, kind, config, 1, &wrong).err().unwrap();
+    assert!(matches!(e, ControlError::Config(_)), "{e}");
+}

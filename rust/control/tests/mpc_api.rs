@@ -2,10 +2,10 @@
 //!
 //! The tests of this binary hold one lock so that the allocation count sees only its own test.
 use std::alloc::System;
-use std::sync::{Mutex, MutexGuard};
+use std::sync::{Arc, Mutex, MutexGuard};
 
 use nalgebra::{Vector2, Vector3, Vector6};
-use quadgain_control::mpc::{Mpc, MpcConfig, MpcStatus, QpData, VehicleModel};
+use quadgain_control::mpc::{Mpc, MpcConfig, MpcShared, MpcSolution, MpcStatus, QpData, VehicleModel};
 use quadgain_control::ControlError;
 use stats_alloc::{Region, StatsAlloc, INSTRUMENTED_SYSTEM};
 
@@ -239,4 +239,83 @@ fn solve_loop_allocates_nothing_after_setup() {
     assert!(clarabel_stats.allocations <= 20, "Clarabel path: at most one allocation per solve: {clarabel_stats:?}");
     assert!(clarabel_stats.bytes_allocated <= 20 * 512, "Clarabel path: under 512 bytes per solve: {clarabel_stats:?}");
     assert_eq!(clarabel_stats.allocations, clarabel_stats.deallocations, "Clarabel path: nothing retained: {clarabel_stats:?}");
+}
+
+/// Everything a step returns except its wall time, plus the instance's plan and decision
+/// vector, as bits.
+fn step_bits(sol: &MpcSolution, mpc: &Mpc) -> Vec<u64> {
+    let mut bits = vec![sol.iterations.into(), u64::from(sol.fallback), sol.status as u64];
+    bits.extend(sol.u.iter().map(|v| v.to_bits()));
+    bits.extend(mpc.qp_vectors().z.iter().map(|v| v.to_bits()));
+    bits.extend(mpc.qp_vectors().q.iter().chain(mpc.qp_vectors().b).map(|v| v.to_bits()));
+    let plan = mpc.plan();
+    bits.extend(plan.inputs.iter().flat_map(|u| u.iter().map(|v| v.to_bits())));
+    bits.extend(plan.states.iter().flat_map(|x| x.iter().map(|v| v.to_bits())));
+    bits.extend(plan.attitude.iter().flat_map(|a| a.iter().map(|v| v.to_bits())));
+    bits.extend(mpc.previous_input().iter().map(|v| v.to_bits()));
+    bits
+}
+
+/// The input of step `k` of run `run`: distinct states, yaws (so `A` changes), references
+/// and disturbances per run.
+type Case = (Vector6<f64>, Vector2<f64>, f64, Vec<Vector6<f64>>, Vector3<f64>);
+
+fn shared_case(run: usize, k: usize) -> Case {
+    let (r, t) = (run as f64, k as f64);
+    let x0 = Vector6::new(0.1 * t, -0.05 * r * t, 0.02 * t, 0.3 - 0.1 * r, 0.2 * r, -0.05 * t);
+    let att = Vector2::new(0.01 * t * (1.0 - r), -0.02 * r);
+    // run 0 keeps its yaw for a few steps (A is not rewritten by it), run 1 turns every step
+    let yaw = if run == 0 { 0.3 * (k / 3) as f64 } else { -0.7 + 0.11 * t };
+    let target = Vector3::new(2.0 - 3.0 * r, 1.5 * r - 0.5 * t, 0.5 + 0.1 * t);
+    let d = Vector3::new(0.2 * r - 0.1, 0.05 * t, -0.1 * r);
+    (x0, att, yaw, reference(20, target), d)
+}
+
+#[test]
+fn instances_sharing_one_part_solve_exactly_like_independent_ones() {
+    fn assert_send<T: Send>() {}
+    fn assert_send_sync<T: Send + Sync>() {}
+    let _g = serial();
+    assert_send::<Mpc>();
+    assert_send_sync::<MpcShared>();
+
+    let vehicle = VehicleModel::default();
+    for config in [MpcConfig { force_clarabel: true, ..MpcConfig::default() }, MpcConfig::default()] {
+        let mut independent = [Mpc::new(config.clone(), vehicle).expect("a"), Mpc::new(config.clone(), vehicle).expect("b")];
+        let first = Mpc::new(config.clone(), vehicle).expect("shared");
+        let second = first.fork();
+        let third = Mpc::from_shared(Arc::clone(first.shared()));
+        assert!(Arc::ptr_eq(first.shared(), second.shared()) && Arc::ptr_eq(first.shared(), third.shared()));
+        let mut shared = [first, second];
+        let mut clarabel_steps = 0;
+        // interleave: run 0, run 1, run 0, ... on the shared pair; each independent instance
+        // flies its run alone
+        for k in 0..24 {
+            for run in 0..2 {
+                let (x0, att, yaw, refs, d) = shared_case(run, k);
+                let a = independent[run].solve_with_attitude(&x0, &att, yaw, &refs, &d);
+                let b = shared[run].solve_with_attitude(&x0, &att, yaw, &refs, &d);
+                clarabel_steps += usize::from(a.status != MpcStatus::FastPath);
+                assert_eq!(
+                    step_bits(&a, &independent[run]),
+                    step_bits(&b, &shared[run]),
+                    "force_clarabel {}: run {run}, step {k}: {a:?} vs {b:?}",
+                    config.force_clarabel
+                );
+            }
+        }
+        if config.force_clarabel {
+            assert_eq!(clarabel_steps, 48, "every step went to Clarabel");
+        }
+        // a snapshot taken from a shared instance continues exactly in an independent one
+        let memory = shared[1].memory();
+        let mut restored = Mpc::new(config.clone(), vehicle).expect("restored");
+        restored.restore_memory(&memory).expect("same horizon");
+        let mut fresh = shared[0].fork();
+        fresh.restore_memory(&memory).expect("same horizon");
+        let (x0, att, yaw, refs, d) = shared_case(1, 30);
+        let a = restored.solve_with_attitude(&x0, &att, yaw, &refs, &d);
+        let b = fresh.solve_with_attitude(&x0, &att, yaw, &refs, &d);
+        assert_eq!(step_bits(&a, &restored), step_bits(&b, &fresh), "restored memory on a fork");
+    }
 }

@@ -56,7 +56,7 @@ use crate::error::ControlError;
 use crate::features::{step_features, FeatureWindow, DEFAULT_WINDOW};
 use crate::log::{FlightLog, FlightRecord, MpcStepStatus};
 use crate::metrics::{Metrics, MetricsConfig, RunOutcome, StepSpec};
-use crate::mpc::{Mpc, MpcConfig, MpcMemory, MpcStatus, VehicleModel};
+use crate::mpc::{Mpc, MpcConfig, MpcMemory, MpcShared, MpcStatus, VehicleModel};
 use crate::pid::{AdaptivePid, PidConfig, PidGains, PidInput};
 use crate::regulator::Regulator;
 use crate::smdob::{AttitudeObserver, AttitudeObserverConfig, AttitudeObserverInput, TranslationalObserver, TranslationalObserverConfig};
@@ -409,6 +409,11 @@ pub struct FlightSnapshot {
     status: FlightStatus,
 }
 
+/// Where a loop takes the immutable part of its MPC from ([`FlightLoop::with_shared_mpc`]):
+/// called with the loop's final MPC configuration and nominal vehicle, it returns a part built
+/// for exactly these (from a cache, or freshly built).
+pub type MpcSource<'a> = dyn Fn(&MpcConfig, &VehicleModel) -> Result<Arc<MpcShared>, ControlError> + 'a;
+
 /// Normalisation of the PID outputs for chattering and increments: `[N m, N m, N m, N]`.
 const PID_OUTPUT_SCALE: [f64; 4] = [0.2, 0.2, 0.05, 5.0];
 
@@ -444,20 +449,53 @@ impl FlightLoop {
     /// # Errors
     /// As [`new`](Self::new).
     pub fn with_path(scenario: &Scenario, path: Arc<Path>, kind: ControllerKind, config: FlightConfig, seed: u64) -> Result<Self, ControlError> {
+        Self::with_shared_mpc(scenario, path, kind, config, seed, &build_mpc)
+    }
+
+    /// As [`with_path`](Self::with_path), taking the MPC's immutable part from `mpc_source`
+    /// instead of building it: the loop calls it (only for controllers that fly an MPC) with the
+    /// final MPC configuration (H-infinity switch and the scenario's geofence applied) and the
+    /// nominal vehicle, and builds its [`Mpc`] on the returned [`MpcShared`] with
+    /// [`Mpc::from_shared`]. A process-wide cache keyed by both lets many loops share one
+    /// prediction, factorised QP and Clarabel solver (the vector env does this); the flight is
+    /// exactly the one [`with_path`](Self::with_path) would fly.
+    ///
+    /// # Errors
+    /// As [`new`](Self::new), the source's error, or [`ControlError::Config`] if the source
+    /// returns a part built for another configuration or vehicle.
+    pub fn with_shared_mpc(
+        scenario: &Scenario,
+        path: Arc<Path>,
+        kind: ControllerKind,
+        config: FlightConfig,
+        seed: u64,
+        mpc_source: &MpcSource<'_>,
+    ) -> Result<Self, ControlError> {
         let setup = Setup::new(scenario, path, QuadParams::default(), &config.limits)?;
-        Self::from_setup(Arc::new(setup), kind, config, seed)
+        Self::from_setup(Arc::new(setup), kind, config, seed, mpc_source)
     }
 
     /// A new loop flying the same scenario and path (shared, not copied) with another
-    /// controller, configuration or seed; used by batches.
+    /// controller, configuration or seed; used by batches. When its MPC configuration equals
+    /// this loop's, the MPC's immutable part is shared too ([`Mpc::fork`]).
     ///
     /// # Errors
     /// As [`new`](Self::new).
     pub fn fork(&self, kind: ControllerKind, config: FlightConfig, seed: u64) -> Result<Self, ControlError> {
-        Self::from_setup(Arc::clone(&self.setup), kind, config, seed)
+        let reuse = |c: &MpcConfig, v: &VehicleModel| match self.mpc.as_ref() {
+            Some(m) if m.config() == c && m.vehicle() == v => Ok(Arc::clone(m.shared())),
+            _ => build_mpc(c, v),
+        };
+        Self::from_setup(Arc::clone(&self.setup), kind, config, seed, &reuse)
     }
 
-    fn from_setup(setup: Arc<Setup>, kind: ControllerKind, mut config: FlightConfig, seed: u64) -> Result<Self, ControlError> {
+    fn from_setup(
+        setup: Arc<Setup>,
+        kind: ControllerKind,
+        mut config: FlightConfig,
+        seed: u64,
+        mpc_source: &MpcSource<'_>,
+    ) -> Result<Self, ControlError> {
         config.mpc.hinf_enabled = kind.uses_hinf();
         if let Some(g) = &setup.geofence {
             config.mpc.geofence = Some(crate::mpc::Geofence { min_m: g.min, max_m: g.max });
@@ -471,7 +509,15 @@ impl FlightLoop {
             gravity_mps2: setup.nominal.gravity,
             drag_n_s_per_m: setup.nominal.k_d,
         };
-        let mpc = if kind.uses_mpc() { Some(Mpc::new(config.mpc.clone(), vehicle)?) } else { None };
+        let mpc = if kind.uses_mpc() {
+            let shared = mpc_source(&config.mpc, &vehicle)?;
+            if shared.config() != &config.mpc || shared.vehicle() != &vehicle {
+                return Err(ControlError::Config("the shared MPC part was built for another MPC configuration or vehicle".into()));
+            }
+            Some(Mpc::from_shared(shared))
+        } else {
+            None
+        };
         let inner_per_outer = (config.inner_hz / config.outer_hz) as usize;
         let physics_per_inner = (config.physics_hz / config.inner_hz) as usize;
         if (world.dt() * f64::from(config.physics_hz) - 1.0).abs() > 1e-9 {
@@ -929,6 +975,11 @@ impl Setup {
             scenario_name: scenario.name.clone(),
         })
     }
+}
+
+/// The MPC source of loops that share nothing: build the immutable part afresh.
+fn build_mpc(config: &MpcConfig, vehicle: &VehicleModel) -> Result<Arc<MpcShared>, ControlError> {
+    MpcShared::new(config.clone(), *vehicle).map(Arc::new)
 }
 
 /// At rest on the reference's start, level, with its yaw, rotors at hover speed.

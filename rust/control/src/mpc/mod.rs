@@ -23,7 +23,7 @@
 //! and equals `E^T Qtilde E` with
 //! `Qtilde = Qbar + Qbar Gamma_s (gamma^2 I - Gamma_s^T Qbar Gamma_s)^{-1} Gamma_s^T Qbar`,
 //! valid (concave in `Delta`) iff `gamma > gamma_min = sqrt(lambda_max(Gamma_s^T Qbar Gamma_s))`;
-//! [`Mpc::new`] refuses other values with [`ControlError::InadmissibleGamma`].
+//! [`Mpc::new`] ([`MpcShared::new`]) refuses other values with [`ControlError::InadmissibleGamma`].
 //! The decision vector is `z = [U (3 Nc); eps (Np)]` and Clarabel solves
 //!
 //! ```text
@@ -74,9 +74,19 @@
 //! plan is exhausted or absent it commands hover (`phi = theta = 0`, `T = m g`). The solution
 //! then has `fallback = true` and the status says why. It never panics and never returns NaN.
 //!
+//! # Sharing
+//! Everything that depends only on the [`MpcConfig`] and [`VehicleModel`] (prediction, Hessian
+//! factor, cost map, QP structure, bounds, the Clarabel solver) lives in an [`MpcShared`] held
+//! through an `Arc`; an [`Mpc`] adds only its workspace and memory (a few kilobytes instead of
+//! about a megabyte). [`Mpc::fork`] and [`Mpc::from_shared`] build more instances on one shared
+//! part, e.g. one per env of a vector env. The solver sits behind a mutex taken only on the
+//! steps that reach Clarabel; since Clarabel restarts from its default point on every solve and
+//! each step rewrites `q`, `b` and (when the solver last held another yaw) `A`, an instance's
+//! results do not depend on what other instances solved before.
+//!
 //! # Allocation
 //! An `Mpc` owns every buffer its solve loop needs (the workspace is created once in
-//! [`Mpc::new`], like optimization-engine's `PANOCCache`): after construction [`Mpc::solve`]
+//! [`Mpc::new`] or [`Mpc::from_shared`], like optimization-engine's `PANOCCache`): after construction [`Mpc::solve`]
 //! allocates nothing on the fast path and nothing in its own code on the Clarabel path, whose
 //! data updates (`update_q`, `update_b`, `update_A`) copy into the solver built at setup.
 //! Measured with a counting allocator (`tests/mpc_api.rs`): 0 allocations per fast-path step;
@@ -88,6 +98,7 @@ pub mod model;
 pub mod prediction;
 pub mod qp;
 
+use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::Instant;
 
 use clarabel::algebra::CscMatrix;
@@ -207,12 +218,22 @@ pub struct QpVectors<'a> {
     pub z: &'a [f64],
 }
 
-/// H-infinity robust MPC on Clarabel.
+/// The part of an MPC that depends only on its [`MpcConfig`] and [`VehicleModel`]: the
+/// stacked prediction and weights, the prefactorised Hessian, the cost map `2 Phi^T Qtilde`,
+/// the constant QP structure (`P`, the pattern and yaw decomposition of `A`, the dense hard
+/// rows, the bounds) and one Clarabel solver behind a [`Mutex`].
 ///
-/// An instance holds the prediction, the prefactorised Hessian, the Clarabel solver and the
-/// whole workspace of its solve loop, all allocated once in [`Mpc::new`]; [`Mpc::solve`] then
-/// reuses them (no allocation in this crate's code, see the module documentation).
-pub struct Mpc {
+/// Built once ([`MpcShared::new`]) and shared through an [`Arc`] by any number of [`Mpc`]s
+/// ([`Mpc::from_shared`], [`Mpc::fork`]), each of which holds only its own workspace and
+/// memory. The solver is locked only on the steps that reach Clarabel (the fast paths do not
+/// touch it); the lock also holds the yaw the solver's `A` was last built for, so an `Mpc`
+/// rewrites `A` whenever the previous user left it at another yaw. Clarabel's result depends
+/// only on the data it is given: it starts every solve from its default initial point (no warm
+/// start), the equilibration computed at setup is reapplied to every update (`A` too is passed
+/// through the update path once at setup, so its scaled values never depend on whether it was
+/// rewritten), and `q` and `b` are rewritten on every call, so sharing changes no result
+/// (`tests/mpc_api.rs` checks this bit for bit).
+pub struct MpcShared {
     config: MpcConfig,
     vehicle: VehicleModel,
     prediction: Prediction,
@@ -228,14 +249,35 @@ pub struct Mpc {
     a_const: Vec<f64>,
     a_cos: Vec<f64>,
     a_sin: Vec<f64>,
-    a_nz: Vec<f64>,
-    a_yaw: f64,
-    solver_a_yaw: f64,
     soft_rows: Vec<SoftRow>,
     soft_start: usize,
     u_min: Vector3<f64>,
     u_max: Vector3<f64>,
+    /// dense hard rows (input and increment bounds), `soft_start x 3Nc`
+    a_hard: DMatrix<f64>,
+    solver: Mutex<SolverSlot>,
+}
+
+/// The shared Clarabel solver and the yaw its constraint matrix holds.
+struct SolverSlot {
     solver: DefaultSolver<f64>,
+    /// yaw whose `A(psi)` values the solver holds (NaN: unknown, rewrite before use)
+    a_yaw: f64,
+}
+
+/// H-infinity robust MPC on Clarabel.
+///
+/// An instance holds an [`Arc`] of the immutable [`MpcShared`] part (prediction, factorised
+/// Hessian, QP structure, Clarabel solver) and its own workspace and memory (previous input,
+/// attitude estimate, plan), all allocated when it is created ([`Mpc::new`],
+/// [`Mpc::from_shared`], [`Mpc::fork`]); [`Mpc::solve`] then reuses them (no allocation in this
+/// crate's code, see the module documentation). Instances sharing one part give exactly the
+/// results of independent ones.
+pub struct Mpc {
+    shared: Arc<MpcShared>,
+    /// values of `A` at yaw `a_yaw`
+    a_nz: Vec<f64>,
+    a_yaw: f64,
     // workspace
     x0_yaw: DVector<f64>,
     d_yaw: DVector<f64>,
@@ -252,8 +294,6 @@ pub struct Mpc {
     z: Vec<f64>,
     az: Vec<f64>,
     last_yaw: f64,
-    /// dense hard rows (input and increment bounds), `soft_start x 3Nc`
-    a_hard: DMatrix<f64>,
     /// working set of the active-set fast path
     w_rows: Vec<usize>,
     /// `(2H)^{-1} a_j` for each working row, columns
@@ -279,9 +319,14 @@ struct SoftRow {
     bound: f64,
 }
 
-impl std::fmt::Debug for Mpc {
+/// `A`'s values at yaw 0 (`a_const + a_cos`), the values Clarabel is set up with.
+fn yaw_zero_values(a_const: &[f64], a_cos: &[f64]) -> Vec<f64> {
+    a_const.iter().zip(a_cos).map(|(a0, ac)| a0 + ac).collect()
+}
+
+impl std::fmt::Debug for MpcShared {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Mpc")
+        f.debug_struct("MpcShared")
             .field("config", &self.config)
             .field("vehicle", &self.vehicle)
             .field("n", &self.n)
@@ -291,7 +336,19 @@ impl std::fmt::Debug for Mpc {
     }
 }
 
-impl Mpc {
+impl std::fmt::Debug for Mpc {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Mpc")
+            .field("config", &self.shared.config)
+            .field("vehicle", &self.shared.vehicle)
+            .field("n", &self.shared.n)
+            .field("m", &self.shared.m)
+            .field("gamma_min", &self.shared.prediction.gamma_min)
+            .finish_non_exhaustive()
+    }
+}
+
+impl MpcShared {
     /// Build the prediction, check the H-infinity condition, assemble and factorise the QP,
     /// and set up Clarabel.
     ///
@@ -410,7 +467,7 @@ impl Mpc {
                 }
             }
         }
-        let a_nz: Vec<f64> = asm.a_const.iter().zip(&asm.a_cos).map(|(a0, ac)| a0 + ac).collect();
+        let a_nz = yaw_zero_values(&asm.a_const, &asm.a_cos);
 
         let settings = solver_settings(&config)?;
         let p_mat = CscMatrix::new(n, n, p_csc.colptr.clone(), p_csc.rowval.clone(), p_csc.nzval.clone());
@@ -418,21 +475,21 @@ impl Mpc {
         let q0 = vec![0.0; n];
         let b0 = vec![1.0; m];
         let cones = [SupportedConeT::NonnegativeConeT(m)];
-        let solver = DefaultSolver::new(&p_mat, &q0, &a_mat, &b0, &cones, settings)
+        let mut solver = DefaultSolver::new(&p_mat, &q0, &a_mat, &b0, &cones, settings)
             .map_err(|e| ControlError::SolverSetup { reason: e.to_string() })?;
         if !solver.is_data_update_allowed() {
             return Err(ControlError::SolverSetup { reason: "Clarabel refuses data updates for this problem".into() });
         }
+        // Setup equilibrates A by successive in-place scalings, an update scales the raw values
+        // once by the final factors: the two differ in the last bits. Pass A through the update
+        // path now, so the solver's A is always the update path's function of its values and a
+        // solve depends only on (q, b, A values), never on whether A was rewritten before.
+        solver.update_A(&a_nz).map_err(|e| ControlError::SolverSetup { reason: e.to_string() })?;
 
-        let plan = MpcPlan {
-            inputs: vec![Vector3::new(0.0, 0.0, hover); np],
-            states: vec![Vector6::zeros(); np],
-            attitude: vec![Vector2::zeros(); np],
-            valid: false,
-            age: 0,
-        };
         Ok(Self {
+            config,
             vehicle,
+            prediction,
             n,
             m,
             nu_total,
@@ -444,14 +501,81 @@ impl Mpc {
             a_const: asm.a_const,
             a_cos: asm.a_cos,
             a_sin: asm.a_sin,
-            a_nz,
-            a_yaw: 0.0,
-            solver_a_yaw: 0.0,
             soft_rows,
             soft_start,
             u_min,
             u_max,
-            solver,
+            a_hard,
+            solver: Mutex::new(SolverSlot { solver, a_yaw: 0.0 }),
+        })
+    }
+
+    /// The configuration this part was built for.
+    #[must_use]
+    pub fn config(&self) -> &MpcConfig {
+        &self.config
+    }
+
+    /// The vehicle data this part was built for.
+    #[must_use]
+    pub fn vehicle(&self) -> &VehicleModel {
+        &self.vehicle
+    }
+
+    /// Stacked prediction and weights (yaw-aligned frame).
+    #[must_use]
+    pub fn prediction(&self) -> &Prediction {
+        &self.prediction
+    }
+
+    /// Number of QP variables `n = 3 Nc + Np` and constraint rows `m`.
+    #[must_use]
+    pub fn qp_size(&self) -> (usize, usize) {
+        (self.n, self.m)
+    }
+
+    /// The solver, locked. A lock poisoned by a panic inside an earlier solve is taken over:
+    /// its `A` is marked unknown (rewritten before the next solve; `q` and `b` always are).
+    fn lock_solver(&self) -> MutexGuard<'_, SolverSlot> {
+        match self.solver.lock() {
+            Ok(guard) => guard,
+            Err(poisoned) => {
+                let mut guard = poisoned.into_inner();
+                guard.a_yaw = f64::NAN;
+                self.solver.clear_poison();
+                guard
+            }
+        }
+    }
+}
+
+impl Mpc {
+    /// Build the shared part ([`MpcShared::new`]) and an instance on it, in the initial state.
+    ///
+    /// # Errors
+    /// As [`MpcShared::new`].
+    pub fn new(config: MpcConfig, vehicle: VehicleModel) -> Result<Self, ControlError> {
+        Ok(Self::from_shared(Arc::new(MpcShared::new(config, vehicle)?)))
+    }
+
+    /// An instance on an existing shared part, in the initial state (hover input, no plan).
+    /// Allocates only the instance's workspace (a few kilobytes).
+    #[must_use]
+    pub fn from_shared(shared: Arc<MpcShared>) -> Self {
+        let sh = &*shared;
+        let (np, nx, nu_total, n, m) = (sh.config.np, sh.prediction.nx, sh.nu_total, sh.n, sh.m);
+        let asm = sh.config.active_set_max;
+        let hover = sh.vehicle.hover_thrust_n();
+        let plan = MpcPlan {
+            inputs: vec![Vector3::new(0.0, 0.0, hover); np],
+            states: vec![Vector6::zeros(); np],
+            attitude: vec![Vector2::zeros(); np],
+            valid: false,
+            age: 0,
+        };
+        Self {
+            a_nz: yaw_zero_values(&sh.a_const, &sh.a_cos),
+            a_yaw: 0.0,
             x0_yaw: DVector::zeros(nx),
             d_yaw: DVector::zeros(3),
             u_prev_vec: DVector::zeros(3),
@@ -467,20 +591,32 @@ impl Mpc {
             z: vec![0.0; n],
             az: vec![0.0; m],
             last_yaw: 0.0,
-            a_hard,
-            w_rows: Vec::with_capacity(config.active_set_max),
-            hinv_awt: DMatrix::zeros(nu_total, config.active_set_max),
-            s_mat: vec![0.0; config.active_set_max * config.active_set_max],
-            s_chol: vec![0.0; config.active_set_max * config.active_set_max],
-            lambda: vec![0.0; config.active_set_max],
+            w_rows: Vec::with_capacity(asm),
+            hinv_awt: DMatrix::zeros(nu_total, asm),
+            s_mat: vec![0.0; asm * asm],
+            s_chol: vec![0.0; asm * asm],
+            lambda: vec![0.0; asm],
             col_tmp: DVector::zeros(nu_total),
             active_rows: 0,
             u_prev: Vector3::zeros(),
             attitude_est: Vector2::zeros(),
             plan,
-            prediction,
-            config,
-        })
+            shared,
+        }
+    }
+
+    /// A new instance in the initial state sharing this one's immutable part (prediction,
+    /// factorised QP, Clarabel solver): what `Mpc::new` with the same configuration and vehicle
+    /// would give, without building anything.
+    #[must_use]
+    pub fn fork(&self) -> Self {
+        Self::from_shared(Arc::clone(&self.shared))
+    }
+
+    /// The immutable part, for building more instances on it ([`Mpc::from_shared`]).
+    #[must_use]
+    pub fn shared(&self) -> &Arc<MpcShared> {
+        &self.shared
     }
 
     /// One receding-horizon step from the state `x0 = [p m, v m/s]` (world frame) at yaw `yaw`
@@ -556,7 +692,7 @@ impl Mpc {
         self.attitude_est = Vector2::zeros();
         self.plan.valid = false;
         self.plan.age = 0;
-        let hover = self.vehicle.hover_thrust_n();
+        let hover = self.shared.vehicle.hover_thrust_n();
         self.plan.inputs.iter_mut().for_each(|u| *u = Vector3::new(0.0, 0.0, hover));
         self.plan.states.iter_mut().for_each(|x| *x = Vector6::zeros());
         self.plan.attitude.iter_mut().for_each(|a| *a = Vector2::zeros());
@@ -599,56 +735,56 @@ impl Mpc {
     /// The configuration in use.
     #[must_use]
     pub fn config(&self) -> &MpcConfig {
-        &self.config
+        &self.shared.config
     }
 
     /// The vehicle data in use.
     #[must_use]
     pub fn vehicle(&self) -> &VehicleModel {
-        &self.vehicle
+        &self.shared.vehicle
     }
 
     /// Stacked prediction and weights (yaw-aligned frame).
     #[must_use]
     pub fn prediction(&self) -> &Prediction {
-        &self.prediction
+        &self.shared.prediction
     }
 
     /// Smallest admissible H-infinity gamma for this configuration (scaled units).
     #[must_use]
     pub fn gamma_min(&self) -> f64 {
-        self.prediction.gamma_min
+        self.shared.prediction.gamma_min
     }
 
     /// The input applied at the previous step, `[phi_ref rad, theta_ref rad, thrust N]`.
     #[must_use]
     pub fn previous_input(&self) -> Vector3<f64> {
-        self.u_prev + Vector3::new(0.0, 0.0, self.vehicle.hover_thrust_n())
+        self.u_prev + Vector3::new(0.0, 0.0, self.shared.vehicle.hover_thrust_n())
     }
 
     /// Number of QP variables `n = 3 Nc + Np` and constraint rows `m`.
     #[must_use]
     pub fn qp_size(&self) -> (usize, usize) {
-        (self.n, self.m)
+        (self.shared.n, self.shared.m)
     }
 
     /// The QP of the last step, as given (or as it would be given) to Clarabel. Allocates.
     #[must_use]
     pub fn qp_data(&self) -> QpData {
         QpData {
-            n: self.n,
-            m: self.m,
-            p: self.p_csc.clone(),
+            n: self.shared.n,
+            m: self.shared.m,
+            p: self.shared.p_csc.clone(),
             q: self.q.clone(),
             a: CscData {
-                m: self.m,
-                n: self.n,
-                colptr: self.a_colptr.clone(),
-                rowval: self.a_rowval.clone(),
+                m: self.shared.m,
+                n: self.shared.n,
+                colptr: self.shared.a_colptr.clone(),
+                rowval: self.shared.a_rowval.clone(),
                 nzval: self.a_nz.clone(),
             },
             b: self.b.clone(),
-            nonnegative_cone: self.m,
+            nonnegative_cone: self.shared.m,
         }
     }
 
@@ -657,15 +793,15 @@ impl Mpc {
     #[must_use]
     pub fn qp_structure(&self) -> QpStructure {
         QpStructure {
-            n: self.n,
-            m: self.m,
-            p: self.p_csc.clone(),
-            a_colptr: self.a_colptr.clone(),
-            a_rowval: self.a_rowval.clone(),
-            a_const: self.a_const.clone(),
-            a_cos: self.a_cos.clone(),
-            a_sin: self.a_sin.clone(),
-            nonnegative_cone: self.m,
+            n: self.shared.n,
+            m: self.shared.m,
+            p: self.shared.p_csc.clone(),
+            a_colptr: self.shared.a_colptr.clone(),
+            a_rowval: self.shared.a_rowval.clone(),
+            a_const: self.shared.a_const.clone(),
+            a_cos: self.shared.a_cos.clone(),
+            a_sin: self.shared.a_sin.clone(),
+            nonnegative_cone: self.shared.m,
         }
     }
 
@@ -683,10 +819,10 @@ impl Mpc {
         reference: &[Vector6<f64>],
         d_hat: &Vector3<f64>,
     ) -> Result<(), ControlError> {
-        if reference.len() != self.config.np {
+        if reference.len() != self.shared.config.np {
             return Err(ControlError::DimensionMismatch {
                 what: "reference (rows p_ref, v_ref for steps k+1..k+Np)",
-                expected: self.config.np,
+                expected: self.shared.config.np,
                 got: reference.len(),
             });
         }
@@ -740,7 +876,7 @@ impl Mpc {
         reference: &[Vector6<f64>],
         d_hat: &Vector3<f64>,
     ) -> MpcSolution {
-        let (np, nx, nut) = (self.config.np, self.prediction.nx, self.nu_total);
+        let (np, nx, nut) = (self.shared.config.np, self.shared.prediction.nx, self.shared.nu_total);
         let (s, c) = yaw.sin_cos();
         self.last_yaw = yaw;
         // initial state and disturbance in the yaw-aligned frame (rotate by -yaw)
@@ -761,7 +897,7 @@ impl Mpc {
             self.u_prev_vec[i] = self.u_prev[i];
         }
         // c = Psi x0 + O u_prev + Gamma_held d_hat   (prediction with U = 0)
-        let pr = &self.prediction;
+        let pr = &self.shared.prediction;
         self.c.gemv(1.0, &pr.psi, &self.x0_yaw, 0.0);
         self.c.gemv(1.0, &pr.offset_u, &self.u_prev_vec, 1.0);
         self.c.gemv(1.0, &pr.gamma_held, &self.d_yaw, 1.0);
@@ -784,16 +920,16 @@ impl Mpc {
                 self.c_world[o + i] = self.c[o + i];
             }
         }
-        self.qu.gemv(1.0, &self.kq, &self.e0, 0.0);
+        self.qu.gemv(1.0, &self.shared.kq, &self.e0, 0.0);
         for i in 0..nut {
             self.q[i] = self.qu[i];
         }
-        for i in nut..self.n {
-            self.q[i] = self.config.slack_weight_linear;
+        for i in nut..self.shared.n {
+            self.q[i] = self.shared.config.slack_weight_linear;
         }
         self.fill_b();
         if yaw != self.a_yaw {
-            for (((v, a0), ac), as_) in self.a_nz.iter_mut().zip(&self.a_const).zip(&self.a_cos).zip(&self.a_sin) {
+            for (((v, a0), ac), as_) in self.a_nz.iter_mut().zip(&self.shared.a_const).zip(&self.shared.a_cos).zip(&self.shared.a_sin) {
                 *v = a0 + c * ac + s * as_;
             }
             self.a_yaw = yaw;
@@ -801,37 +937,47 @@ impl Mpc {
 
         // fast path: unconstrained optimum, accepted if it satisfies every row
         self.active_rows = 0;
-        if !self.config.force_clarabel {
+        if !self.shared.config.force_clarabel {
             self.u_fast.copy_from(&self.qu);
             self.u_fast.neg_mut();
-            self.chol.solve_mut(&mut self.u_fast);
+            self.shared.chol.solve_mut(&mut self.u_fast);
             if self.active_set() {
                 return self.accept(start, MpcStatus::FastPath, 0);
             }
         }
 
-        // Clarabel on the updated data
-        let updated = self.solver.update_q(&self.q).and_then(|()| self.solver.update_b(&self.b)).and_then(|()| {
-            if self.solver_a_yaw == self.a_yaw {
-                Ok(())
-            } else {
-                self.solver.update_A(&self.a_nz)
+        // Clarabel on the updated data, under the shared solver's lock
+        let (status, iterations) = {
+            let mut slot = self.shared.lock_solver();
+            let slot = &mut *slot;
+            let mut updated = slot.solver.update_q(&self.q).and_then(|()| slot.solver.update_b(&self.b));
+            if updated.is_ok() && slot.a_yaw != self.a_yaw {
+                // whatever the outcome, A no longer holds the values of `slot.a_yaw`
+                slot.a_yaw = f64::NAN;
+                updated = slot.solver.update_A(&self.a_nz);
+                if updated.is_ok() {
+                    slot.a_yaw = self.a_yaw;
+                }
             }
-        });
-        if updated.is_err() {
-            return self.fail(start, MpcStatus::NumericalError, 0);
-        }
-        self.solver_a_yaw = self.a_yaw;
-        self.solver.solve();
-        let status = MpcStatus::from_clarabel(self.solver.solution.status);
-        let iterations = self.solver.solution.iterations;
-        let x = &self.solver.solution.x;
-        if status.is_ok() && x.len() == self.n && x.iter().all(|v| v.is_finite()) {
-            self.z.copy_from_slice(x);
-            self.accept(start, status, iterations)
-        } else {
-            let status = if status.is_ok() { MpcStatus::NumericalError } else { status };
-            self.fail(start, status, iterations)
+            if updated.is_err() {
+                (MpcStatus::NumericalError, None)
+            } else {
+                slot.solver.solve();
+                let status = MpcStatus::from_clarabel(slot.solver.solution.status);
+                let iterations = slot.solver.solution.iterations;
+                let x = &slot.solver.solution.x;
+                if status.is_ok() && x.len() == self.shared.n && x.iter().all(|v| v.is_finite()) {
+                    self.z.copy_from_slice(x);
+                    (status, Some(iterations))
+                } else {
+                    (if status.is_ok() { MpcStatus::NumericalError } else { status }, Some(iterations))
+                }
+            }
+        };
+        match iterations {
+            None => self.fail(start, status, 0),
+            Some(it) if status.is_ok() => self.accept(start, status, it),
+            Some(it) => self.fail(start, status, it),
         }
     }
 
@@ -845,14 +991,14 @@ impl Mpc {
     /// Starting from the unconstrained optimum in `u_fast`, try to certify the QP optimum on a
     /// small working set of hard rows (see the module documentation). On success `z` holds it.
     fn active_set(&mut self) -> bool {
-        let nut = self.nu_total;
+        let nut = self.shared.nu_total;
         self.w_rows.clear();
         loop {
             // candidate z = [U; 0]
             for i in 0..nut {
                 self.z[i] = self.u_fast[i];
             }
-            for i in nut..self.n {
+            for i in nut..self.shared.n {
                 self.z[i] = 0.0;
             }
             {
@@ -870,13 +1016,13 @@ impl Mpc {
             if !self.z.iter().all(|v| v.is_finite()) {
                 return false;
             }
-            csc_mul(&self.a_colptr, &self.a_rowval, &self.a_nz, &self.z, &mut self.az);
+            csc_mul(&self.shared.a_colptr, &self.shared.a_rowval, &self.a_nz, &self.z, &mut self.az);
             let mut worst = None;
             let mut worst_violation = 0.0;
             for (r, (ax, bi)) in self.az.iter().zip(&self.b).enumerate() {
                 let violation = ax - bi;
                 if violation > 0.0 {
-                    if r >= self.soft_start {
+                    if r >= self.shared.soft_start {
                         return false; // a soft row (or slack sign) would need eps > 0: Clarabel
                     }
                     if self.w_rows.contains(&r) {
@@ -896,26 +1042,26 @@ impl Mpc {
                 return false;
             };
             let w = self.w_rows.len();
-            if w >= self.config.active_set_max {
+            if w >= self.shared.config.active_set_max {
                 return false;
             }
             // append row r: column (2H)^{-1} a_r
             for i in 0..nut {
-                self.col_tmp[i] = self.a_hard[(r, i)];
+                self.col_tmp[i] = self.shared.a_hard[(r, i)];
             }
-            self.chol.solve_mut(&mut self.col_tmp);
+            self.shared.chol.solve_mut(&mut self.col_tmp);
             for i in 0..nut {
                 self.hinv_awt[(i, w)] = self.col_tmp[i];
             }
             self.w_rows.push(r);
             let wn = w + 1;
-            let cap = self.config.active_set_max;
+            let cap = self.shared.config.active_set_max;
             for a in 0..wn {
                 for b in 0..wn {
                     let ra = self.w_rows[a];
                     let mut acc = 0.0;
                     for i in 0..nut {
-                        acc += self.a_hard[(ra, i)] * self.hinv_awt[(i, b)];
+                        acc += self.shared.a_hard[(ra, i)] * self.hinv_awt[(i, b)];
                     }
                     self.s_mat[a * cap + b] = acc;
                 }
@@ -925,7 +1071,7 @@ impl Mpc {
                 let ra = self.w_rows[a];
                 let mut acc = -self.b[ra];
                 for i in 0..nut {
-                    acc += self.a_hard[(ra, i)] * self.u_fast[i];
+                    acc += self.shared.a_hard[(ra, i)] * self.u_fast[i];
                 }
                 self.lambda[a] = acc;
             }
@@ -936,28 +1082,28 @@ impl Mpc {
     }
 
     fn fill_b(&mut self) {
-        let nc = self.config.nc;
+        let nc = self.shared.config.nc;
         let mut row = 0;
         for _ in 0..nc {
             for ch in 0..NU {
-                self.b[row] = self.u_max[ch] - self.u_prev[ch];
-                self.b[row + 1] = self.u_prev[ch] - self.u_min[ch];
+                self.b[row] = self.shared.u_max[ch] - self.u_prev[ch];
+                self.b[row + 1] = self.u_prev[ch] - self.shared.u_min[ch];
                 row += 2;
             }
         }
         for _ in 0..nc {
             for ch in 0..NU {
-                self.b[row] = self.config.du_max[ch];
-                self.b[row + 1] = self.config.du_max[ch];
+                self.b[row] = self.shared.config.du_max[ch];
+                self.b[row + 1] = self.shared.config.du_max[ch];
                 row += 2;
             }
         }
-        debug_assert_eq!(row, self.soft_start);
-        let nx = self.prediction.nx;
-        for (i, sr) in self.soft_rows.iter().enumerate() {
-            self.b[self.soft_start + i] = sr.bound - sr.sign * self.c_world[sr.step * nx + sr.state];
+        debug_assert_eq!(row, self.shared.soft_start);
+        let nx = self.shared.prediction.nx;
+        for (i, sr) in self.shared.soft_rows.iter().enumerate() {
+            self.b[self.shared.soft_start + i] = sr.bound - sr.sign * self.c_world[sr.step * nx + sr.state];
         }
-        let eps_start = self.soft_start + self.soft_rows.len();
+        let eps_start = self.shared.soft_start + self.shared.soft_rows.len();
         for v in &mut self.b[eps_start..] {
             *v = 0.0;
         }
@@ -965,13 +1111,13 @@ impl Mpc {
 
     /// Use `self.z` as the step's solution: apply the first increment, store the plan.
     fn accept(&mut self, start: Instant, status: MpcStatus, iterations: u32) -> MpcSolution {
-        let (np, nc, nx, nut) = (self.config.np, self.config.nc, self.prediction.nx, self.nu_total);
-        let hover = self.vehicle.hover_thrust_n();
+        let (np, nc, nx, nut) = (self.shared.config.np, self.shared.config.nc, self.shared.prediction.nx, self.shared.nu_total);
+        let hover = self.shared.vehicle.hover_thrust_n();
         for i in 0..nut {
             self.du[i] = self.z[i];
         }
         self.x_pred.copy_from(&self.c);
-        self.x_pred.gemv(1.0, &self.prediction.phi, &self.du, 1.0);
+        self.x_pred.gemv(1.0, &self.shared.prediction.phi, &self.du, 1.0);
         let a = self.last_yaw;
         let (s, c) = a.sin_cos();
         let mut u = self.u_prev;
@@ -1008,27 +1154,27 @@ impl Mpc {
 
     /// The fallback command (shifted plan, else hover), clipped to the input bounds; applied.
     fn fallback_input(&mut self) -> Vector3<f64> {
-        let hover = self.vehicle.hover_thrust_n();
+        let hover = self.shared.vehicle.hover_thrust_n();
         let mut u = Vector3::new(0.0, 0.0, hover);
-        if self.plan.valid && self.plan.age + 1 < self.config.np {
+        if self.plan.valid && self.plan.age + 1 < self.shared.config.np {
             self.plan.age += 1;
             u = self.plan.inputs[self.plan.age];
         } else {
             self.plan.valid = false;
         }
         let off = Vector3::new(0.0, 0.0, hover);
-        let clipped = (u - off).zip_zip_map(&self.u_min, &self.u_max, f64::clamp) + off;
+        let clipped = (u - off).zip_zip_map(&self.shared.u_min, &self.shared.u_max, f64::clamp) + off;
         self.apply(clipped);
         clipped
     }
 
     /// Record the applied absolute input: previous input and the attitude estimate.
     fn apply(&mut self, u_abs: Vector3<f64>) {
-        let hover = self.vehicle.hover_thrust_n();
+        let hover = self.shared.vehicle.hover_thrust_n();
         let att_now = self.attitude_est;
         self.u_prev = u_abs - Vector3::new(0.0, 0.0, hover);
-        if self.prediction.nx == 8 {
-            let model = &self.prediction.model;
+        if self.shared.prediction.nx == 8 {
+            let model = &self.shared.prediction.model;
             let (a, b) = (model.a[(6, 6)], model.b[(6, 0)]);
             let x_att = if self.x0_yaw.len() == 8 { Vector2::new(self.x0_yaw[6], self.x0_yaw[7]) } else { att_now };
             self.attitude_est = x_att * a + Vector2::new(self.u_prev[0], self.u_prev[1]) * b;
