@@ -3,7 +3,7 @@
 
 Usage: python3 data/euroc/downsample.py [SOURCE_DIR] [OUTPUT_DIR]
 
-SOURCE_DIR defaults to /work/shared/data/euroc (files `<SEQUENCE>.csv`, header
+SOURCE_DIR defaults to ../shared/data/euroc beside the repository (files `<SEQUENCE>.csv`, header
 `t_s,x,y,z,qw,qx,qy,qz`, 200 Hz); OUTPUT_DIR defaults to the folder holding this script.
 
 Every 4th row is kept (t = 0, 0.02, 0.04, ... s), and the last row is always kept so that the
@@ -38,7 +38,7 @@ def stats(rows):
 
 
 def main():
-    src = pathlib.Path(sys.argv[1] if len(sys.argv) > 1 else "/work/shared/data/euroc")
+    src = pathlib.Path(sys.argv[1] if len(sys.argv) > 1 else pathlib.Path(__file__).resolve().parents[2].parent / "shared/data/euroc")
     out = pathlib.Path(sys.argv[2]) if len(sys.argv) > 2 else pathlib.Path(__file__).resolve().parent
     for name in SEQUENCES:
         lines = (src / f"{name}.csv").read_text().splitlines()
