@@ -240,6 +240,8 @@ pub struct EnvSnapshot {
 /// One environment: a flight loop plus randomisation, reward and episode bookkeeping.
 pub struct Env {
     config: EnvConfig,
+    /// the scenarios drawn from at reset, parsed once (before randomisation)
+    bases: Vec<Scenario>,
     flight_config: FlightConfig,
     scenario: Scenario,
     flight: FlightLoop,
@@ -257,15 +259,21 @@ impl Env {
     pub fn new(config: EnvConfig, seed: u64) -> Result<Self, ControlError> {
         config.validate()?;
         let flight_config = config.flight_config();
-        let scenario = match &config.scenario_json {
-            Some(s) => s.clone(),
-            None => Scenario::builtin(&config.scenarios[0]).map_err(|e| ControlError::Config(e.to_string()))?,
+        let bases = match &config.scenario_json {
+            Some(s) => vec![s.clone()],
+            None => config
+                .scenarios
+                .iter()
+                .map(|n| Scenario::builtin(n).map_err(|e| ControlError::Config(e.to_string())))
+                .collect::<Result<Vec<_>, _>>()?,
         };
+        let scenario = bases[0].clone();
         let path = Self::cached_path(&scenario)?;
         let flight =
             FlightLoop::with_shared_mpc(&scenario, path, config.controller, flight_config.clone(), seed, &Self::cached_mpc)?;
         let mut env = Self {
             config,
+            bases,
             flight_config,
             scenario,
             flight,
@@ -319,12 +327,13 @@ impl Env {
     pub fn reset(&mut self, seed: u64, options: &ResetOptions) -> Result<(), ControlError> {
         self.rng = randomisation_rng(seed);
         let mut scenario = if let Some(name) = &options.scenario {
-            Scenario::builtin(name).map_err(|e| ControlError::Config(e.to_string()))?
-        } else if let Some(s) = &self.config.scenario_json {
-            s.clone()
+            match self.bases.iter().find(|s| &s.name == name) {
+                Some(s) => s.clone(),
+                None => Scenario::builtin(name).map_err(|e| ControlError::Config(e.to_string()))?,
+            }
         } else {
-            let i = if self.config.scenarios.len() > 1 { self.rng.random_range(0..self.config.scenarios.len()) } else { 0 };
-            Scenario::builtin(&self.config.scenarios[i]).map_err(|e| ControlError::Config(e.to_string()))?
+            let i = if self.bases.len() > 1 { self.rng.random_range(0..self.bases.len()) } else { 0 };
+            self.bases[i].clone()
         };
         let p = self.config.perturbation;
         let draw = |rng: &mut ChaCha8Rng| if p > 0.0 { rng.random_range(1.0 - p..=1.0 + p) } else { 1.0 };
