@@ -1,7 +1,7 @@
 """Flight parity: the ``quadgain`` binary flying the Rust regulator and the Python env flying the
 same network in PyTorch trace the same trajectory.
 
-Both sides build their loop with ``quadgain_control::eval::config_with`` and seed the flight
+Both sides build their loop with ``quadgain_control::config_with`` and seed the flight
 with the same master seed, so the only difference is where ``alpha`` comes from: the Rust forward
 pass in the binary, PyTorch here (they agree to about 1e-6 on alpha).
 """

@@ -32,7 +32,7 @@ use std::fs::File;
 use std::io::{BufWriter, Write};
 
 use nalgebra::{Vector2, Vector3, Vector6};
-use quadgain_control::eval::config_for;
+use quadgain_control::config_for;
 use quadgain_control::mpc::{translational_acceleration, AttitudeModel, Mpc, MpcConfig, MpcMemory, MpcStatus, VehicleModel};
 use quadgain_control::{ControllerKind, FlightLoop, FlightStatus};
 use quadgain_sim::Scenario;

@@ -2,10 +2,13 @@
 //!
 //! A solver outcome (infeasible, max iterations, ...) is never an error: it is a status
 //! on the solution. These errors are for bad input at construction or call time.
+use quadgain_nn::NnError;
+use quadgain_sim::path::PathError;
+use quadgain_sim::SimError;
 use thiserror::Error;
 
 /// Bad configuration or input to a controller, observer or the closed loop.
-#[derive(Debug, Clone, PartialEq, Error)]
+#[derive(Debug, Error)]
 #[non_exhaustive]
 pub enum ControlError {
     /// A parameter is outside its admissible range.
@@ -58,15 +61,49 @@ pub enum ControlError {
         /// the valid names, comma separated
         valid: String,
     },
-    /// A scenario or its path could not be built (the message names the file and field).
+    /// A scenario's parameters or its world could not be built (names the field).
     #[error("scenario: {0}")]
-    Scenario(String),
-    /// A configuration document (JSON) is malformed; the message names the field.
-    #[error("{0}")]
-    Config(String),
-    /// A snapshot does not fit the loop it is restored into.
-    #[error("snapshot does not fit: {0}")]
-    Snapshot(String),
+    Sim(#[from] SimError),
+    /// A scenario's path could not be built (names the file, line and field).
+    #[error(transparent)]
+    Path(#[from] PathError),
+    /// A gains file is not valid JSON of the expected form (serde's message names the key).
+    #[error("{file}: {source}")]
+    GainsJson {
+        /// the file (or `tuned/gains.json` for the embedded one)
+        file: String,
+        /// serde's error
+        #[source]
+        source: serde_json::Error,
+    },
+    /// A gains file's entry is invalid (unknown controller, gain out of range, unstable box).
+    #[error("{file}: controllers.{controller}: {source}")]
+    GainsEntry {
+        /// the file
+        file: String,
+        /// the entry's controller name
+        controller: String,
+        /// what is wrong with it
+        #[source]
+        source: Box<ControlError>,
+    },
+    /// A shared MPC part handed to a loop was built for another MPC configuration or vehicle.
+    #[error("the shared MPC part was built for another MPC configuration or vehicle")]
+    SharedMpcMismatch,
+    /// A snapshot and the loop it is restored into differ in whether an MPC is flown.
+    #[error("snapshot does not fit: the snapshot {} an MPC, the loop {}", if *.snapshot_has_mpc { "has" } else { "has no" }, if *.snapshot_has_mpc { "has none" } else { "has one" })]
+    SnapshotMpcMismatch {
+        /// whether the snapshot holds an MPC state
+        snapshot_has_mpc: bool,
+    },
+    /// A snapshot's feature window differs from the loop's.
+    #[error("snapshot does not fit: snapshot window {snapshot} differs from the loop's {loop_window}")]
+    SnapshotWindow {
+        /// the snapshot's window, periods
+        snapshot: usize,
+        /// the loop's window, periods
+        loop_window: usize,
+    },
     /// A step was asked of a run or episode that has ended.
     #[error("the run has ended (crashed or finished); reset it before stepping again")]
     Finished,
@@ -88,9 +125,34 @@ pub enum ControlError {
         /// the value
         value: f64,
     },
-    /// The learned regulator failed (bad window, network error).
+    /// The network takes another number of features per step than the loop provides.
+    #[error("regulator: the network takes {network} features per step, the loop provides {features}")]
+    RegulatorFeatures {
+        /// the network's features per step
+        network: usize,
+        /// the loop's features per step
+        features: usize,
+    },
+    /// The network was exported for another observation window than the loop's.
+    #[error("regulator: the loop's feature window is {loop_window} steps, the network was exported for {network}")]
+    RegulatorWindow {
+        /// the loop's window
+        loop_window: usize,
+        /// the network's window
+        network: usize,
+    },
+    /// A controller that adapts its gains with a learned regulator was given none.
+    #[error(
+        "controller `{controller}` adapts its PID gains with a learned regulator: pass --regulator FILE \
+         (an export of training/export.py); without one it would be hybrid-fixed"
+    )]
+    MissingRegulator {
+        /// the controller's name
+        controller: &'static str,
+    },
+    /// The network's forward pass refused its input (names the index or tensor).
     #[error("regulator: {0}")]
-    Regulator(String),
+    Network(#[from] NnError),
     /// The H-infinity attenuation level is at or below the smallest admissible value.
     #[error(
         "H-infinity gamma = {gamma} is inadmissible: gamma^2 I - Gamma_s^T Qbar Gamma_s must be positive \

@@ -24,13 +24,10 @@ impl LearnedRegulator {
     /// Wrap a loaded network (shared between regulators; each has its own workspace).
     ///
     /// # Errors
-    /// [`ControlError::Regulator`] if the network's input is not `W x 20`.
+    /// [`ControlError::RegulatorFeatures`] if the network's input is not `W x 20`.
     pub fn new(net: Arc<Transformer>) -> Result<Self, ControlError> {
         if net.architecture().features != FEATURES_PER_STEP {
-            return Err(ControlError::Regulator(format!(
-                "the network takes {} features per step, the loop provides {FEATURES_PER_STEP}",
-                net.architecture().features
-            )));
+            return Err(ControlError::RegulatorFeatures { network: net.architecture().features, features: FEATURES_PER_STEP });
         }
         let ws = Workspace::new(&net);
         let n = net.architecture().window * FEATURES_PER_STEP;
@@ -53,14 +50,10 @@ impl Regulator for LearnedRegulator {
 
     fn alpha(&mut self, window: &FeatureWindow, out: &mut [f64; 12]) -> Result<(), ControlError> {
         if window.window() != self.net.architecture().window {
-            return Err(ControlError::Regulator(format!(
-                "the loop's feature window is {} steps, the network was exported for {}",
-                window.window(),
-                self.net.architecture().window
-            )));
+            return Err(ControlError::RegulatorWindow { loop_window: window.window(), network: self.net.architecture().window });
         }
         window.as_slice_ordered(&mut self.window)?;
-        self.net.forward(&mut self.ws, &self.window, &mut self.out).map_err(|e| ControlError::Regulator(e.to_string()))?;
+        self.net.forward(&mut self.ws, &self.window, &mut self.out)?;
         for (o, &a) in out.iter_mut().zip(self.out.iter()) {
             *o = f64::from(a);
         }

@@ -1,22 +1,20 @@
 //! # quadgain-control
 //!
 //! The hybrid controller: robust (H-infinity) MPC, sliding-mode disturbance observer,
-//! adaptive PID, the regulator interface, and the multi-rate closed loop.
+//! adaptive PID, the regulator interface, and the multi-rate closed loop. The harness that
+//! drives the loop (learning env, batch, evaluation, tuner) is the `quadgain-env` crate.
 #![deny(missing_docs)]
 
 pub mod error;
-pub mod eval;
 pub mod features;
 pub mod learned;
 pub mod flight;
-pub mod gym;
 pub mod log;
 pub mod metrics;
 pub mod mpc;
 pub mod pid;
 pub mod regulator;
 pub mod smdob;
-pub mod tune;
 pub mod tuned;
 
 pub use error::ControlError;
@@ -27,6 +25,7 @@ pub use mpc::{Mpc, MpcConfig, MpcMemory, MpcSolution, MpcStatus, VehicleModel};
 pub use metrics::{Metrics, MetricsConfig, RunOutcome, StepSpec};
 pub use pid::{AdaptivePid, PidConfig, PidGains, PidInput, PidOutput};
 pub use regulator::{ConstantRegulator, ExternalRegulator, Regulator, ZeroRegulator};
+pub use tuned::{config_for, config_with};
 pub use smdob::{
     AttitudeObserver, AttitudeObserverConfig, SmdobChannel, SmdobChannelConfig,
     TranslationalObserver, TranslationalObserverConfig,

@@ -10,7 +10,7 @@ use std::sync::OnceLock;
 use serde::{Deserialize, Serialize};
 
 use crate::error::ControlError;
-use crate::flight::{CascadeGains, ControllerGains, ControllerKind};
+use crate::flight::{CascadeGains, ControllerGains, ControllerKind, FlightConfig};
 use crate::mpc::MpcConfig;
 use crate::pid::PidGains;
 
@@ -33,15 +33,17 @@ impl TunedGains {
     /// Parse a gains file (`source` names it in errors).
     ///
     /// # Errors
-    /// [`ControlError::Config`] naming the file and serde's field message, or an unknown
-    /// controller name.
+    /// [`ControlError::GainsJson`] naming the file and serde's field message, or
+    /// [`ControlError::GainsEntry`] naming the file and the controller (unknown name, invalid
+    /// gains).
     pub fn from_json(text: &str, source: &str) -> Result<Self, ControlError> {
-        let t: Self = serde_json::from_str(text).map_err(|e| ControlError::Config(format!("{source}: {e}")))?;
+        let t: Self = serde_json::from_str(text).map_err(|e| ControlError::GainsJson { file: source.to_string(), source: e })?;
         for (name, g) in &t.controllers {
-            ControllerKind::from_name(name).map_err(|e| ControlError::Config(format!("{source}: {e}")))?;
-            g.pid.validate().map_err(|e| ControlError::Config(format!("{source}: controllers.{name}: {e}")))?;
+            let entry = |e: ControlError| ControlError::GainsEntry { file: source.to_string(), controller: name.clone(), source: Box::new(e) };
+            ControllerKind::from_name(name).map_err(entry)?;
+            g.pid.validate().map_err(entry)?;
             if let Some(c) = &g.cascade {
-                c.validate().map_err(|e| ControlError::Config(format!("{source}: controllers.{name}: {e}")))?;
+                c.validate().map_err(entry)?;
             }
         }
         Ok(t)
@@ -75,4 +77,26 @@ pub fn defaults(kind: ControllerKind) -> ControllerGains {
 pub fn gains(kind: ControllerKind) -> ControllerGains {
     let key = if kind == ControllerKind::Hybrid { ControllerKind::HybridFixed } else { kind };
     embedded().controllers.get(key.name()).copied().unwrap_or_else(|| defaults(kind))
+}
+
+/// The loop configuration `kind` is evaluated with (its tuned gains, the default window and
+/// rates): `config_with(kind, DEFAULT_WINDOW, 20)`.
+#[must_use]
+pub fn config_for(kind: ControllerKind) -> FlightConfig {
+    let d = FlightConfig::default();
+    config_with(kind, d.window, d.outer_hz)
+}
+
+/// The one builder of a loop configuration: `kind`'s tuned gains, observation window `window`
+/// (periods) and MPC + regulator rate `outer_hz` (the MPC's period follows it). The CLI's
+/// flights ([`config_for`]) and the learning environment (`quadgain_env::EnvConfig`) both call
+/// it, so a flight of the binary and an env episode with the same seed fly the same loop.
+#[must_use]
+pub fn config_with(kind: ControllerKind, window: usize, outer_hz: u32) -> FlightConfig {
+    let mut c = FlightConfig::default();
+    c.apply_gains(&gains(kind));
+    c.window = window;
+    c.outer_hz = outer_hz;
+    c.mpc.dt_s = 1.0 / f64::from(outer_hz.max(1));
+    c
 }

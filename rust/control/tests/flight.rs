@@ -1,11 +1,10 @@
 //! The closed loop: every controller flies every EuRoC scenario; rates, names, seeds, snapshots.
 use std::sync::Arc;
 
-use quadgain_control::eval;
 use quadgain_control::flight::{ControllerKind, FlightConfig, FlightLoop, FlightStatus};
 use quadgain_control::learned::LearnedRegulator;
 use quadgain_control::regulator::{Regulator, ZeroRegulator};
-use quadgain_control::{tune, tuned, ControlError};
+use quadgain_control::{config_for, tuned, ControlError};
 use quadgain_nn::Transformer;
 use quadgain_sim::Scenario;
 
@@ -32,7 +31,7 @@ fn every_controller_flies_every_euroc_scenario_to_the_end() {
         let sc = Scenario::builtin(name).unwrap();
         let path = Arc::new(sc.path.build(&sc.path_options).unwrap());
         for kind in ControllerKind::ALL {
-            let mut f = FlightLoop::with_path(&sc, Arc::clone(&path), kind, eval::config_for(kind), sc.seed).unwrap();
+            let mut f = FlightLoop::with_path(&sc, Arc::clone(&path), kind, config_for(kind), sc.seed).unwrap();
             let mut reg = regulator_for(kind);
             let outcome = f.run(reg.as_mut(), None).unwrap();
             assert_eq!(f.status(), FlightStatus::Finished, "{name} / {kind}: ended {:?} at t = {:.2} s", f.status(), f.time());
@@ -72,7 +71,7 @@ fn rates_must_divide_evenly() {
 
 fn positions(kind: ControllerKind, seed: u64, periods: usize) -> Vec<[f64; 3]> {
     let sc = Scenario::builtin("V2_03_difficult").unwrap();
-    let mut f = FlightLoop::new(&sc, kind, eval::config_for(kind), seed).unwrap();
+    let mut f = FlightLoop::new(&sc, kind, config_for(kind), seed).unwrap();
     (0..periods).map(|_| f.step(&[0.2; 12]).unwrap().p).collect()
 }
 
@@ -89,7 +88,7 @@ fn same_seed_is_bit_identical_and_seeds_differ() {
 fn snapshot_restore_continues_bit_identically() {
     let sc = Scenario::builtin("V1_02_medium").unwrap();
     let kind = ControllerKind::Hybrid;
-    let mut f = FlightLoop::new(&sc, kind, eval::config_for(kind), 3).unwrap();
+    let mut f = FlightLoop::new(&sc, kind, config_for(kind), 3).unwrap();
     let mut alpha = [0.0; 12];
     for k in 0..40 {
         alpha[k % 12] = 0.5 - (k as f64) / 40.0;
@@ -98,13 +97,13 @@ fn snapshot_restore_continues_bit_identically() {
     let snap = f.snapshot();
     let json = serde_json::to_string(&snap).unwrap();
     let first: Vec<_> = (0..60).map(|_| f.step(&alpha).unwrap().p).collect();
-    let mut g = FlightLoop::new(&sc, kind, eval::config_for(kind), 99).unwrap();
+    let mut g = FlightLoop::new(&sc, kind, config_for(kind), 99).unwrap();
     g.restore(&serde_json::from_str(&json).unwrap()).unwrap();
     let second: Vec<_> = (0..60).map(|_| g.step(&alpha).unwrap().p).collect();
     assert_eq!(first, second);
-    let cascade = FlightLoop::new(&sc, ControllerKind::CascadePid, eval::config_for(ControllerKind::CascadePid), 3).unwrap();
+    let cascade = FlightLoop::new(&sc, ControllerKind::CascadePid, config_for(ControllerKind::CascadePid), 3).unwrap();
     let e = g.restore(&cascade.snapshot()).unwrap_err();
-    assert!(matches!(e, ControlError::Snapshot(_)), "{e}");
+    assert!(matches!(e, ControlError::SnapshotWindow { .. } | ControlError::SnapshotMpcMismatch { .. }), "{e}");
 }
 
 #[test]
@@ -115,7 +114,7 @@ fn disabling_the_observer_changes_nothing_else() {
     let (k1, k2) = (ControllerKind::HybridFixed, ControllerKind::HybridNoSmdob);
     assert!(k1.uses_smdob() && !k2.uses_smdob());
     assert_eq!((k1.uses_mpc(), k1.uses_hinf()), (k2.uses_mpc(), k2.uses_hinf()));
-    let a = eval::config_for(k1);
+    let a = config_for(k1);
     // ... and the observer acts only through its estimates: with them scaled to zero, the
     // hybrid flies bit-identically to the hybrid without an observer
     let sc = Scenario::builtin("V2_03_difficult").unwrap();
@@ -140,24 +139,9 @@ fn the_embedded_gains_file_parses() {
 }
 
 #[test]
-fn training_scenarios_are_not_evaluation_scenarios() {
-    let train = tune::training_scenarios().unwrap();
-    for s in &train {
-        assert!(!Scenario::builtin_names().contains(&s.name.as_str()), "{} is an evaluation scenario", s.name);
-        s.path.build(&s.path_options).unwrap();
-    }
-    for seed in tune::TRAINING_SEEDS {
-        for name in Scenario::builtin_names() {
-            let sc = Scenario::builtin(name).unwrap();
-            assert!(!(sc.seed..sc.seed + 20).contains(&seed), "training seed {seed} overlaps {name}'s evaluation seeds");
-        }
-    }
-}
-
-#[test]
 fn a_crash_is_a_status_with_a_reason() {
     let sc = Scenario::builtin("hover").unwrap();
-    let mut c = eval::config_for(ControllerKind::CascadePid);
+    let mut c = config_for(ControllerKind::CascadePid);
     // absurd attitude gains destabilise the inner loop
     c.pid.base.kp = [1.0e5, 1.0e5, 50.0, 22.0];
     c.pid.base.kd = [0.1, 0.1, 11.0, 7.4];
@@ -173,7 +157,7 @@ fn mpc_accessors_re_pose_the_flights_qps_exactly() {
     use quadgain_control::mpc::Mpc;
     let sc = Scenario::builtin("V1_02_medium").unwrap();
     let kind = ControllerKind::HybridFixed;
-    let mut f = FlightLoop::new(&sc, kind, eval::config_for(kind), sc.seed).unwrap();
+    let mut f = FlightLoop::new(&sc, kind, config_for(kind), sc.seed).unwrap();
     assert!(f.mpc_input().is_none(), "no MPC step yet");
     let mpc = f.mpc().expect("hybrid-fixed flies an MPC");
     let mut fresh = Mpc::new(mpc.config().clone(), *mpc.vehicle()).unwrap();
@@ -190,7 +174,7 @@ fn mpc_accessors_re_pose_the_flights_qps_exactly() {
     }
     f.reset(sc.seed).unwrap();
     assert!(f.mpc_input().is_none(), "reset forgets the last MPC input");
-    let cascade = FlightLoop::new(&sc, ControllerKind::CascadePid, eval::config_for(ControllerKind::CascadePid), sc.seed).unwrap();
+    let cascade = FlightLoop::new(&sc, ControllerKind::CascadePid, config_for(ControllerKind::CascadePid), sc.seed).unwrap();
     assert!(cascade.mpc().is_none() && cascade.mpc_input().is_none(), "the cascade flies no MPC");
 }
 
@@ -201,7 +185,7 @@ fn loops_sharing_one_mpc_fly_exactly_like_independent_loops() {
     let sc = Scenario::builtin("V2_03_difficult").unwrap();
     let path = Arc::new(sc.path.build(&sc.path_options).unwrap());
     let kind = ControllerKind::Hybrid;
-    let mut config = eval::config_for(kind);
+    let mut config = config_for(kind);
     // every MPC step through the one shared Clarabel solver, the loops' yaws differing
     config.mpc.force_clarabel = true;
     let mut clarabel = 0;
@@ -246,5 +230,5 @@ fn loops_sharing_one_mpc_fly_exactly_like_independent_loops() {
     let other = Arc::new(MpcShared::new(MpcConfig { np: 10, nc: 4, ..config.mpc.clone() }, VehicleModel::default()).unwrap());
     let wrong = |_: &MpcConfig, _: &VehicleModel| Ok(Arc::clone(&other));
     let e = FlightLoop::with_shared_mpc(&sc, path, kind, config, 1, &wrong).err().unwrap();
-    assert!(matches!(e, ControlError::Config(_)), "{e}");
+    assert!(matches!(e, ControlError::SharedMpcMismatch), "{e}");
 }

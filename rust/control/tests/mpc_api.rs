@@ -128,21 +128,13 @@ fn wrong_dimensions_and_non_finite_input_are_reported() {
     let good = reference(20, Vector3::zeros());
     let mut nan_x = x0;
     nan_x[4] = f64::NAN;
-    assert_eq!(mpc.try_solve(&nan_x, 0.0, &good, &d), Err(ControlError::NonFiniteInput { what: "x0" }), "NaN in x0");
-    assert_eq!(mpc.try_solve(&x0, f64::NAN, &good, &d), Err(ControlError::NonFiniteInput { what: "yaw" }), "NaN yaw");
+    assert_eq!(non_finite(mpc.try_solve(&nan_x, 0.0, &good, &d)), Some("x0"), "NaN in x0");
+    assert_eq!(non_finite(mpc.try_solve(&x0, f64::NAN, &good, &d)), Some("yaw"), "NaN yaw");
     let mut nan_ref = good.clone();
     nan_ref[7][2] = f64::INFINITY;
-    assert_eq!(mpc.try_solve(&x0, 0.0, &nan_ref, &d), Err(ControlError::NonFiniteInput { what: "reference" }), "inf in reference");
-    assert_eq!(
-        mpc.try_solve(&x0, 0.0, &good, &Vector3::new(0.0, f64::NAN, 0.0)),
-        Err(ControlError::NonFiniteInput { what: "d_hat" }),
-        "NaN d_hat"
-    );
-    assert_eq!(
-        mpc.try_solve_with_attitude(&x0, Some(&Vector2::new(f64::NAN, 0.0)), 0.0, &good, &d),
-        Err(ControlError::NonFiniteInput { what: "attitude" }),
-        "NaN attitude"
-    );
+    assert_eq!(non_finite(mpc.try_solve(&x0, 0.0, &nan_ref, &d)), Some("reference"), "inf in reference");
+    assert_eq!(non_finite(mpc.try_solve(&x0, 0.0, &good, &Vector3::new(0.0, f64::NAN, 0.0))), Some("d_hat"), "NaN d_hat");
+    assert_eq!(non_finite(mpc.try_solve_with_attitude(&x0, Some(&Vector2::new(f64::NAN, 0.0)), 0.0, &good, &d)), Some("attitude"), "NaN attitude");
     // the infallible solve falls back to hover and reports it
     let sol = mpc.solve(&nan_x, 0.0, &good, &d);
     assert_eq!(sol.status, MpcStatus::NumericalError, "status on NaN input");
@@ -333,5 +325,13 @@ fn instances_sharing_one_part_solve_exactly_like_independent_ones() {
         let a = restored.solve_with_attitude(&x0, &att, yaw, &refs, &d);
         let b = fresh.solve_with_attitude(&x0, &att, yaw, &refs, &d);
         assert_eq!(step_bits(&a, &restored), step_bits(&b, &fresh), "restored memory on a fork");
+    }
+}
+
+/// The input a `NonFiniteInput` error names (`None` for any other outcome).
+fn non_finite<T>(r: Result<T, ControlError>) -> Option<&'static str> {
+    match r {
+        Err(ControlError::NonFiniteInput { what }) => Some(what),
+        _ => None,
     }
 }

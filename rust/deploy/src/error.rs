@@ -2,6 +2,7 @@
 use std::path::PathBuf;
 
 use quadgain_control::ControlError;
+use quadgain_env::EnvError;
 use quadgain_nn::NnError;
 use quadgain_sim::path::PathError;
 use quadgain_sim::ScenarioError;
@@ -25,6 +26,9 @@ pub enum CliError {
     /// A controller, flight or configuration problem.
     #[error(transparent)]
     Control(#[from] ControlError),
+    /// An env, evaluation or tuner problem.
+    #[error(transparent)]
+    Env(#[from] EnvError),
     /// An exported regulator could not be loaded (names the tensor or field).
     #[error("regulator: {0}")]
     Regulator(#[from] NnError),

@@ -1,9 +1,9 @@
-//! `Env` and `BatchEnv`: thin wrappers over `quadgain_control::gym`.
+//! `Env` and `BatchEnv`: thin wrappers over `quadgain_env` (env and batch).
 use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict};
 use quadgain_control::flight::{FlightStatus, StepInfo};
-use quadgain_control::gym::{AutoReset, BatchEnv, BatchOutput, Env, EnvConfig, EnvSnapshot, ResetOptions};
+use quadgain_env::{AutoReset, BatchEnv, BatchOutput, Env, EnvConfig, EnvSnapshot, ResetOptions};
 use quadgain_control::FEATURES_PER_STEP;
 
 use crate::errors::{raise, IntoPy};

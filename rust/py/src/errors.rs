@@ -8,6 +8,7 @@ use pyo3::prelude::*;
 use pyo3::sync::GILOnceCell;
 use pyo3::types::PyType;
 use quadgain_control::ControlError;
+use quadgain_env::EnvError;
 use quadgain_nn::NnError;
 
 /// Python exception classes, by name, cached after the first lookup.
@@ -29,10 +30,23 @@ pub fn raise(py: Python<'_>, name: &'static str, message: String) -> PyErr {
 pub fn control(py: Python<'_>, e: &ControlError) -> PyErr {
     let name = match e {
         ControlError::NonFiniteAction { .. } | ControlError::NonFiniteBatchAction { .. } => "InvalidActionError",
-        ControlError::Snapshot(_) => "SnapshotError",
+        ControlError::SnapshotMpcMismatch { .. } | ControlError::SnapshotWindow { .. } => "SnapshotError",
         ControlError::Finished => "EpisodeFinishedError",
-        ControlError::Scenario(_) => "ScenarioError",
-        ControlError::Regulator(_) => "RegulatorError",
+        ControlError::Sim(_) | ControlError::Path(_) => "ScenarioError",
+        ControlError::RegulatorFeatures { .. }
+        | ControlError::RegulatorWindow { .. }
+        | ControlError::MissingRegulator { .. }
+        | ControlError::Network(_) => "RegulatorError",
+        _ => "ConfigError",
+    };
+    raise(py, name, e.to_string())
+}
+
+/// Map a harness error to its Python exception (loop errors as [`control`]).
+pub fn env(py: Python<'_>, e: &EnvError) -> PyErr {
+    let name = match e {
+        EnvError::Control(c) => return control(py, c),
+        EnvError::Scenario(_) | EnvError::Path(_) => "ScenarioError",
         _ => "ConfigError",
     };
     raise(py, name, e.to_string())
@@ -54,6 +68,12 @@ pub trait IntoPy<T> {
 impl<T> IntoPy<T> for Result<T, ControlError> {
     fn py_err(self, py: Python<'_>) -> PyResult<T> {
         self.map_err(|e| control(py, &e))
+    }
+}
+
+impl<T> IntoPy<T> for Result<T, EnvError> {
+    fn py_err(self, py: Python<'_>) -> PyResult<T> {
+        self.map_err(|e| env(py, &e))
     }
 }
 

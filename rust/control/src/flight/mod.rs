@@ -469,7 +469,7 @@ impl FlightLoop {
     /// # Errors
     /// Configuration problems of any layer, of the scenario or its path, as [`ControlError`].
     pub fn new(scenario: &Scenario, kind: ControllerKind, config: FlightConfig, seed: u64) -> Result<Self, ControlError> {
-        let path = scenario.path.build(&scenario.path_options).map_err(|e| ControlError::Scenario(e.to_string()))?;
+        let path = scenario.path.build(&scenario.path_options)?;
         Self::with_path(scenario, Arc::new(path), kind, config, seed)
     }
 
@@ -491,7 +491,7 @@ impl FlightLoop {
     /// exactly the one [`with_path`](Self::with_path) would fly.
     ///
     /// # Errors
-    /// As [`new`](Self::new), the source's error, or [`ControlError::Config`] if the source
+    /// As [`new`](Self::new), the source's error, or [`ControlError::SharedMpcMismatch`] if the source
     /// returns a part built for another configuration or vehicle.
     pub fn with_shared_mpc(
         scenario: &Scenario,
@@ -531,7 +531,7 @@ impl FlightLoop {
             config.mpc.geofence = Some(crate::mpc::Geofence { min_m: g.min, max_m: g.max });
         }
         config.validate()?;
-        let mut world = World::new(setup.params, setup.world_config.clone(), seed).map_err(|e| ControlError::Scenario(e.to_string()))?;
+        let mut world = World::new(setup.params, setup.world_config.clone(), seed)?;
         world.reset(&start_state(&setup.path.start(), &setup.params), seed);
         let mixer = Mixer::new(&setup.nominal);
         let vehicle = VehicleModel {
@@ -542,7 +542,7 @@ impl FlightLoop {
         let mpc = if kind.uses_mpc() {
             let shared = mpc_source(&config.mpc, &vehicle)?;
             if shared.config() != &config.mpc || shared.vehicle() != &vehicle {
-                return Err(ControlError::Config("the shared MPC part was built for another MPC configuration or vehicle".into()));
+                return Err(ControlError::SharedMpcMismatch);
             }
             Some(Mpc::from_shared(shared))
         } else {
@@ -731,17 +731,13 @@ impl FlightLoop {
     /// Continue from a snapshot taken from a loop of the same scenario, controller and config.
     ///
     /// # Errors
-    /// [`ControlError::Snapshot`] if the snapshot does not fit this loop (MPC presence, window).
+    /// [`ControlError::SnapshotMpcMismatch`] or [`ControlError::SnapshotWindow`] if the snapshot does not fit this loop (MPC presence, window).
     pub fn restore(&mut self, snapshot: &FlightSnapshot) -> Result<(), ControlError> {
         if snapshot.mpc.is_some() != self.mpc.is_some() {
-            return Err(ControlError::Snapshot("snapshot and loop differ in whether an MPC is flown".into()));
+            return Err(ControlError::SnapshotMpcMismatch { snapshot_has_mpc: snapshot.mpc.is_some() });
         }
         if snapshot.features.window() != self.config.window {
-            return Err(ControlError::Snapshot(format!(
-                "snapshot window {} differs from the loop's {}",
-                snapshot.features.window(),
-                self.config.window
-            )));
+            return Err(ControlError::SnapshotWindow { snapshot: snapshot.features.window(), loop_window: self.config.window });
         }
         if let (Some(m), Some(mem)) = (self.mpc.as_mut(), snapshot.mpc.as_ref()) {
             m.restore_memory(mem)?;
@@ -998,8 +994,8 @@ impl FlightLoop {
 
 impl Setup {
     fn new(scenario: &Scenario, path: Arc<Path>, nominal: QuadParams, limits: &SafetyLimits) -> Result<Self, ControlError> {
-        scenario.validate().map_err(|e| ControlError::Scenario(e.to_string()))?;
-        let world_config = scenario.world_config().map_err(|e| ControlError::Scenario(e.to_string()))?;
+        scenario.validate()?;
+        let world_config = scenario.world_config()?;
         let info = path.info();
         let duration = scenario.duration_s.unwrap_or(path.duration());
         if !(duration.is_finite() && duration > 0.0) {

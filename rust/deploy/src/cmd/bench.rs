@@ -5,7 +5,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use clap::Subcommand;
-use quadgain_control::eval;
+
 use quadgain_control::flight::FlightLoop;
 use quadgain_control::learned::LearnedRegulator;
 use quadgain_control::regulator::Regulator;
@@ -79,7 +79,7 @@ pub fn run(cmd: &BenchCommand) -> Result<(), CliError> {
                 }
                 let mut rates = Vec::new();
                 for _ in 0..(*repeats).max(1) {
-                    let config = eval::config_for(kind);
+                    let config = quadgain_control::config_for(kind);
                     let mut flight = FlightLoop::with_path(&sc, Arc::clone(&path), kind, config, sc.seed)?;
                     let mut reg = regs.make(kind)?;
                     let start = Instant::now();
@@ -111,7 +111,7 @@ pub fn run(cmd: &BenchCommand) -> Result<(), CliError> {
             lat.sort_by(f64::total_cmp);
             // the whole control period: MPC + observers + PID + regulator (+ the physics steps)
             let sc = Scenario::builtin(scenario)?;
-            let mut flight = FlightLoop::new(&sc, ControllerKind::Hybrid, eval::config_for(ControllerKind::Hybrid), sc.seed)?;
+            let mut flight = FlightLoop::new(&sc, ControllerKind::Hybrid, quadgain_control::config_for(ControllerKind::Hybrid), sc.seed)?;
             let mut reg = LearnedRegulator::new(Arc::clone(&net))?;
             let mut periods = Vec::new();
             let mut alpha = [0.0; 12];

@@ -77,11 +77,7 @@ impl RegulatorSource {
         match (&self.net, kind) {
             (_, k) if !k.adapts_gains() => Ok(Box::new(ZeroRegulator)),
             (Some(net), _) => Ok(Box::new(LearnedRegulator::new(Arc::clone(net))?)),
-            (None, ControllerKind::Hybrid) => Err(ControlError::Regulator(
-                "controller `hybrid` adapts its PID gains with a learned regulator: pass --regulator FILE \
-                 (an export of training/export.py); without one it would be hybrid-fixed"
-                    .into(),
-            )),
+            (None, ControllerKind::Hybrid) => Err(ControlError::MissingRegulator { controller: ControllerKind::Hybrid.name() }),
             (None, _) => Ok(Box::new(ZeroRegulator)),
         }
     }

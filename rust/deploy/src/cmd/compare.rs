@@ -7,7 +7,7 @@ use std::sync::Arc;
 
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use quadgain_control::eval::{self, EvalRow};
+use quadgain_env::eval::{self, EvalRow};
 use quadgain_control::{ControlError, ControllerKind};
 use quadgain_sim::path::Path;
 use quadgain_sim::Scenario;

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use clap::Args;
-use quadgain_control::eval;
+use quadgain_env::eval;
 use quadgain_control::ControllerKind;
 use quadgain_sim::Scenario;
 

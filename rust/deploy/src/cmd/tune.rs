@@ -3,7 +3,7 @@ use std::io::Write;
 use std::path::PathBuf;
 
 use clap::Args;
-use quadgain_control::tune::{self, TuneConfig};
+use quadgain_env::tune::{self, TuneConfig};
 use quadgain_control::tuned::TunedGains;
 use quadgain_control::ControllerKind;
 

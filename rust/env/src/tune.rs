@@ -28,13 +28,14 @@ use rand_distr::{Distribution, StandardNormal};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::error::ControlError;
-use crate::flight::{ControllerGains, ControllerKind, FlightConfig, FlightLoop};
-use crate::log::FlightLog;
-use crate::metrics::Metrics;
-use crate::regulator::ZeroRegulator;
-use crate::tuned;
+use quadgain_control::flight::{ControllerGains, ControllerKind, FlightConfig, FlightLoop};
+use quadgain_control::log::FlightLog;
+use quadgain_control::metrics::Metrics;
+use quadgain_control::regulator::ZeroRegulator;
+use quadgain_control::{tuned, ControlError};
 use quadgain_sim::Scenario;
+
+use crate::error::EnvError;
 
 /// Number of tuned parameters (the same for every controller).
 pub const DIM: usize = 9;
@@ -84,7 +85,7 @@ pub struct TuneResult {
 ///
 /// # Errors
 /// Only if the embedded definitions were broken (checked by tests).
-pub fn training_scenarios() -> Result<Vec<Scenario>, ControlError> {
+pub fn training_scenarios() -> Result<Vec<Scenario>, EnvError> {
     const DEFS: [&str; 3] = [
         r#"{"name": "train_circle", "path": {"kind": "circle", "center": [0, 0, 1.5], "radius_m": 1.5, "speed_mps": 1.2, "duration_s": 20},
             "disturbance": {"preset": "ventilation"},
@@ -97,7 +98,7 @@ pub fn training_scenarios() -> Result<Vec<Scenario>, ControlError> {
             "sensors": {"position_std_m": 0.005, "velocity_std_mps": 0.01, "attitude_std_rad": 0.002, "rate_std_radps": 0.005}}"#,
     ];
     DEFS.iter()
-        .map(|d| Scenario::from_json_str(d, "training scenario").map_err(|e| ControlError::Scenario(e.to_string())))
+        .map(|d| Scenario::from_json_str(d, "training scenario").map_err(EnvError::from))
         .collect()
 }
 
@@ -168,14 +169,12 @@ pub fn score(kind: ControllerKind, gains: &ControllerGains, scenarios: &[Scenari
 ///
 /// # Errors
 /// A bad budget (naming the field) or a loop configuration error.
-pub fn tune(kind: ControllerKind, config: &TuneConfig) -> Result<TuneResult, ControlError> {
+pub fn tune(kind: ControllerKind, config: &TuneConfig) -> Result<TuneResult, EnvError> {
     if config.population < 2 || config.elite == 0 || config.elite > config.population || config.iterations == 0 {
-        return Err(ControlError::Config(format!(
-            "tune budget: need iterations >= 1, population >= 2 and 1 <= elite <= population, got {config:?}"
-        )));
+        return Err(EnvError::TuneBudget("need iterations >= 1, population >= 2 and 1 <= elite <= population"));
     }
     if kind == ControllerKind::Hybrid {
-        return Err(ControlError::Config("hybrid flies hybrid-fixed's base gains (its regulator adapts them); tune hybrid-fixed".into()));
+        return Err(EnvError::TuneHybrid);
     }
     let scenarios = training_scenarios()?;
     let default_score = score(kind, &tuned::defaults(kind), &scenarios)?;
@@ -199,7 +198,7 @@ pub fn tune(kind: ControllerKind, config: &TuneConfig) -> Result<TuneResult, Con
             candidates.par_iter().map(|th| score(kind, &gains_from_theta(kind, th), &scenarios)).collect();
         let mut ranked: Vec<(f64, [f64; DIM])> = Vec::with_capacity(candidates.len());
         for (s, th) in scores.into_iter().zip(candidates) {
-            ranked.push((s?, th));
+            ranked.push((s.map_err(EnvError::from)?, th));
         }
         evaluations += ranked.len() * scenarios.len() * TRAINING_SEEDS.len();
         ranked.sort_by(|a, b| a.0.total_cmp(&b.0));

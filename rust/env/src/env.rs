@@ -15,23 +15,19 @@
 //!   from `scenarios`, mass, inertia, `k_f` and `k_m` scaled independently by `U(1 - p, 1 + p)` with
 //!   `p = perturbation` (the paper tests up to 0.25), the disturbance intensity scaled by
 //!   `U(wind_scale[0], wind_scale[1])`. [`ResetOptions`] can pin any of them.
-use std::collections::HashMap;
-use std::sync::{Arc, Mutex, OnceLock};
-
-use quadgain_sim::path::Path;
+use quadgain_control::features::FEATURES_PER_STEP;
+use quadgain_control::flight::{ControllerKind, FlightConfig, FlightLoop, FlightSnapshot, FlightStatus, StepInfo};
+use quadgain_control::ControlError;
 use quadgain_sim::{Perturbation, Scenario};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::error::ControlError;
-use crate::features::FEATURES_PER_STEP;
-use crate::flight::{ControllerKind, FlightConfig, FlightLoop, FlightSnapshot, FlightStatus, StepInfo};
-use crate::mpc::{MpcConfig, MpcShared, VehicleModel};
+use crate::cache;
+use crate::error::EnvError;
 
 /// Stream id of the env's randomisation generator (the flight itself uses the world's streams).
-const STREAM_RANDOMISATION: u64 = 0x5eed_0001;
+pub(crate) const STREAM_RANDOMISATION: u64 = 0x5eed_0001;
 
 /// Reward weights and scales (see the module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -65,14 +61,14 @@ impl Default for RewardConfig {
 }
 
 impl RewardConfig {
-    fn validate(&self) -> Result<(), ControlError> {
+    fn validate(&self) -> Result<(), EnvError> {
         for (name, v) in [
             ("reward.error_scale_m", self.error_scale_m),
             ("reward.increment_scale", self.increment_scale),
             ("reward.chattering_scale", self.chattering_scale),
         ] {
             if !(v.is_finite() && v > 0.0) {
-                return Err(ControlError::InvalidParameter { name, value: v, reason: "must be positive and finite".into() });
+                return Err(ControlError::InvalidParameter { name, value: v, reason: "must be positive and finite".into() }.into());
             }
         }
         for (name, v) in [
@@ -81,7 +77,7 @@ impl RewardConfig {
             ("reward.crash_penalty", self.crash_penalty),
         ] {
             if !(v.is_finite() && v >= 0.0) {
-                return Err(ControlError::InvalidParameter { name, value: v, reason: "must be non-negative and finite".into() });
+                return Err(ControlError::InvalidParameter { name, value: v, reason: "must be non-negative and finite".into() }.into());
             }
         }
         Ok(())
@@ -129,7 +125,7 @@ impl Default for EnvConfig {
             scenarios: vec!["V1_02_medium".into()],
             scenario_json: None,
             controller: ControllerKind::Hybrid,
-            window: crate::features::DEFAULT_WINDOW,
+            window: quadgain_control::features::DEFAULT_WINDOW,
             outer_hz: 20,
             max_episode_steps: None,
             perturbation: 0.0,
@@ -143,34 +139,32 @@ impl EnvConfig {
     /// Parse from JSON; an unknown key or a wrong type names the key.
     ///
     /// # Errors
-    /// [`ControlError::Config`] with serde's message (it names the field).
-    pub fn from_json(text: &str) -> Result<Self, ControlError> {
-        serde_json::from_str(text).map_err(|e| ControlError::Config(format!("env config: {e}")))
+    /// [`EnvError::Json`] with serde's message (it names the field).
+    pub fn from_json(text: &str) -> Result<Self, EnvError> {
+        serde_json::from_str(text).map_err(|source| EnvError::Json { what: "env config", source })
     }
 
     /// Check every field.
     ///
     /// # Errors
-    /// [`ControlError`] naming the field.
-    pub fn validate(&self) -> Result<(), ControlError> {
+    /// [`EnvError`] naming the field.
+    pub fn validate(&self) -> Result<(), EnvError> {
         if !self.controller.adapts_gains() {
-            return Err(ControlError::Config(format!(
-                "controller `{}` does not adapt its gains, so the action would be ignored; use hybrid, hybrid-no-smdob or hybrid-no-hinf",
-                self.controller
-            )));
+            return Err(EnvError::NotAdaptive(self.controller));
         }
         if self.scenario_json.is_none() && self.scenarios.is_empty() {
-            return Err(ControlError::Config("scenarios: name at least one scenario".into()));
+            return Err(EnvError::NoScenario);
         }
         for name in &self.scenarios {
-            Scenario::builtin(name).map_err(|e| ControlError::Config(e.to_string()))?;
+            Scenario::builtin(name)?;
         }
         if !(self.perturbation.is_finite() && (0.0..=0.5).contains(&self.perturbation)) {
             return Err(ControlError::InvalidParameter {
                 name: "perturbation",
                 value: self.perturbation,
                 reason: "must be in [0, 0.5]".into(),
-            });
+            }
+            .into());
         }
         let [lo, hi] = self.wind_scale;
         if !(lo.is_finite() && hi.is_finite() && lo >= 0.0 && lo <= hi) {
@@ -178,17 +172,18 @@ impl EnvConfig {
                 name: "wind_scale",
                 value: lo,
                 reason: format!("must be [lo, hi] with 0 <= lo <= hi, got [{lo}, {hi}]"),
-            });
+            }
+            .into());
         }
         if self.max_episode_steps == Some(0) {
-            return Err(ControlError::InvalidParameter { name: "max_episode_steps", value: 0.0, reason: "must be at least 1".into() });
+            return Err(ControlError::InvalidParameter { name: "max_episode_steps", value: 0.0, reason: "must be at least 1".into() }.into());
         }
         self.reward.validate()
     }
 
-    /// The loop configuration (the same builder as the CLI's flights: [`crate::eval::config_with`]).
+    /// The loop configuration (the same builder as the CLI's flights: [`quadgain_control::config_with`]).
     fn flight_config(&self) -> FlightConfig {
-        crate::eval::config_with(self.controller, self.window, self.outer_hz)
+        quadgain_control::config_with(self.controller, self.window, self.outer_hz)
     }
 }
 
@@ -208,9 +203,9 @@ impl ResetOptions {
     /// Parse from JSON; an unknown key names it.
     ///
     /// # Errors
-    /// [`ControlError::Config`].
-    pub fn from_json(text: &str) -> Result<Self, ControlError> {
-        serde_json::from_str(text).map_err(|e| ControlError::Config(format!("reset options: {e}")))
+    /// [`EnvError::Json`].
+    pub fn from_json(text: &str) -> Result<Self, EnvError> {
+        serde_json::from_str(text).map_err(|source| EnvError::Json { what: "reset options", source })
     }
 }
 
@@ -254,9 +249,9 @@ impl Env {
     /// Build the env and reset it with `seed`.
     ///
     /// # Errors
-    /// A bad configuration ([`ControlError`] naming the field), or a scenario whose path
+    /// A bad configuration ([`EnvError`] naming the field), or a scenario whose path
     /// cannot be built.
-    pub fn new(config: EnvConfig, seed: u64) -> Result<Self, ControlError> {
+    pub fn new(config: EnvConfig, seed: u64) -> Result<Self, EnvError> {
         config.validate()?;
         let flight_config = config.flight_config();
         let bases = match &config.scenario_json {
@@ -264,13 +259,13 @@ impl Env {
             None => config
                 .scenarios
                 .iter()
-                .map(|n| Scenario::builtin(n).map_err(|e| ControlError::Config(e.to_string())))
+                .map(|n| Scenario::builtin(n))
                 .collect::<Result<Vec<_>, _>>()?,
         };
         let scenario = bases[0].clone();
-        let path = Self::cached_path(&scenario)?;
+        let path = cache::path(&scenario)?;
         let flight =
-            FlightLoop::with_shared_mpc(&scenario, path, config.controller, flight_config.clone(), seed, &Self::cached_mpc)?;
+            FlightLoop::with_shared_mpc(&scenario, path, config.controller, flight_config.clone(), seed, &cache::mpc)?;
         let mut env = Self {
             config,
             bases,
@@ -285,51 +280,17 @@ impl Env {
         Ok(env)
     }
 
-    /// The built path of `scenario`, shared process-wide: every env (of every batch) flying the
-    /// same path and path options holds one `Arc` of it, so 1024 envs cost one path's memory.
-    fn cached_path(scenario: &Scenario) -> Result<Arc<Path>, ControlError> {
-        static CACHE: OnceLock<Mutex<HashMap<String, Arc<Path>>>> = OnceLock::new();
-        let key = serde_json::to_string(&(&scenario.path, &scenario.path_options)).map_err(|e| ControlError::Config(e.to_string()))?;
-        let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
-        if let Some(p) = cache.lock().map_err(|_| ControlError::Config("path cache poisoned".into()))?.get(&key) {
-            return Ok(Arc::clone(p));
-        }
-        let p = Arc::new(scenario.path.build(&scenario.path_options).map_err(|e| ControlError::Scenario(e.to_string()))?);
-        cache.lock().map_err(|_| ControlError::Config("path cache poisoned".into()))?.insert(key, Arc::clone(&p));
-        Ok(p)
-    }
-
-    /// The immutable part of the MPC (prediction, factorised QP, Clarabel solver; about 0.9 MB)
-    /// for `config` and `vehicle`, shared process-wide like the paths: every env whose loop
-    /// flies the same MPC configuration and nominal vehicle holds one `Arc` of it, so a batch
-    /// builds it once and re-creating a loop on a scenario change reuses it. The key is the
-    /// exact serialised pair (floats round-trip), so a shared part is only ever used for the
-    /// configuration it was built for. Entries live as long as the process, like the paths.
-    fn cached_mpc(config: &MpcConfig, vehicle: &VehicleModel) -> Result<Arc<MpcShared>, ControlError> {
-        static CACHE: OnceLock<Mutex<HashMap<String, Arc<MpcShared>>>> = OnceLock::new();
-        let key = serde_json::to_string(&(config, vehicle)).map_err(|e| ControlError::Config(e.to_string()))?;
-        let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
-        // held while building, so concurrent resets of a batch build one part, not several
-        let mut cache = cache.lock().map_err(|_| ControlError::Config("MPC cache poisoned".into()))?;
-        if let Some(m) = cache.get(&key) {
-            return Ok(Arc::clone(m));
-        }
-        let m = Arc::new(MpcShared::new(config.clone(), *vehicle)?);
-        cache.insert(key, Arc::clone(&m));
-        Ok(m)
-    }
-
     /// Start a new episode: draw the scenario, perturbation and wind scale from the stream
     /// seeded by `seed` (unless `options` pins them) and fly from the path's start.
     ///
     /// # Errors
     /// An unknown scenario name in `options`, or invalid pinned values.
-    pub fn reset(&mut self, seed: u64, options: &ResetOptions) -> Result<(), ControlError> {
+    pub fn reset(&mut self, seed: u64, options: &ResetOptions) -> Result<(), EnvError> {
         self.rng = randomisation_rng(seed);
         let mut scenario = if let Some(name) = &options.scenario {
             match self.bases.iter().find(|s| &s.name == name) {
                 Some(s) => s.clone(),
-                None => Scenario::builtin(name).map_err(|e| ControlError::Config(e.to_string()))?,
+                None => Scenario::builtin(name)?,
             }
         } else {
             let i = if self.bases.len() > 1 { self.rng.random_range(0..self.bases.len()) } else { 0 };
@@ -346,24 +307,24 @@ impl Env {
         let [lo, hi] = self.config.wind_scale;
         let wind = if hi > lo { self.rng.random_range(lo..=hi) } else { lo };
         let perturbation = options.perturbation.unwrap_or(drawn);
-        perturbation.validate().map_err(|e| ControlError::Config(format!("options.perturbation: {e}")))?;
+        perturbation.validate().map_err(EnvError::Perturbation)?;
         let wind = options.wind_scale.unwrap_or(wind);
         if !(wind.is_finite() && wind >= 0.0) {
-            return Err(ControlError::InvalidParameter { name: "options.wind_scale", value: wind, reason: "must be finite and >= 0".into() });
+            return Err(ControlError::InvalidParameter { name: "options.wind_scale", value: wind, reason: "must be finite and >= 0".into() }.into());
         }
         scenario.perturbation = compose(&scenario.perturbation, &perturbation);
         scenario.disturbance.intensity_scale *= wind;
         if scenario == self.scenario {
             self.flight.reset(seed)?;
         } else {
-            let path = Self::cached_path(&scenario)?;
+            let path = cache::path(&scenario)?;
             self.flight = FlightLoop::with_shared_mpc(
                 &scenario,
                 path,
                 self.config.controller,
                 self.flight_config.clone(),
                 seed,
-                &Self::cached_mpc,
+                &cache::mpc,
             )?;
             self.scenario = scenario;
         }
@@ -376,13 +337,13 @@ impl Env {
     ///
     /// # Errors
     /// A NaN or infinite action entry (naming its index), or a step after the episode ended.
-    pub fn step(&mut self, action: &[f64; 12]) -> Result<Transition, ControlError> {
+    pub fn step(&mut self, action: &[f64; 12]) -> Result<Transition, EnvError> {
         if self.done {
-            return Err(ControlError::Finished);
+            return Err(ControlError::Finished.into());
         }
         for (i, a) in action.iter().enumerate() {
             if !a.is_finite() {
-                return Err(ControlError::NonFiniteAction { index: i, value: *a });
+                return Err(ControlError::NonFiniteAction { index: i, value: *a }.into());
             }
         }
         let alpha = action.map(|a| a.clamp(-1.0, 1.0));
@@ -399,8 +360,8 @@ impl Env {
     ///
     /// # Errors
     /// `out` of the wrong length.
-    pub fn write_observation(&self, out: &mut [f32]) -> Result<(), ControlError> {
-        self.flight.features().as_slice_ordered(out)
+    pub fn write_observation(&self, out: &mut [f32]) -> Result<(), EnvError> {
+        Ok(self.flight.features().as_slice_ordered(out)?)
     }
 
     /// Length of one observation (`W * 20`).
@@ -456,16 +417,16 @@ impl Env {
     /// # Errors
     /// A snapshot that does not fit (other window or controller), or whose scenario cannot be
     /// built.
-    pub fn restore(&mut self, snapshot: &EnvSnapshot) -> Result<(), ControlError> {
+    pub fn restore(&mut self, snapshot: &EnvSnapshot) -> Result<(), EnvError> {
         if snapshot.scenario != self.scenario {
-            let path = Self::cached_path(&snapshot.scenario)?;
+            let path = cache::path(&snapshot.scenario)?;
             self.flight = FlightLoop::with_shared_mpc(
                 &snapshot.scenario,
                 path,
                 self.config.controller,
                 self.flight_config.clone(),
                 0,
-                &Self::cached_mpc,
+                &cache::mpc,
             )?;
             self.scenario = snapshot.scenario.clone();
         }
@@ -477,7 +438,7 @@ impl Env {
     }
 }
 
-fn randomisation_rng(seed: u64) -> ChaCha8Rng {
+pub(crate) fn randomisation_rng(seed: u64) -> ChaCha8Rng {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     rng.set_stream(STREAM_RANDOMISATION);
     rng
@@ -492,212 +453,3 @@ fn compose(a: &Perturbation, b: &Perturbation) -> Perturbation {
     }
 }
 
-/// How a batch restarts finished envs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum AutoReset {
-    /// Gymnasium's `NEXT_STEP`: the step after an episode ends resets that env (its action is
-    /// ignored; reward 0, not terminated, not truncated) and returns the first observation.
-    NextStep,
-    /// stable-baselines3's convention: an env whose episode ends in this step is reset in the
-    /// same step; the returned observation is the new episode's first, and the final one is
-    /// written to the terminal-observation buffer.
-    SameStep,
-}
-
-/// The outputs of a batch step, in caller-owned buffers (length `N` or `N * W * 20`).
-pub struct BatchOutput<'a> {
-    /// observations, `N * W * 20`
-    pub obs: &'a mut [f32],
-    /// rewards, `N`
-    pub rewards: &'a mut [f64],
-    /// terminated flags, `N`
-    pub terminated: &'a mut [bool],
-    /// truncated flags, `N`
-    pub truncated: &'a mut [bool],
-    /// per-env step information, `N` (`None` where the env was reset instead of stepped)
-    pub infos: &'a mut [Option<StepInfo>],
-}
-
-/// `N` environments stepped together, in parallel on a fixed thread pool.
-pub struct BatchEnv {
-    envs: Vec<Env>,
-    pool: rayon::ThreadPool,
-    next_seeds: Vec<ChaCha8Rng>,
-    needs_reset: Vec<bool>,
-    terminal: Vec<f32>,
-    obs_len: usize,
-}
-
-impl BatchEnv {
-    /// `num_envs` envs of one configuration; env `i` is first reset with seed `seed + i`.
-    ///
-    /// # Errors
-    /// A bad configuration, `num_envs == 0` or `num_threads == 0`.
-    pub fn new(config: &EnvConfig, num_envs: usize, num_threads: usize, seed: u64) -> Result<Self, ControlError> {
-        if num_envs == 0 {
-            return Err(ControlError::InvalidParameter { name: "num_envs", value: 0.0, reason: "must be at least 1".into() });
-        }
-        if num_threads == 0 {
-            return Err(ControlError::InvalidParameter { name: "num_threads", value: 0.0, reason: "must be at least 1".into() });
-        }
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(num_threads)
-            .build()
-            .map_err(|e| ControlError::Config(format!("thread pool: {e}")))?;
-        let first = Env::new(config.clone(), seed)?;
-        let obs_len = first.observation_len();
-        let mut envs = Vec::with_capacity(num_envs);
-        envs.push(first);
-        for i in 1..num_envs {
-            envs.push(Env::new(config.clone(), seed.wrapping_add(i as u64))?);
-        }
-        let next_seeds = (0..num_envs).map(|i| seed_stream(seed.wrapping_add(i as u64))).collect();
-        Ok(Self { envs, pool, next_seeds, needs_reset: vec![false; num_envs], terminal: vec![0.0; num_envs * obs_len], obs_len })
-    }
-
-    /// Number of envs.
-    #[must_use]
-    pub fn len(&self) -> usize {
-        self.envs.len()
-    }
-
-    /// Always `false` (a batch has at least one env).
-    #[must_use]
-    pub fn is_empty(&self) -> bool {
-        self.envs.is_empty()
-    }
-
-    /// Threads stepping the batch.
-    #[must_use]
-    pub fn num_threads(&self) -> usize {
-        self.pool.current_num_threads()
-    }
-
-    /// Length of one env's observation.
-    #[must_use]
-    pub fn observation_len(&self) -> usize {
-        self.obs_len
-    }
-
-    /// Final observations (`N * W * 20`) of the episodes that ended in the last
-    /// [`AutoReset::SameStep`] step; rows of envs that did not end hold stale data.
-    #[must_use]
-    pub fn terminal_observations(&self) -> &[f32] {
-        &self.terminal
-    }
-
-    /// The envs (read-only).
-    #[must_use]
-    pub fn envs(&self) -> &[Env] {
-        &self.envs
-    }
-
-    /// Reset every env; env `i` with `seeds[i]`, or (no seeds) with the next seed of its own
-    /// stream. Writes the first observations.
-    ///
-    /// # Errors
-    /// Wrong buffer or seed-list lengths, or an env's reset error.
-    pub fn reset(&mut self, seeds: Option<&[u64]>, options: &ResetOptions, obs: &mut [f32]) -> Result<(), ControlError> {
-        let n = self.envs.len();
-        check_len("obs", obs.len(), n * self.obs_len)?;
-        if let Some(s) = seeds {
-            check_len("seeds", s.len(), n)?;
-            for (i, &seed) in s.iter().enumerate() {
-                self.next_seeds[i] = seed_stream(seed);
-            }
-        }
-        for i in 0..n {
-            let seed = match seeds {
-                Some(s) => s[i],
-                None => self.next_seeds[i].random(),
-            };
-            self.envs[i].reset(seed, options)?;
-            self.envs[i].write_observation(&mut obs[i * self.obs_len..(i + 1) * self.obs_len])?;
-            self.needs_reset[i] = false;
-        }
-        Ok(())
-    }
-
-    /// Step every env with its row of `actions` (`N * 12`), in parallel.
-    ///
-    /// # Errors
-    /// Wrong buffer lengths or a non-finite action (naming env and index); on error no env has
-    /// been stepped.
-    #[allow(clippy::needless_pass_by_value)] // `out` is a bundle of `&mut` slices, moved in by design
-    pub fn step(&mut self, actions: &[f64], mode: AutoReset, out: BatchOutput<'_>) -> Result<(), ControlError> {
-        let n = self.envs.len();
-        let ol = self.obs_len;
-        check_len("actions", actions.len(), n * 12)?;
-        check_len("obs", out.obs.len(), n * ol)?;
-        check_len("rewards", out.rewards.len(), n)?;
-        check_len("terminated", out.terminated.len(), n)?;
-        check_len("truncated", out.truncated.len(), n)?;
-        check_len("infos", out.infos.len(), n)?;
-        for (k, a) in actions.iter().enumerate() {
-            if !a.is_finite() {
-                return Err(ControlError::NonFiniteBatchAction { env: k / 12, index: k % 12, value: *a });
-            }
-        }
-        let same_step = mode == AutoReset::SameStep;
-        let results: Vec<Result<(), ControlError>> = self.pool.install(|| {
-            self.envs
-                .par_iter_mut()
-                .zip(self.next_seeds.par_iter_mut())
-                .zip(self.needs_reset.par_iter_mut())
-                .zip(actions.par_chunks(12))
-                .zip(out.obs.par_chunks_mut(ol))
-                .zip(out.rewards.par_iter_mut())
-                .zip(out.terminated.par_iter_mut())
-                .zip(out.truncated.par_iter_mut())
-                .zip(out.infos.par_iter_mut())
-                .zip(self.terminal.par_chunks_mut(ol))
-                .map(|(((((((((env, seeds), needs_reset), action), obs), reward), term), trunc), info), terminal)| {
-                    if *needs_reset {
-                        env.reset(seeds.random(), &ResetOptions::default())?;
-                        *needs_reset = false;
-                        *reward = 0.0;
-                        *term = false;
-                        *trunc = false;
-                        *info = None;
-                        return env.write_observation(obs);
-                    }
-                    let mut a = [0.0; 12];
-                    a.copy_from_slice(action);
-                    let tr = env.step(&a)?;
-                    *reward = tr.reward;
-                    *term = tr.terminated;
-                    *trunc = tr.truncated;
-                    *info = Some(tr.info);
-                    if tr.terminated || tr.truncated {
-                        if same_step {
-                            env.write_observation(terminal)?;
-                            env.reset(seeds.random(), &ResetOptions::default())?;
-                        } else {
-                            *needs_reset = true;
-                        }
-                    }
-                    env.write_observation(obs)
-                })
-                .collect()
-        });
-        for r in results {
-            r?;
-        }
-        Ok(())
-    }
-}
-
-fn seed_stream(seed: u64) -> ChaCha8Rng {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    rng.set_stream(STREAM_RANDOMISATION + 1);
-    rng
-}
-
-fn check_len(what: &'static str, got: usize, expected: usize) -> Result<(), ControlError> {
-    if got == expected {
-        Ok(())
-    } else {
-        Err(ControlError::DimensionMismatch { what, expected, got })
-    }
-}

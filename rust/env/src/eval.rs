@@ -2,7 +2,7 @@
 //!
 //! The **calm twin** is the same run (same scenario, controller, seed, so the same sensor-noise
 //! and fault draws) with every disturbance scaled to zero; the DRR compares the two (see
-//! [`crate::metrics`]). Every controller is evaluated by this one function, so every figure is
+//! `quadgain_control::metrics`). Every controller is evaluated by this one function, so every figure is
 //! computed identically.
 use std::sync::Arc;
 
@@ -10,12 +10,11 @@ use quadgain_sim::path::Path;
 use quadgain_sim::Scenario;
 use serde::{Deserialize, Serialize};
 
-use crate::error::ControlError;
-use crate::flight::{ControllerKind, FlightConfig, FlightLoop, FlightStatus};
-use crate::log::FlightLog;
-use crate::metrics::Metrics;
-use crate::regulator::Regulator;
-use crate::tuned;
+use quadgain_control::flight::{ControllerKind, FlightConfig, FlightLoop, FlightStatus};
+use quadgain_control::log::{FlightLog, MpcStepStatus};
+use quadgain_control::metrics::Metrics;
+use quadgain_control::regulator::Regulator;
+use quadgain_control::{config_for, ControlError};
 
 /// One row of a comparison (JSON field names are part of the CLI's documented output).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -83,28 +82,6 @@ pub fn fly(
     Ok((flight, log))
 }
 
-/// The loop configuration `kind` is evaluated with (its tuned gains, the default window and
-/// rates): `config_with(kind, DEFAULT_WINDOW, 20)`.
-#[must_use]
-pub fn config_for(kind: ControllerKind) -> FlightConfig {
-    let d = FlightConfig::default();
-    config_with(kind, d.window, d.outer_hz)
-}
-
-/// The one builder of a loop configuration: `kind`'s tuned gains, observation window `window`
-/// (periods) and MPC + regulator rate `outer_hz` (the MPC's period follows it). The CLI's
-/// flights ([`config_for`]) and the learning environment (`gym::EnvConfig`) both call it, so a
-/// flight of the binary and an env episode with the same seed fly the same loop.
-#[must_use]
-pub fn config_with(kind: ControllerKind, window: usize, outer_hz: u32) -> FlightConfig {
-    let mut c = FlightConfig::default();
-    c.apply_gains(&tuned::gains(kind));
-    c.window = window;
-    c.outer_hz = outer_hz;
-    c.mpc.dt_s = 1.0 / f64::from(outer_hz.max(1));
-    c
-}
-
 /// Evaluate one triple (and its calm twin).
 ///
 /// # Errors
@@ -140,7 +117,7 @@ fn row(scenario: &Scenario, kind: ControllerKind, seed: u64, flight: &FlightLoop
         .filter(|r| {
             matches!(
                 r.mpc_status,
-                crate::log::MpcStepStatus::Infeasible | crate::log::MpcStepStatus::MaxIterations | crate::log::MpcStepStatus::NumericalError
+                MpcStepStatus::Infeasible | MpcStepStatus::MaxIterations | MpcStepStatus::NumericalError
             )
         })
         .count();

@@ -1,0 +1,55 @@
+//! Errors of the harness: bad env configuration, reset options, thread pool, tuner budget.
+//!
+//! Errors of the loop itself pass through as [`EnvError::Control`]; every other variant names
+//! the field or the setting at fault.
+use quadgain_control::{ControlError, ControllerKind};
+use quadgain_sim::path::PathError;
+use quadgain_sim::{ScenarioError, SimError};
+use thiserror::Error;
+
+/// Bad configuration or input to the env, the batch, the evaluation or the tuner.
+#[derive(Debug, Error)]
+#[non_exhaustive]
+pub enum EnvError {
+    /// The closed loop refused its input (names the parameter, dimension or index).
+    #[error(transparent)]
+    Control(#[from] ControlError),
+    /// A JSON document (env config, reset options) is malformed; serde's message names the key.
+    #[error("{what}: {source}")]
+    Json {
+        /// which document (`env config`, `reset options`)
+        what: &'static str,
+        /// serde's error, with the key and position
+        #[source]
+        source: serde_json::Error,
+    },
+    /// A scenario name or document is invalid.
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    /// A scenario's path could not be built.
+    #[error(transparent)]
+    Path(#[from] PathError),
+    /// A pinned perturbation is invalid.
+    #[error("options.perturbation: {0}")]
+    Perturbation(#[source] SimError),
+    /// The env's controller has no adaptive PID, so the action would be ignored.
+    #[error(
+        "controller `{0}` does not adapt its gains, so the action would be ignored; use hybrid, hybrid-no-smdob or hybrid-no-hinf"
+    )]
+    NotAdaptive(ControllerKind),
+    /// `scenarios` is empty and no `scenario_json` is given.
+    #[error("scenarios: name at least one scenario")]
+    NoScenario,
+    /// The batch's thread pool could not be built.
+    #[error("thread pool: {0}")]
+    ThreadPool(#[from] rayon::ThreadPoolBuildError),
+    /// A process-wide cache's lock was poisoned by a panic in another thread.
+    #[error("the process-wide {0} cache is poisoned (a thread panicked while holding it)")]
+    CachePoisoned(&'static str),
+    /// The tuner's budget is inconsistent.
+    #[error("tune: {0}")]
+    TuneBudget(&'static str),
+    /// The hybrid flies hybrid-fixed's base gains: tuning it separately is refused.
+    #[error("hybrid flies hybrid-fixed's base gains (its regulator adapts them); tune hybrid-fixed")]
+    TuneHybrid,
+}

@@ -1,0 +1,20 @@
+//! # quadgain-env
+//!
+//! The harness that drives the closed loop of `quadgain-control`: the learning environment's
+//! logic ([`env`]), the batch of envs stepped in parallel ([`batch`]), the process-wide caches
+//! they share ([`cache`]), evaluation with the calm twin ([`eval`]) and the gain tuner
+//! ([`tune`]). The controller itself (MPC, SMDOB, PID, features, the loop) stays in
+//! `quadgain-control`; the Python bindings and the CLI call this crate.
+#![deny(missing_docs)]
+
+pub mod batch;
+pub mod cache;
+pub mod env;
+pub mod error;
+pub mod eval;
+pub mod tune;
+
+pub use batch::{AutoReset, BatchEnv, BatchOutput};
+pub use env::{Env, EnvConfig, EnvSnapshot, ResetOptions, RewardConfig, Transition};
+pub use error::EnvError;
+pub use eval::{EvalRow, RegulatorFactory};
