@@ -167,6 +167,19 @@ pub enum ControlError {
         /// the disturbance unit that scales the channel, m/s^2
         disturbance_unit_mps2: f64,
     },
+    /// PID base gains for which a corner of the alpha box has too small a stability margin.
+    #[error(
+        "PID gains of the {channel} channel: Kd Kp / Ki at the worst corner of the alpha box is {ratio:.3}, \
+         below the required {margin} (Kp = 0.4 Kp0, Kd = 0.6 Kd0, Ki = 1.7 Ki0; see pid.rs)"
+    )]
+    UnstableGainBox {
+        /// `roll`, `pitch`, `yaw` or `thrust`
+        channel: &'static str,
+        /// the worst-corner Routh ratio `Kd Kp / Ki`
+        ratio: f64,
+        /// the required minimum
+        margin: f64,
+    },
     /// A matrix that must be positive definite is not (e.g. a QP Hessian).
     #[error("{what} is not positive definite")]
     NotPositiveDefinite {

@@ -113,6 +113,12 @@ pub struct FlightLog {
 }
 
 impl FlightLog {
+    /// A log holding `records` (in time order).
+    #[must_use]
+    pub fn from_records(records: Vec<FlightRecord>) -> Self {
+        Self { records }
+    }
+
     /// An empty log with room for `steps` records.
     #[must_use]
     pub fn with_capacity(steps: usize) -> Self {

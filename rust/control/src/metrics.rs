@@ -29,7 +29,7 @@
 //! `a_d` recorded along the disturbed run,
 //!
 //! ```text
-//! D_ref = RMS_k |a_d,k| / omega_ref^2          (m; omega_ref = 1 rad/s by default)
+//! D_ref = RMS_k |a_d,k| / omega_ref^2          (m; omega_ref = 4 rad/s by default)
 //! DRR   = 1 - min(1, RMS_k |De_k| / D_ref)      in [0, 1]
 //! ```
 //!
@@ -40,10 +40,24 @@
 //! every controller. DRR is 1 when the disturbed and calm errors coincide and 0 when the error
 //! difference reaches `D_ref`. It is `None` when `a_d` is zero throughout (nothing to reject).
 //! If one run ended early (crash), the common prefix is used; the crash is reported by `success`.
+//!
+//! **The scale `omega_ref`.** With `omega_ref = 1 rad/s`, `D_ref` is the deflection of a loop
+//! of 1 rad/s bandwidth: about 0.5 m for the presets' 0.5 m/s^2, some 20 times the error
+//! differences of every controller flown here (centimetres), so every DRR sat within 0.02 of 1
+//! and the controllers did not separate. The default, 4 rad/s, is the design bandwidth of the
+//! altitude channel (`pid` module docs), the slowest loop that has to reject the disturbance:
+//! `D_ref` is then what a loop of the lower layer's own bandwidth would leave (3 cm for
+//! 0.5 m/s^2), and the DRR measures how much better than that the controller does.
+//!
+//! **The calm twin** (`quadgain_env::eval::calm_twin`) switches off wind, gusts, turbulence and
+//! disturbance torques and removes motor faults; sensor noise stays (same draws).
 use serde::{Deserialize, Serialize};
 
 use crate::error::ControlError;
 use crate::log::FlightLog;
+
+/// Default DRR reference bandwidth `omega_ref`, rad/s (module docs).
+pub const DRR_OMEGA_REF: f64 = 4.0;
 
 /// Band of the settling time, fraction of the step.
 pub const SETTLING_BAND: f64 = 0.05;
@@ -111,7 +125,7 @@ impl Default for MetricsConfig {
         Self {
             step: None,
             hp_cutoff_hz: 1.0,
-            drr_omega_ref: 1.0,
+            drr_omega_ref: DRR_OMEGA_REF,
         }
     }
 }
@@ -164,6 +178,13 @@ fn sub3(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
 }
 
 /// Check that the fields the metrics use are finite and time increases.
+fn record_is_finite(rec: &crate::log::FlightRecord) -> bool {
+    [&rec.p[..], &rec.p_ref[..], &rec.omega[..], &rec.u_ref[..], &rec.pid[..], &rec.rotor[..], &rec.disturbance_accel[..]]
+        .iter()
+        .all(|v| v.iter().all(|x| x.is_finite()))
+        && rec.t.is_finite()
+}
+
 fn check_log(log: &FlightLog, name_t: &'static str) -> Result<(), ControlError> {
     let r = log.records();
     for (k, rec) in r.iter().enumerate() {
@@ -405,6 +426,9 @@ pub fn disturbance_rejection_ratio(
 }
 
 fn total_variation_rate(values: impl Iterator<Item = f64>, duration: f64) -> f64 {
+    if duration <= 0.0 {
+        return 0.0;
+    }
     let mut prev: Option<f64> = None;
     let mut tv = 0.0;
     for v in values {
@@ -422,6 +446,47 @@ fn percentile_sorted(sorted: &[f64], p: f64) -> f64 {
 }
 
 impl Metrics {
+    /// The figures of a run that crashed before any finite record: NaN errors, no rates.
+    fn crashed_at_start(outcome: &RunOutcome, config: &MetricsConfig) -> Self {
+        Self {
+            samples: 0,
+            duration_s: 0.0,
+            position_rmse_m: f64::NAN,
+            path_length_m: 0.0,
+            position_rmse_pct_path: None,
+            max_position_error_m: f64::NAN,
+            step: None,
+            attitude_oscillation_rad_s: f64::NAN,
+            attitude_hp_cutoff_hz: config.hp_cutoff_hz,
+            chattering_u_ref: [0.0; 4],
+            chattering_pid: [0.0; 4],
+            chattering_rotor: 0.0,
+            crashed: outcome.crashed,
+            geofence_breach: outcome.geofence_breach,
+            success: false,
+            mpc_solve_time: None,
+            drr: None,
+        }
+    }
+
+    /// Replace the attitude oscillation and the PID / rotor chattering, which [`compute`]
+    /// takes from the log's records (one per outer period: they alias the inner loop), by the
+    /// same figures accumulated at the inner rate by the closed loop
+    /// ([`crate::flight::InnerRateStats`]). `FlightLoop::metrics` always does this.
+    ///
+    /// [`compute`]: Self::compute
+    pub fn use_inner_rate(&mut self, stats: &crate::flight::InnerRateStats) {
+        if let Some(a) = stats.attitude_oscillation() {
+            self.attitude_oscillation_rad_s = a;
+        }
+        if let Some(c) = stats.chattering_pid() {
+            self.chattering_pid = c;
+        }
+        if let Some(c) = stats.chattering_rotor() {
+            self.chattering_rotor = c;
+        }
+    }
+
     /// Compute every metric of `log`; with `calm` (the calm twin run) also the DRR.
     ///
     /// # Errors
@@ -434,14 +499,28 @@ impl Metrics {
         config: &MetricsConfig,
         calm: Option<&FlightLog>,
     ) -> Result<Self, ControlError> {
-        let r = log.records();
-        if r.len() < 2 {
+        let all = log.records();
+        if all.is_empty() {
             return Err(ControlError::InsufficientData {
                 what: "flight log records",
-                needed: 2,
-                got: r.len(),
+                needed: 1,
+                got: 0,
             });
         }
+        // a run that crashed on a non-finite state logged that state last: its figures are
+        // those of the finite records before it (`success` reports the crash); one that ended
+        // in its first period has one record (or none finite: NaN figures, success false)
+        let r = if outcome.crashed { &all[..all.iter().position(|x| !record_is_finite(x)).unwrap_or(all.len())] } else { all };
+        if r.is_empty() {
+            return Ok(Self::crashed_at_start(outcome, config));
+        }
+        let finite_log;
+        let log = if r.len() == all.len() {
+            log
+        } else {
+            finite_log = FlightLog::from_records(r.to_vec());
+            &finite_log
+        };
         check_log(log, "t")?;
         let n = r.len();
         let duration_s = r[n - 1].t - r[0].t;
@@ -471,7 +550,12 @@ impl Metrics {
                     });
                 }
                 let y: Vec<f64> = r.iter().map(|x| x.p[spec.axis]).collect();
-                Some(step_metrics(&t, &y, spec.t_step, spec.from, spec.to)?)
+                match step_metrics(&t, &y, spec.t_step, spec.from, spec.to) {
+                    Ok(m) => Some(m),
+                    // a run that ended (crashed) before the step has no step response
+                    Err(ControlError::InsufficientData { .. }) if outcome.crashed || outcome.geofence_breach => None,
+                    Err(e) => return Err(e),
+                }
             }
         };
         let omega: Vec<[f64; 3]> = r.iter().map(|x| x.omega).collect();

@@ -57,9 +57,19 @@
 //! rounded to `Kp0 = 190`, `Ki0 = 400`, `Kd0 = 20`. Yaw (weak torque authority):
 //! `w = 6`, `zeta = 0.8`, `w_i = 1.5` gives `Kp0 = 50`, `Ki0 = 50`, `Kd0 = 11`. Thrust
 //! (altitude): `w = 4`, `zeta = 0.8`, `w_i = 1` gives `Kp0 = 22`, `Ki0 = 16`, `Kd0 = 7.4`.
-//! The Routh condition `Kd Kp > Ki` holds at the worst corner of the alpha box
-//! (`0.6 Kd0 * 0.4 Kp0 > 1.7 Ki0`) for all four channels, so every admissible `alpha` keeps the
-//! ideal loop stable (the paper's Assumption 3).
+//!
+//! # Stability of the whole alpha box
+//!
+//! The ideal loop of one channel (unit double integrator, PID) has the characteristic
+//! polynomial `s^3 + Kd s^2 + Kp s + Ki`, Hurwitz iff `Kd Kp > Ki` (Routh). Over the alpha box
+//! the ratio `Kd Kp / Ki` is smallest at the corner `Kp = 0.4 Kp0`, `Kd = 0.6 Kd0`,
+//! `Ki = 1.7 Ki0`, so the whole box is stable iff `0.24 Kd0 Kp0 / (1.7 Ki0) > 1`. The ideal loop
+//! ignores the derivative filter and the 2 ms sample and hold, so gains are accepted only with
+//! a margin: the worst-corner ratio must reach [`ALPHA_BOX_MARGIN`] = 1.25 in every channel
+//! ([`PidGains::check_alpha_box`]). `FlightConfig::validate`, the gains file's parser and the
+//! tuner all enforce it, so a regulator (learned, oracle or RL exploration) may set any `alpha`
+//! without a structurally unstable corner (the paper's Assumption 3). The defaults pass with
+//! ratios 1.34 (roll, pitch), 1.55 (yaw) and 1.44 (thrust).
 //!
 //! `update` allocates nothing.
 use serde::{Deserialize, Serialize};
@@ -73,6 +83,9 @@ pub const KP_SPAN: f64 = 0.6;
 pub const KI_SPAN: f64 = 0.7;
 /// Gain-adjustment span of `Kd` (Eq. 15).
 pub const KD_SPAN: f64 = 0.4;
+
+/// Smallest admissible `Kd Kp / Ki` at the worst corner of the alpha box (module docs).
+pub const ALPHA_BOX_MARGIN: f64 = 1.25;
 
 /// Channel names, in channel order.
 pub const CHANNEL_NAMES: [&str; 4] = ["roll", "pitch", "yaw", "thrust"];
@@ -170,6 +183,34 @@ impl PidGains {
         check_array("kd", &self.kd, false)
     }
 
+    /// Routh ratio `Kd Kp / Ki` of each channel's ideal loop at the worst corner of the alpha
+    /// box (`+inf` where `Ki = 0`); the box is stable iff every ratio exceeds 1.
+    #[must_use]
+    pub fn worst_corner_routh_ratio(&self) -> [f64; 4] {
+        [0, 1, 2, 3].map(|i| {
+            let ki = self.ki[i] * (1.0 + KI_SPAN);
+            if ki == 0.0 {
+                f64::INFINITY
+            } else {
+                self.kd[i] * (1.0 - KD_SPAN) * self.kp[i] * (1.0 - KP_SPAN) / ki
+            }
+        })
+    }
+
+    /// Refuse gains for which some corner of the alpha box has a worst-corner Routh ratio
+    /// below [`ALPHA_BOX_MARGIN`] (module docs).
+    ///
+    /// # Errors
+    /// [`ControlError::UnstableGainBox`] naming the first failing channel.
+    pub fn check_alpha_box(&self) -> Result<(), ControlError> {
+        for (i, ratio) in self.worst_corner_routh_ratio().into_iter().enumerate() {
+            if !(ratio >= ALPHA_BOX_MARGIN) {
+                return Err(ControlError::UnstableGainBox { channel: CHANNEL_NAMES[i], ratio, margin: ALPHA_BOX_MARGIN });
+            }
+        }
+        Ok(())
+    }
+
     /// Effective gains for an adjustment factor (Eqs. 13-15); `alpha` is clipped to `[-1, 1]`.
     ///
     /// # Errors
@@ -234,6 +275,7 @@ impl PidConfig {
     /// [`ControlError::InvalidParameter`] for a bad value.
     pub fn validate(&self) -> Result<(), ControlError> {
         self.base.validate()?;
+        self.base.check_alpha_box()?;
         check_array("kff", &self.kff, false)?;
         check_array("inertia", &self.inertia, true)?;
         check_array("mass", &[self.mass], true)?;

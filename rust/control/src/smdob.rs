@@ -109,6 +109,14 @@ fn check_positive(name: &'static str, value: f64) -> Result<(), ControlError> {
     }
 }
 
+fn check_non_negative(name: &'static str, value: f64) -> Result<(), ControlError> {
+    if value.is_finite() && value >= 0.0 {
+        Ok(())
+    } else {
+        Err(ControlError::InvalidParameter { name, value, reason: "must be finite and >= 0".into() })
+    }
+}
+
 fn check_finite(name: &'static str, index: usize, value: f64) -> Result<(), ControlError> {
     if value.is_finite() {
         Ok(())
@@ -433,6 +441,9 @@ pub struct AttitudeObserverConfig {
     pub mass: f64,
     /// gravitational acceleration, m/s^2
     pub gravity: f64,
+    /// the vehicle's own linear drag `k_d`, N s/m: modelled (`-k_d v_z / m`), so the vertical
+    /// estimate holds only what the MPC's prediction model does not (wind force, mismatch)
+    pub drag: f64,
 }
 
 impl Default for AttitudeObserverConfig {
@@ -446,6 +457,7 @@ impl Default for AttitudeObserverConfig {
             inertia: [0.015, 0.015, 0.028],
             mass: 1.2,
             gravity: 9.81,
+            drag: 0.25,
         }
     }
 }
@@ -473,6 +485,7 @@ impl AttitudeObserverConfig {
             check_positive("inertia", j)?;
         }
         check_positive("mass", self.mass)?;
+        check_non_negative("drag", self.drag)?;
         check_positive("gravity", self.gravity)
     }
 }
@@ -486,9 +499,10 @@ pub struct AttitudeObserverInput {
     pub euler: [f64; 3],
     /// world-frame vertical velocity at the end of the step, m/s (up positive)
     pub v_z: f64,
-    /// body torque applied over the step just ended, N m
+    /// body torque that acted over the step just ended, N m (from the rotor speeds, not the
+    /// commands: the motors lag their commands)
     pub torque: [f64; 3],
-    /// collective thrust applied over the step just ended, N
+    /// collective thrust that acted over the step just ended, N (from the rotor speeds)
     pub thrust: f64,
     /// rotor angular momentum `J_r Omega_r` about body z (gyroscopic term), N m s
     pub rotor_momentum: f64,
@@ -498,8 +512,10 @@ pub struct AttitudeObserverInput {
 ///
 /// Models (DESIGN section 2): `J omega' = -omega x (J omega) - omega x [0, 0, h_r] + tau + tau_d`
 /// gives `f_p = ((Iyy - Izz) q r - q h_r) / Ixx`, `f_q = ((Izz - Ixx) p r + p h_r) / Iyy`,
-/// `f_r = (Ixx - Iyy) p q / Izz`, `b = 1 / J_ii`; `m v_z' = -m g + cos(phi) cos(theta) T + F_dz`
-/// gives `f = -g`, `b u = cos(phi) cos(theta) T / m`. The drift over a step is the trapezoidal
+/// `f_r = (Ixx - Iyy) p q / Izz`, `b = 1 / J_ii`;
+/// `m v_z' = -m g + cos(phi) cos(theta) T - k_d v_z + F_dz` gives `f = -g - (k_d / m) v_z`,
+/// `b u = cos(phi) cos(theta) T / m`: the vehicle's own drag is modelled (the MPC models it
+/// too), so `d_z` is what neither model holds. The drift over a step is the trapezoidal
 /// mean of the state-dependent parts at both ends with the input held. `update` allocates nothing.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct AttitudeObserver {
@@ -507,6 +523,8 @@ pub struct AttitudeObserver {
     channels: [SmdobChannel; 4],
     /// state-dependent drift parts at the previous step: `[f_p, f_q, f_r, cos(phi)cos(theta)]`
     prev_state_terms: Option<[f64; 4]>,
+    /// vertical velocity at the previous step (drag's trapezoid), m/s
+    prev_v_z: Option<f64>,
 }
 
 impl AttitudeObserver {
@@ -526,6 +544,7 @@ impl AttitudeObserver {
             config,
             channels,
             prev_state_terms: None,
+            prev_v_z: None,
         })
     }
 
@@ -553,6 +572,7 @@ impl AttitudeObserver {
             c.reset();
         }
         self.prev_state_terms = None;
+        self.prev_v_z = None;
     }
 
     fn state_terms(&self, input: &AttitudeObserverInput) -> [f64; 4] {
@@ -599,8 +619,9 @@ impl AttitudeObserver {
         for i in 0..3 {
             drift[i] = 0.5 * (prev[i] + now[i]) + input.torque[i] / j[i];
         }
-        drift[3] =
-            -self.config.gravity + 0.5 * (prev[3] + now[3]) * input.thrust / self.config.mass;
+        let v_z_mean = 0.5 * (self.prev_v_z.unwrap_or(input.v_z) + input.v_z);
+        drift[3] = -self.config.gravity - self.config.drag / self.config.mass * v_z_mean
+            + 0.5 * (prev[3] + now[3]) * input.thrust / self.config.mass;
         // inputs are validated, so channel updates cannot fail; keep a copy to stay atomic anyway
         let saved = self.channels.clone();
         for i in 0..4 {
@@ -610,6 +631,7 @@ impl AttitudeObserver {
             }
         }
         self.prev_state_terms = Some(now);
+        self.prev_v_z = Some(input.v_z);
         Ok(self.estimate())
     }
 }
@@ -639,6 +661,9 @@ pub struct TranslationalObserverConfig {
     pub mass: f64,
     /// gravitational acceleration, m/s^2
     pub gravity: f64,
+    /// the vehicle's own linear drag `k_d`, N s/m: modelled (`-k_d v / m`), as in the MPC's
+    /// prediction model, so `a_d_hat` holds only what the MPC does not model
+    pub drag: f64,
 }
 
 impl Default for TranslationalObserverConfig {
@@ -651,6 +676,7 @@ impl Default for TranslationalObserverConfig {
             d_max: [5.0, 5.0, 4.0],
             mass: 1.2,
             gravity: 9.81,
+            drag: 0.25,
         }
     }
 }
@@ -669,12 +695,13 @@ impl TranslationalObserverConfig {
     /// Check every field; the error names it.
     ///
     /// # Errors
-    /// [`ControlError::InvalidParameter`] for a bad gain, mass or gravity.
+    /// [`ControlError::InvalidParameter`] for a bad gain, mass, drag or gravity.
     pub fn validate(&self) -> Result<(), ControlError> {
         for i in 0..3 {
             self.channel(i).validate()?;
         }
         check_positive("mass", self.mass)?;
+        check_non_negative("drag", self.drag)?;
         check_positive("gravity", self.gravity)
     }
 }
@@ -690,13 +717,16 @@ pub fn thrust_direction(euler: &[f64; 3]) -> [f64; 3] {
 
 /// SMDOB bank for the translational acceleration disturbance `a_d` (m/s^2, world frame).
 ///
-/// Model: `v' = -g e3 + R(Theta) e3 T / m + a_d`, so `y = v_i`, `f = -g e3`, `b u = R e3 T / m`
-/// (trapezoidal mean of `R e3` over the step, thrust held). `update` allocates nothing.
+/// Model: `v' = -g e3 + R(Theta) e3 T / m - (k_d / m) v + a_d`, so `y = v_i`,
+/// `f = -g e3 - (k_d / m) v`, `b u = R e3 T / m` (trapezoidal means of `R e3` and `v` over the
+/// step, the acting thrust held). The drag term is the MPC's own (`mpc::model`), so `a_d` is
+/// exactly the part of the acceleration the MPC's prediction lacks. `update` allocates nothing.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TranslationalObserver {
     config: TranslationalObserverConfig,
     channels: [SmdobChannel; 3],
     prev_direction: Option<[f64; 3]>,
+    prev_velocity: Option<[f64; 3]>,
 }
 
 impl TranslationalObserver {
@@ -715,6 +745,7 @@ impl TranslationalObserver {
             config,
             channels,
             prev_direction: None,
+            prev_velocity: None,
         })
     }
 
@@ -742,10 +773,12 @@ impl TranslationalObserver {
             c.reset();
         }
         self.prev_direction = None;
+        self.prev_velocity = None;
     }
 
     /// Advance by `dt` (s) with the world velocity `v` (m/s) and Euler angles `euler` (rad) at
-    /// the end of the step and the collective `thrust` (N) applied over it; returns `a_d_hat`.
+    /// the end of the step and the collective `thrust` (N) that acted over it (from the rotor
+    /// speeds); returns `a_d_hat`.
     /// On error nothing changes.
     ///
     /// # Errors
@@ -767,16 +800,19 @@ impl TranslationalObserver {
         check_finite("thrust", 0, thrust)?;
         let now = thrust_direction(euler);
         let prev = self.prev_direction.unwrap_or(now);
+        let v_prev = self.prev_velocity.unwrap_or(*v);
         let saved = self.channels.clone();
         for i in 0..3 {
             let gravity = if i == 2 { self.config.gravity } else { 0.0 };
-            let drift = -gravity + 0.5 * (prev[i] + now[i]) * thrust / self.config.mass;
+            let drag = self.config.drag / self.config.mass * 0.5 * (v_prev[i] + v[i]);
+            let drift = -gravity - drag + 0.5 * (prev[i] + now[i]) * thrust / self.config.mass;
             if let Err(e) = self.channels[i].update(v[i], drift, dt) {
                 self.channels = saved;
                 return Err(e);
             }
         }
         self.prev_direction = Some(now);
+        self.prev_velocity = Some(*v);
         Ok(self.estimate())
     }
 }

@@ -42,6 +42,7 @@ impl TunedGains {
             let entry = |e: ControlError| ControlError::GainsEntry { file: source.to_string(), controller: name.clone(), source: Box::new(e) };
             ControllerKind::from_name(name).map_err(entry)?;
             g.pid.validate().map_err(entry)?;
+            g.pid.check_alpha_box().map_err(entry)?;
             if let Some(c) = &g.cascade {
                 c.validate().map_err(entry)?;
             }

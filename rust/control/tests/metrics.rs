@@ -247,7 +247,7 @@ fn drr_is_one_for_identical_errors_zero_for_huge_ones_and_exact_between() {
     let m = Metrics::compute(
         &tenth,
         &RunOutcome::default(),
-        &MetricsConfig::default(),
+        &MetricsConfig { drr_omega_ref: 1.0, ..MetricsConfig::default() },
         Some(&calm),
     )
     .unwrap();
@@ -414,7 +414,7 @@ fn bad_logs_are_named_errors() {
                 None
             ),
             Err(ControlError::InsufficientData {
-                needed: 2,
+                needed: 1,
                 got: 0,
                 ..
             })

@@ -245,12 +245,13 @@ fn invalid_config_and_inputs_are_named_errors() {
 }
 
 /// Rigid body `J w' = -w x J w + tau + J d_w`, Z-Y-X Euler kinematics, vertical
-/// `v_z' = -g + c(phi)c(theta) T / m + d_z`, RK4 at 1 kHz; the bank runs at 1 kHz too.
+/// `v_z' = -g + c(phi)c(theta) T / m - (k_d / m) v_z + d_z` (the vehicle's own drag is part of
+/// the model, not of the disturbance), RK4 at 1 kHz; the bank runs at 1 kHz too.
 #[test]
 fn attitude_bank_estimates_disturbances_of_a_tumbling_rigid_body() {
     let cfg = AttitudeObserverConfig::default();
     let [ixx, iyy, izz] = cfg.inertia;
-    let (m, g) = (cfg.mass, cfg.gravity);
+    let (m, g, kd) = (cfg.mass, cfg.gravity, cfg.drag);
     let d_true = [0.8, -1.2, 0.5, 0.9]; // rad/s^2 x3, m/s^2
     let mut bank = AttitudeObserver::new(cfg).unwrap();
     // state: [p, q, r, phi, theta, psi, v_z]
@@ -265,7 +266,7 @@ fn attitude_bank_estimates_disturbances_of_a_tumbling_rigid_body() {
             p + (q * sf + r * cf) * tt,
             q * cf - r * sf,
             (q * sf + r * cf) / ct,
-            -g + cf * ct * thrust / m + d_true[3],
+            -g + cf * ct * thrust / m - kd / m * x[6] + d_true[3],
         ]
     };
     let dt = 1e-3;
@@ -338,7 +339,8 @@ fn translational_bank_estimates_world_acceleration_disturbance() {
             let dir = thrust_direction(&e);
             for i in 0..3 {
                 let grav = if i == 2 { cfg.gravity } else { 0.0 };
-                v[i] += dt / sub as f64 * (-grav + dir[i] * thrust / cfg.mass + a_d[i]);
+                // the vehicle's own drag is modelled by the bank (and by the MPC)
+                v[i] += dt / sub as f64 * (-grav + dir[i] * thrust / cfg.mass - cfg.drag / cfg.mass * v[i] + a_d[i]);
             }
         }
         est = bank.update(&v, &next, thrust, dt).unwrap();

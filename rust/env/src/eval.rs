@@ -1,7 +1,8 @@
 //! Evaluation: fly a (scenario, controller, seed) triple with its calm twin and report a row.
 //!
-//! The **calm twin** is the same run (same scenario, controller, seed, so the same sensor-noise
-//! and fault draws) with every disturbance scaled to zero; the DRR compares the two (see
+//! The **calm twin** ([`calm_twin`]) is the same run (same scenario, controller, seed, so the
+//! same sensor-noise draws) with every disturbance off: wind and disturbance torques scaled to
+//! zero and motor faults removed; the DRR compares the two (see
 //! `quadgain_control::metrics`). Every controller is evaluated by this one function, so every figure is
 //! computed identically.
 use std::sync::Arc;
@@ -97,13 +98,24 @@ pub fn evaluate(
     let mut regulator = regulators()?;
     let regulator_name = regulator.name().to_string();
     let (flight, log) = fly(scenario, Arc::clone(&path), kind, &config, seed, regulator.as_mut())?;
-    let mut calm = scenario.clone();
-    calm.disturbance.intensity_scale = 0.0;
+    let calm = calm_twin(scenario);
     let (_, calm_log) = fly(&calm, path, kind, &config, seed, regulators()?.as_mut())?;
     let m = flight.metrics(&log, Some(&calm_log))?;
     let mut r = row(scenario, kind, seed, &flight, &m, &log);
     r.regulator = regulator_name;
     Ok((r, log))
+}
+
+/// The calm twin of `scenario`: every disturbance off (wind, gusts, turbulence and disturbance
+/// torques through `intensity_scale = 0`, and every motor fault removed); sensor noise stays
+/// (it is measurement, not a disturbance to reject, and its draws are the same for the same
+/// seed), and so do the parameter perturbation and the path.
+#[must_use]
+pub fn calm_twin(scenario: &Scenario) -> Scenario {
+    let mut calm = scenario.clone();
+    calm.disturbance.intensity_scale = 0.0;
+    calm.faults = quadgain_sim::FaultConfig::default();
+    calm
 }
 
 fn row(scenario: &Scenario, kind: ControllerKind, seed: u64, flight: &FlightLoop, m: &Metrics, log: &FlightLog) -> EvalRow {

@@ -16,7 +16,9 @@
 //! ```
 //!
 //! Candidates a layer refuses (e.g. MPC weights large enough that the paper's `gamma = 1.5`
-//! becomes inadmissible for the H-infinity controllers) score as crashed flights.
+//! becomes inadmissible for the H-infinity controllers, or PID gains for which a corner of the
+//! alpha box falls below the stability margin, `pid::ALPHA_BOX_MARGIN`) score as crashed
+//! flights, so the tuner only ever returns gains whose whole alpha box is stable.
 //!
 //! CEM: `theta ~ N(mu, diag(sigma^2))`, `mu_0 = 0`, `sigma_0 = 0.4`; each iteration draws
 //! `population` candidates from the seeded stream, scores them, and refits `mu, sigma` to the
@@ -146,8 +148,13 @@ pub fn score(kind: ControllerKind, gains: &ControllerGains, scenarios: &[Scenari
             let mut flight = match FlightLoop::new(sc, kind, config, seed) {
                 Ok(f) => f,
                 // gains outside a layer's admissible range (including MPC weights for which the
-                // paper's gamma = 1.5 is no longer admissible) score as a crash
-                Err(ControlError::InvalidParameter { .. } | ControlError::InadmissibleGamma { .. }) => {
+                // paper's gamma = 1.5 is no longer admissible, and PID gains with an unstable
+                // corner of the alpha box) score as a crash
+                Err(
+                    ControlError::InvalidParameter { .. }
+                    | ControlError::InadmissibleGamma { .. }
+                    | ControlError::UnstableGainBox { .. },
+                ) => {
                     total += 20.0;
                     n += 1.0;
                     continue;

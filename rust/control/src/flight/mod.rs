@@ -18,11 +18,31 @@
 //!
 //! ```text
 //! y      = measure()                                    noisy p, v, Theta, omega
-//! d_att  = AttitudeObserver(omega, Theta, v_z; tau_prev, T_prev)       (SMDOB, 4 channels)
-//! d_tr   = TranslationalObserver(v, Theta; T_prev)                      (MPC's D_hat)
+//! T, tau = Mixer(Omega_measured)         what the rotors produce (they lag their commands)
+//! d_att  = AttitudeObserver(omega, Theta, v_z; tau, T acting)    (SMDOB, 4 channels)
+//! d_tr   = TranslationalObserver(v, Theta; T acting)             (MPC's D_hat)
 //! tau,dT = AdaptivePid(Theta_ref - Theta, z_mpc - z, ..., Kff d_att; gains(alpha))
 //! Omega  = Mixer^-1(T_ref + dT, tau)           clipped to [0, Omega_max]
 //! ```
+//!
+//! # Where each disturbance estimate is compensated (exactly once)
+//!
+//! Both observers model what the MPC's prediction models (gravity, thrust, the vehicle's own
+//! linear drag `-k_d v / m`), so their estimates hold only what it does not (wind force,
+//! parameter mismatch, faults). The observers are fed the thrust and torques that *act*
+//! (the mixer applied to the measured rotor speeds, as ESC telemetry gives them), not the
+//! commands, so the motor lag does not leak into the estimates.
+//!
+//! | estimate | compensated by | how |
+//! |---|---|---|
+//! | translational `d_x, d_y` | MPC | held over the horizon in the prediction |
+//! | vertical `d_z` (attitude bank's 4th channel) | PID thrust channel | `- Kff_z d_z` at 500 Hz |
+//! | rotational `d_p, d_q, d_r` | PID torque channels | `- Kff_i d_i` at 500 Hz |
+//!
+//! The MPC is handed `[d_x, d_y, 0]`: the vertical disturbance is cancelled at the inner rate,
+//! so the MPC's altitude plan (the thrust channel's reference) is the disturbance-free one.
+//! Handing it the translational bank's `d_z` as well compensated the vertical disturbance
+//! `1 + Kff_z = 1.7` times. The translational bank's `d_z` is still computed and logged.
 //!
 //! The controller is designed on the **nominal** vehicle parameters; the plant flies the
 //! scenario's perturbed ones, so parameter perturbation is a real model mismatch.
@@ -41,6 +61,7 @@
 //! [`FlightLoop::restore`] continues bit-identically. The reference path and configuration are
 //! immutable and not part of it.
 mod cascade;
+mod inner_stats;
 
 use std::sync::Arc;
 
@@ -51,6 +72,7 @@ use quadgain_sim::{Geofence, Mixer, QuadParams, Scenario, State, World, WorldCon
 use serde::{Deserialize, Serialize};
 
 pub use cascade::{CascadeGains, CascadeOuter};
+pub use inner_stats::{InnerRateStats, InnerSample};
 
 use crate::error::ControlError;
 use crate::features::{step_features, FeatureWindow, DEFAULT_WINDOW};
@@ -211,8 +233,13 @@ impl FlightConfig {
         pid.output_limit[3] = pid.output_limit[3].max(0.5 * nominal.hover_thrust());
         let attitude_observer =
             AttitudeObserverConfig { inertia, mass: nominal.mass, gravity: nominal.gravity, ..AttitudeObserverConfig::default() };
-        let translational_observer =
-            TranslationalObserverConfig { mass: nominal.mass, gravity: nominal.gravity, ..TranslationalObserverConfig::default() };
+        let attitude_observer = AttitudeObserverConfig { drag: nominal.k_d, ..attitude_observer };
+        let translational_observer = TranslationalObserverConfig {
+            mass: nominal.mass,
+            gravity: nominal.gravity,
+            drag: nominal.k_d,
+            ..TranslationalObserverConfig::default()
+        };
         let mpc = MpcConfig { thrust_max_n: 0.9 * nominal.max_thrust(), ..MpcConfig::default() };
         Self {
             physics_hz: 1000,
@@ -429,12 +456,18 @@ pub struct FlightSnapshot {
     u_ref: [f64; 4],
     /// MPC-predicted `[z, v_z]` at the start and end of the current period
     z_plan: [[f64; 2]; 2],
+    /// commanded torque and thrust of the last inner step (what the mixer was asked for)
     torque: [f64; 3],
     thrust: f64,
+    /// `[T (N), tau_x, tau_y, tau_z (N m)]` produced by the rotor speeds measured at the last
+    /// inner step (`None` before the first): the start of the observers' trapezoid
+    acting: Option<[f64; 4]>,
     pid_out_norm: [f64; 4],
     alpha: [f64; 12],
     period: u64,
     status: FlightStatus,
+    /// attitude oscillation and chattering, accumulated at the inner rate
+    stats: InnerRateStats,
 }
 
 /// Where a loop takes the immutable part of its MPC from ([`FlightLoop::with_shared_mpc`]):
@@ -455,6 +488,8 @@ pub struct FlightLoop {
     inner_per_outer: usize,
     physics_per_inner: usize,
     reference_rows: Vec<Vector6<f64>>,
+    /// every inner step's sample, when asked for (diagnostics and tests; not snapshotted)
+    inner_trace: Option<Vec<InnerSample>>,
     /// inputs of the last MPC step (cleared by `reset` and `restore`)
     mpc_input: Option<MpcInputState>,
     s: FlightSnapshot,
@@ -571,10 +606,12 @@ impl FlightLoop {
             z_plan: [[start.p.z, 0.0]; 2],
             torque: [0.0; 3],
             thrust: hover,
+            acting: None,
             pid_out_norm: [0.0; 4],
             alpha: [0.0; 12],
             period: 0,
             status: FlightStatus::Running,
+            stats: InnerRateStats::new(MetricsConfig::default().hp_cutoff_hz),
         };
         let np = config.mpc.np;
         Ok(Self {
@@ -587,6 +624,7 @@ impl FlightLoop {
             physics_per_inner,
             reference_rows: vec![Vector6::zeros(); np],
             mpc_input: None,
+            inner_trace: None,
             s,
         })
     }
@@ -614,10 +652,15 @@ impl FlightLoop {
         self.s.z_plan = [[start.p.z, 0.0]; 2];
         self.s.torque = [0.0; 3];
         self.s.thrust = hover;
+        self.s.acting = None;
         self.s.pid_out_norm = [0.0; 4];
         self.s.alpha = [0.0; 12];
         self.s.period = 0;
         self.s.status = FlightStatus::Running;
+        self.s.stats.clear();
+        if let Some(t) = self.inner_trace.as_mut() {
+            t.clear();
+        }
         Ok(())
     }
 
@@ -770,11 +813,27 @@ impl FlightLoop {
 
         let mut chatter = 0.0;
         let out_start = self.s.pid_out_norm;
+        let mut diverged = !state_is_finite(&y0);
         for i in 0..self.inner_per_outer {
+            if diverged {
+                break;
+            }
             let y = if i == 0 { y0 } else { self.s.world.measure() };
+            if !state_is_finite(&y) {
+                diverged = true;
+                break;
+            }
             let frac = i as f64 / self.inner_per_outer as f64;
             let t = t0 + i as f64 * inner_dt;
-            self.inner_step(&y, t, frac, inner_dt)?;
+            match self.inner_step(&y, t, frac, inner_dt) {
+                Ok(()) => {}
+                // finite but huge measurements can overflow inside a layer: the same divergence
+                Err(ControlError::NonFinite { .. } | ControlError::NonFiniteInput { .. }) => {
+                    diverged = true;
+                    break;
+                }
+                Err(e) => return Err(e),
+            }
             let mut change = 0.0;
             let out = self.s.pid.signals();
             for c in 0..4 {
@@ -794,7 +853,7 @@ impl FlightLoop {
         let truth = *self.s.world.true_state();
         let r = self.setup.path.sample(t);
         let err = (truth.p - r.p).norm();
-        self.s.status = self.judge(&truth, err);
+        self.s.status = if diverged { FlightStatus::Crashed(CrashReason::NonFiniteState) } else { self.judge(&truth, err) };
         Ok(StepInfo {
             t,
             p: truth.p.into(),
@@ -819,8 +878,11 @@ impl FlightLoop {
                 *row = Vector6::new(rk.p.x, rk.p.y, rk.p.z, rk.v.x, rk.v.y, rk.v.z);
             }
             let x0 = Vector6::new(y.p.x, y.p.y, y.p.z, y.v.x, y.v.y, y.v.z);
+            // horizontal estimate only: the vertical one is cancelled by the PID's thrust
+            // feedforward (module docs, "compensated exactly once")
             let d_hat = if self.kind.uses_smdob() {
-                Vector3::from(self.s.translational_observer.estimate()) * self.config.observer_scale
+                let [dx, dy, _] = self.s.translational_observer.estimate();
+                Vector3::new(dx, dy, 0.0) * self.config.observer_scale
             } else {
                 Vector3::zeros()
             };
@@ -849,17 +911,24 @@ impl FlightLoop {
         let omega = [y.omega.x, y.omega.y, y.omega.z];
         let j_r = self.setup.nominal.j_r;
         let omega_r = y.rotor[0] - y.rotor[1] + y.rotor[2] - y.rotor[3];
+        // what the rotors produce now; over the step just ended the force went from the
+        // previous step's value to this one (trapezoid), whatever the commands were
+        let (thrust_now, torque_now) = self.mixer.forward(&y.rotor);
+        let now = [thrust_now, torque_now.x, torque_now.y, torque_now.z];
+        let before = self.s.acting.unwrap_or(now);
+        let acting = [0, 1, 2, 3].map(|i| 0.5 * (before[i] + now[i]));
+        self.s.acting = Some(now);
         let d_att = if self.kind.uses_smdob() {
             let input = AttitudeObserverInput {
                 omega,
                 euler,
                 v_z: y.v.z,
-                torque: self.s.torque,
-                thrust: self.s.thrust,
+                torque: [acting[1], acting[2], acting[3]],
+                thrust: acting[0],
                 rotor_momentum: -j_r * omega_r,
             };
             let d = self.s.attitude_observer.update(&input, dt)?;
-            self.s.translational_observer.update(&[y.v.x, y.v.y, y.v.z], &euler, self.s.thrust, dt)?;
+            self.s.translational_observer.update(&[y.v.x, y.v.y, y.v.z], &euler, acting[0], dt)?;
             d.map(|x| x * self.config.observer_scale)
         } else {
             [0.0; 4]
@@ -886,6 +955,16 @@ impl FlightLoop {
         self.s.torque = torque.into();
         for _ in 0..self.physics_per_inner {
             self.s.world.step(&cmd);
+        }
+        let sample = InnerSample {
+            t: self.s.world.time(),
+            omega: self.s.world.true_state().omega.into(),
+            pid: out.as_array(),
+            rotor: cmd.into(),
+        };
+        self.s.stats.push(&sample);
+        if let Some(trace) = self.inner_trace.as_mut() {
+            trace.push(sample);
         }
         Ok(())
     }
@@ -988,7 +1067,28 @@ impl FlightLoop {
     /// # Errors
     /// Too short a log.
     pub fn metrics(&self, log: &FlightLog, calm: Option<&FlightLog>) -> Result<Metrics, ControlError> {
-        Metrics::compute(log, &self.outcome(), &self.metrics_config(), calm)
+        let mut m = Metrics::compute(log, &self.outcome(), &self.metrics_config(), calm)?;
+        m.use_inner_rate(&self.s.stats);
+        Ok(m)
+    }
+
+    /// Figures accumulated at the inner rate so far (attitude oscillation, chattering).
+    #[must_use]
+    pub fn inner_stats(&self) -> &InnerRateStats {
+        &self.s.stats
+    }
+
+    /// Record every inner step's sample from now on (`true`; a diagnostic: 500 rows per
+    /// second) or stop and drop the trace (`false`). The trace is not part of snapshots.
+    pub fn record_inner_trace(&mut self, on: bool) {
+        self.inner_trace = on.then(Vec::new);
+    }
+
+    /// The inner-step samples recorded since [`record_inner_trace`](Self::record_inner_trace)
+    /// (empty when not recording).
+    #[must_use]
+    pub fn inner_trace(&self) -> &[InnerSample] {
+        self.inner_trace.as_deref().unwrap_or(&[])
     }
 }
 
@@ -1042,4 +1142,9 @@ fn start_state(r: &Reference, params: &QuadParams) -> State {
         omega: Vector3::zeros(),
         rotor: Vector4::repeat(params.hover_rotor_speed()),
     }
+}
+
+/// Whether every component of a (measured) state is finite.
+fn state_is_finite(x: &State) -> bool {
+    x.p.iter().chain(x.v.iter()).chain(x.euler.iter()).chain(x.omega.iter()).chain(x.rotor.iter()).all(|v| v.is_finite())
 }

@@ -9,9 +9,9 @@ use crate::error::ControlError;
 
 /// Vehicle data used by the translational prediction model.
 ///
-/// The lead wires this to the plant's parameter struct; the defaults are the paper's Table 4
-/// vehicle (m = 1.2 kg, g = 9.81 m/s^2). The drag coefficient is a guess of ours (the paper
-/// gives none): a small linear drag of 0.1 N s/m.
+/// The closed loop fills it from the nominal vehicle (`QuadParams`); the defaults are that
+/// vehicle's: the paper's Table 4 (m = 1.2 kg, g = 9.81 m/s^2) and the plant's linear drag
+/// `k_d = 0.25 N s/m` (our choice, the paper gives none; `QuadParams::default().k_d`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct VehicleModel {
@@ -25,7 +25,7 @@ pub struct VehicleModel {
 
 impl Default for VehicleModel {
     fn default() -> Self {
-        Self { mass_kg: 1.2, gravity_mps2: 9.81, drag_n_s_per_m: 0.1 }
+        Self { mass_kg: 1.2, gravity_mps2: 9.81, drag_n_s_per_m: 0.25 }
     }
 }
 
