@@ -103,6 +103,12 @@ def test_load_rejects_tampered_weights(tmp_path: pathlib.Path) -> None:
         load(tmp_path)
 
 
+#: The documented parity bound (DESIGN.md section 8, training/README.md): the fixture's outputs
+#: were computed on one machine and are compared on another (AVX2 AMD vs AVX-512 Intel differ in
+#: PyTorch's summation order by ~1e-6), so the bound is the documented one, not one CPU's rounding.
+PARITY_TOL = 1e-5
+
+
 def test_committed_fixture_matches_torch() -> None:
     """The committed Rust fixture's outputs are what PyTorch computes for its model."""
     for name, parity in (("model", "parity"), ("alt", "alt_parity")):
@@ -110,7 +116,7 @@ def test_committed_fixture_matches_torch() -> None:
         data = load_file(str(FIXTURES / f"{parity}.safetensors"))
         with torch.no_grad():
             got = model(data["inputs"])
-        assert torch.allclose(got, data["outputs"], atol=1e-6, rtol=0), name
+        assert torch.allclose(got, data["outputs"], atol=PARITY_TOL, rtol=0), name
     assert load_file(str(FIXTURES / "parity.safetensors"))["inputs"].shape[0] >= 1000
 
 
