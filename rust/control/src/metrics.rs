@@ -447,7 +447,7 @@ fn percentile_sorted(sorted: &[f64], p: f64) -> f64 {
 
 impl Metrics {
     /// The figures of a run that crashed before any finite record: NaN errors, no rates.
-    fn crashed_at_start(outcome: &RunOutcome, config: &MetricsConfig) -> Self {
+    fn crashed_at_start(outcome: RunOutcome, config: &MetricsConfig) -> Self {
         Self {
             samples: 0,
             duration_s: 0.0,
@@ -512,7 +512,7 @@ impl Metrics {
         // in its first period has one record (or none finite: NaN figures, success false)
         let r = if outcome.crashed { &all[..all.iter().position(|x| !record_is_finite(x)).unwrap_or(all.len())] } else { all };
         if r.is_empty() {
-            return Ok(Self::crashed_at_start(outcome, config));
+            return Ok(Self::crashed_at_start(*outcome, config));
         }
         let finite_log;
         let log = if r.len() == all.len() {

@@ -204,7 +204,8 @@ impl PidGains {
     /// [`ControlError::UnstableGainBox`] naming the first failing channel.
     pub fn check_alpha_box(&self) -> Result<(), ControlError> {
         for (i, ratio) in self.worst_corner_routh_ratio().into_iter().enumerate() {
-            if !(ratio >= ALPHA_BOX_MARGIN) {
+            // NaN (a 0/0 corner) fails too
+            if ratio.is_nan() || ratio < ALPHA_BOX_MARGIN {
                 return Err(ControlError::UnstableGainBox { channel: CHANNEL_NAMES[i], ratio, margin: ALPHA_BOX_MARGIN });
             }
         }

@@ -178,7 +178,7 @@ impl BatchEnv {
                         *term = false;
                         *trunc = false;
                         *info = None;
-                        return Ok(env.write_observation(obs)?);
+                        return env.write_observation(obs);
                     }
                     let mut a = [0.0; 12];
                     a.copy_from_slice(action);
@@ -195,7 +195,7 @@ impl BatchEnv {
                             *needs_reset = true;
                         }
                     }
-                    Ok(env.write_observation(obs)?)
+                    env.write_observation(obs)
                 })
                 .collect()
         });

@@ -1,0 +1,261 @@
+//! The loop's configuration: the controllers compared, the rates and layers' settings, the
+//! crash rules and the fixed gains each controller flies with.
+use quadgain_sim::QuadParams;
+use serde::{Deserialize, Serialize};
+
+use crate::error::ControlError;
+use crate::features::DEFAULT_WINDOW;
+use crate::mpc::MpcConfig;
+use crate::pid::{PidConfig, PidGains};
+use crate::smdob::{AttitudeObserverConfig, TranslationalObserverConfig};
+
+use super::CascadeGains;
+
+/// The controllers compared in the paper (section 10 of DESIGN) and their ablations.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ControllerKind {
+    /// outer position PID + inner attitude/altitude PID; no MPC, no observer
+    CascadePid,
+    /// nominal MPC (no H-infinity term) + fixed-gain PID; no observer
+    MpcPid,
+    /// H-infinity MPC + SMDOB feedforward + PID at `alpha = 0`
+    HybridFixed,
+    /// H-infinity MPC + SMDOB + PID whose gains a regulator adapts (the paper's controller)
+    Hybrid,
+    /// ablation: the hybrid without the SMDOB (no feedforward, no MPC disturbance estimate)
+    HybridNoSmdob,
+    /// ablation: the hybrid with the nominal MPC (gamma -> infinity)
+    HybridNoHinf,
+}
+
+impl ControllerKind {
+    /// Every controller, in the order of the comparison table.
+    pub const ALL: [ControllerKind; 6] = [
+        Self::CascadePid,
+        Self::MpcPid,
+        Self::HybridFixed,
+        Self::Hybrid,
+        Self::HybridNoSmdob,
+        Self::HybridNoHinf,
+    ];
+
+    /// The command-line / JSON name (`cascade-pid`, `mpc-pid`, ...).
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::CascadePid => "cascade-pid",
+            Self::MpcPid => "mpc-pid",
+            Self::HybridFixed => "hybrid-fixed",
+            Self::Hybrid => "hybrid",
+            Self::HybridNoSmdob => "hybrid-no-smdob",
+            Self::HybridNoHinf => "hybrid-no-hinf",
+        }
+    }
+
+    /// Parse a name; an unknown one gives an error listing the valid names.
+    ///
+    /// # Errors
+    /// [`ControlError::UnknownName`].
+    pub fn from_name(name: &str) -> Result<Self, ControlError> {
+        Self::ALL.iter().copied().find(|k| k.name() == name).ok_or_else(|| ControlError::UnknownName {
+            what: "controller",
+            name: name.to_string(),
+            valid: Self::ALL.iter().map(|k| k.name()).collect::<Vec<_>>().join(", "),
+        })
+    }
+
+    /// Whether an MPC is the upper layer.
+    #[must_use]
+    pub fn uses_mpc(self) -> bool {
+        !matches!(self, Self::CascadePid)
+    }
+
+    /// Whether the SMDOB estimates are fed forward (PID) and predicted (MPC).
+    #[must_use]
+    pub fn uses_smdob(self) -> bool {
+        matches!(self, Self::HybridFixed | Self::Hybrid | Self::HybridNoHinf)
+    }
+
+    /// Whether the MPC carries the H-infinity min-max term.
+    #[must_use]
+    pub fn uses_hinf(self) -> bool {
+        matches!(self, Self::HybridFixed | Self::Hybrid | Self::HybridNoSmdob)
+    }
+
+    /// Whether the PID gains follow the regulator's `alpha` (else `alpha = 0`).
+    #[must_use]
+    pub fn adapts_gains(self) -> bool {
+        matches!(self, Self::Hybrid | Self::HybridNoSmdob | Self::HybridNoHinf)
+    }
+}
+
+impl std::fmt::Display for ControllerKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// When a run counts as crashed.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SafetyLimits {
+    /// largest |roll| or |pitch| before the run counts as a crash (loss of control), rad
+    pub max_tilt_rad: f64,
+    /// largest distance from the reference before the run counts as lost, m
+    pub max_error_m: f64,
+    /// the floor lies this far below the lowest reference point; going under it is a crash, m
+    pub floor_margin_m: f64,
+}
+
+impl Default for SafetyLimits {
+    fn default() -> Self {
+        Self { max_tilt_rad: 80f64.to_radians(), max_error_m: 5.0, floor_margin_m: 1.0 }
+    }
+}
+
+/// Configuration of the closed loop (rates, layers' settings, safety limits).
+///
+/// Vehicle-dependent fields of the layers (mass, inertia) are filled from the nominal
+/// parameters by [`FlightConfig::for_vehicle`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FlightConfig {
+    /// physics rate, Hz
+    pub physics_hz: u32,
+    /// PID + observer rate, Hz (divides `physics_hz`)
+    pub inner_hz: u32,
+    /// MPC + regulator rate, Hz (divides `inner_hz`); the MPC's `dt_s` is `1 / outer_hz`
+    pub outer_hz: u32,
+    /// regulator window length W, steps of the outer loop
+    pub window: usize,
+    /// upper layer
+    pub mpc: MpcConfig,
+    /// lower layer (base gains, feedforward, limits)
+    pub pid: PidConfig,
+    /// outer position loop of the cascade-PID baseline
+    pub cascade: CascadeGains,
+    /// SMDOB for the PID channels
+    pub attitude_observer: AttitudeObserverConfig,
+    /// SMDOB for the MPC's translational disturbance
+    pub translational_observer: TranslationalObserverConfig,
+    /// crash rules
+    pub limits: SafetyLimits,
+    /// factor on both SMDOB estimates where they are used (PID feedforward, MPC disturbance
+    /// prediction), for controllers with the observer; 1 = the paper's full compensation
+    pub observer_scale: f64,
+}
+
+impl Default for FlightConfig {
+    fn default() -> Self {
+        Self::for_vehicle(&QuadParams::default())
+    }
+}
+
+impl FlightConfig {
+    /// Defaults with the vehicle-dependent fields taken from `nominal`.
+    #[must_use]
+    pub fn for_vehicle(nominal: &QuadParams) -> Self {
+        let inertia = [nominal.ixx, nominal.iyy, nominal.izz];
+        let mut pid = PidConfig { inertia, mass: nominal.mass, ..PidConfig::default() };
+        pid.output_limit[3] = pid.output_limit[3].max(0.5 * nominal.hover_thrust());
+        let attitude_observer =
+            AttitudeObserverConfig { inertia, mass: nominal.mass, gravity: nominal.gravity, ..AttitudeObserverConfig::default() };
+        let attitude_observer = AttitudeObserverConfig { drag: nominal.k_d, ..attitude_observer };
+        let translational_observer = TranslationalObserverConfig {
+            mass: nominal.mass,
+            gravity: nominal.gravity,
+            drag: nominal.k_d,
+            ..TranslationalObserverConfig::default()
+        };
+        let mpc = MpcConfig { thrust_max_n: 0.9 * nominal.max_thrust(), ..MpcConfig::default() };
+        Self {
+            physics_hz: 1000,
+            inner_hz: 500,
+            outer_hz: 20,
+            window: DEFAULT_WINDOW,
+            mpc,
+            pid,
+            cascade: CascadeGains::default(),
+            attitude_observer,
+            translational_observer,
+            limits: SafetyLimits::default(),
+            observer_scale: 1.0,
+        }
+    }
+
+    /// Check the rates divide evenly and agree with the MPC's period.
+    ///
+    /// # Errors
+    /// [`ControlError::InvalidParameter`] naming the field.
+    pub fn validate(&self) -> Result<(), ControlError> {
+        let bad = |name: &'static str, value: f64, reason: String| Err(ControlError::InvalidParameter { name, value, reason });
+        if self.outer_hz == 0 || self.inner_hz == 0 || self.physics_hz == 0 {
+            return bad("outer_hz", f64::from(self.outer_hz), "rates must be positive".into());
+        }
+        if self.physics_hz % self.inner_hz != 0 {
+            return bad(
+                "inner_hz",
+                f64::from(self.inner_hz),
+                format!("must divide physics_hz = {} evenly", self.physics_hz),
+            );
+        }
+        if self.inner_hz % self.outer_hz != 0 {
+            return bad("outer_hz", f64::from(self.outer_hz), format!("must divide inner_hz = {} evenly", self.inner_hz));
+        }
+        let period = 1.0 / f64::from(self.outer_hz);
+        if (self.mpc.dt_s - period).abs() > 1e-12 {
+            return bad("mpc.dt_s", self.mpc.dt_s, format!("must equal 1 / outer_hz = {period} s"));
+        }
+        if !(self.observer_scale.is_finite() && self.observer_scale >= 0.0) {
+            return bad("observer_scale", self.observer_scale, "must be finite and >= 0".into());
+        }
+        if self.window == 0 {
+            return bad("window", 0.0, "must be at least 1".into());
+        }
+        for (name, v) in [
+            ("limits.max_tilt_rad", self.limits.max_tilt_rad),
+            ("limits.max_error_m", self.limits.max_error_m),
+            ("limits.floor_margin_m", self.limits.floor_margin_m),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return bad(name, v, "must be positive and finite".into());
+            }
+        }
+        self.mpc.validate()?;
+        self.pid.validate()?;
+        self.cascade.validate()?;
+        self.attitude_observer.validate()?;
+        self.translational_observer.validate()?;
+        Ok(())
+    }
+
+    /// Apply tuned gains (see `tune`): the PID base gains and the controller's outer settings.
+    pub fn apply_gains(&mut self, gains: &ControllerGains) {
+        self.pid.base = gains.pid;
+        if let Some(c) = gains.cascade {
+            self.cascade = c;
+        }
+        if let Some(m) = gains.mpc_weights {
+            self.mpc.q_pos_xy = m[0];
+            self.mpc.q_pos_z = m[1];
+            self.mpc.q_vel_xy = m[2];
+            self.mpc.q_vel_z = m[3];
+        }
+    }
+}
+
+/// The fixed gains one controller flies with (what the tuner writes).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ControllerGains {
+    /// PID base gains `Kp0, Ki0, Kd0` (roll, pitch, yaw, thrust)
+    pub pid: PidGains,
+    /// cascade outer position loop (cascade-pid only)
+    #[serde(default)]
+    pub cascade: Option<CascadeGains>,
+    /// MPC tracking weights `[q_pos_xy, q_pos_z, q_vel_xy, q_vel_z]` (MPC controllers only)
+    #[serde(default)]
+    pub mpc_weights: Option<[f64; 4]>,
+}
+
