@@ -29,7 +29,7 @@
 //! `a_d` recorded along the disturbed run,
 //!
 //! ```text
-//! D_ref = RMS_k |a_d,k| / omega_ref^2          (m; omega_ref = 4 rad/s by default)
+//! D_ref = RMS_k |a_d,k| / omega_ref^2          (m; omega_ref = 2 rad/s by default)
 //! DRR   = 1 - min(1, RMS_k |De_k| / D_ref)      in [0, 1]
 //! ```
 //!
@@ -41,13 +41,14 @@
 //! difference reaches `D_ref`. It is `None` when `a_d` is zero throughout (nothing to reject).
 //! If one run ended early (crash), the common prefix is used; the crash is reported by `success`.
 //!
-//! **The scale `omega_ref`.** With `omega_ref = 1 rad/s`, `D_ref` is the deflection of a loop
-//! of 1 rad/s bandwidth: about 0.5 m for the presets' 0.5 m/s^2, some 20 times the error
-//! differences of every controller flown here (centimetres), so every DRR sat within 0.02 of 1
-//! and the controllers did not separate. The default, 4 rad/s, is the design bandwidth of the
-//! altitude channel (`pid` module docs), the slowest loop that has to reject the disturbance:
-//! `D_ref` is then what a loop of the lower layer's own bandwidth would leave (3 cm for
-//! 0.5 m/s^2), and the DRR measures how much better than that the controller does.
+//! **The scale `omega_ref`.** `D_ref` must be of the order of the error differences the
+//! controllers leave, or the DRR saturates. With `omega_ref = 1 rad/s`, `D_ref` (about 0.5 m for
+//! the presets' 0.5 m/s^2) was some 20 times every controller's error difference: every DRR sat
+//! within 0.1 of 1. With 4 rad/s (3 cm) the controllers without the observer clipped at 0. The
+//! default, 2 rad/s (`D_ref` about 12 cm for 0.5 m/s^2), lies below the position loops'
+//! bandwidths (about 2.6-3.5 rad/s from the step's 10-90 % rise times, `2.2 / t_r`), so `D_ref`
+//! is the deflection of a loop somewhat slower than any flown, and on the `EuRoC` table no
+//! controller clips at either end (benchmarks/RESULTS.md).
 //!
 //! **The calm twin** (`quadgain_env::eval::calm_twin`) switches off wind, gusts, turbulence and
 //! disturbance torques and removes motor faults; sensor noise stays (same draws).
@@ -57,7 +58,7 @@ use crate::error::ControlError;
 use crate::log::FlightLog;
 
 /// Default DRR reference bandwidth `omega_ref`, rad/s (module docs).
-pub const DRR_OMEGA_REF: f64 = 4.0;
+pub const DRR_OMEGA_REF: f64 = 2.0;
 
 /// Band of the settling time, fraction of the step.
 pub const SETTLING_BAND: f64 = 0.05;
