@@ -120,6 +120,14 @@ pub enum ScenarioError {
         /// the operating system's message
         message: String,
     },
+    /// The scenario file is larger than [`MAX_SCENARIO_FILE_BYTES`](crate::limits::MAX_SCENARIO_FILE_BYTES).
+    #[error("{path}: larger than the {limit_bytes}-byte limit for scenario files (MAX_SCENARIO_FILE_BYTES)")]
+    TooLarge {
+        /// file path
+        path: String,
+        /// the limit, bytes
+        limit_bytes: u64,
+    },
     /// The JSON text is malformed, has an unknown field, a missing field or a wrong type.
     #[error("{source_name}:{line}:{column}: field `{field}`: {message}")]
     Parse {

@@ -12,13 +12,15 @@
 //!
 //! Modules: [`params`] (Table 4), [`state`], [`mixer`] (Eq. 20), [`plant`] (RK4),
 //! [`wind`] (disturbances), [`sensors`], [`faults`], [`rng`] (seeding policy), [`world`]
-//! (everything stepped together), [`scenario`] (JSON scenarios and built-in presets), [`path`].
+//! (everything stepped together), [`scenario`] (JSON scenarios and built-in presets), [`path`],
+//! [`limits`] (the documented bounds on durations, files and coordinates).
 #![deny(missing_docs)]
 
 pub use nalgebra;
 
 pub mod error;
 pub mod faults;
+pub mod limits;
 pub mod mixer;
 pub mod params;
 pub mod path;

@@ -29,10 +29,11 @@ use std::path::Path;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-use crate::error::{positive, ScenarioError, SimError};
+use crate::error::{ScenarioError, SimError};
+use crate::limits::{read_text_bounded, BoundedReadError, MAX_DURATION_S, MAX_SCENARIO_FILE_BYTES};
 use crate::faults::FaultConfig;
 use crate::params::{Perturbation, QuadParams};
-use crate::path::{PathOptions, PathSpec};
+use crate::path::{PathError, PathOptions, PathSpec};
 use crate::plant::PlantConfig;
 use crate::sensors::SensorConfig;
 use crate::wind::{DisturbanceComponent, DisturbanceConfig};
@@ -207,16 +208,33 @@ impl Scenario {
         Ok(scenario)
     }
 
-    /// Read, parse and validate a scenario file.
+    /// Read, parse and validate a scenario file (at most [`MAX_SCENARIO_FILE_BYTES`]).
+    ///
+    /// A relative trajectory `path` (`"kind": "file"`) is resolved against the folder of the
+    /// scenario file, not the current directory, so a scenario and its trajectory can be
+    /// moved together.
     ///
     /// # Errors
-    /// [`ScenarioError::Io`] if unreadable, else as [`Scenario::from_json_str`].
+    /// [`ScenarioError::Io`] if unreadable, [`ScenarioError::TooLarge`], else as
+    /// [`Scenario::from_json_str`].
     pub fn from_file(path: impl AsRef<Path>) -> Result<Scenario, ScenarioError> {
         let path = path.as_ref();
         let name = path.display().to_string();
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| ScenarioError::Io { path: name.clone(), message: e.to_string() })?;
-        Self::from_json_str(&text, &name)
+        let text = read_text_bounded(path, MAX_SCENARIO_FILE_BYTES).map_err(|e| match e {
+            BoundedReadError::Io(e) => ScenarioError::Io { path: name.clone(), message: e.to_string() },
+            BoundedReadError::NotUtf8(e) => ScenarioError::Io { path: name.clone(), message: e.to_string() },
+            BoundedReadError::TooLarge(limit_bytes) => ScenarioError::TooLarge { path: name.clone(), limit_bytes },
+        })?;
+        let mut scenario = Self::from_json_str(&text, &name)?;
+        if let PathSpec::File { path: file, .. } = &mut scenario.path {
+            let relative = Path::new(file.as_str());
+            if relative.is_relative() {
+                if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+                    *file = dir.join(relative).display().to_string();
+                }
+            }
+        }
+        Ok(scenario)
     }
 
     /// Checks every part; the error names the field (e.g. `sensors.position_std_m`).
@@ -234,15 +252,19 @@ impl Scenario {
             g.validate().map_err(|e| e.within("geofence"))?;
         }
         if let Some(d) = self.duration_s {
-            positive("duration_s", d)?;
+            if !(d.is_finite() && d > 0.0 && d <= MAX_DURATION_S) {
+                return Err(SimError::invalid("duration_s", d, "finite, > 0 and at most 3600 s (MAX_DURATION_S)"));
+            }
         }
-        if !(self.path_options.time_scale.is_finite() && self.path_options.time_scale > 0.0) {
-            return Err(SimError::invalid("path_options.time_scale", self.path_options.time_scale, "finite and > 0"));
-        }
-        if !(self.path_options.smoothing_s.is_finite() && self.path_options.smoothing_s >= 0.0) {
-            return Err(SimError::invalid("path_options.smoothing_s", self.path_options.smoothing_s, "finite and >= 0"));
-        }
-        Ok(())
+        self.path.validate(&self.path_options).map_err(|e| match e {
+            PathError::InvalidOption { field, value, reason } => {
+                SimError::invalid(format!("path_options.{field}"), value, reason)
+            }
+            PathError::InvalidSpec { field, value, reason, .. } => SimError::invalid(format!("path.{field}"), value, reason),
+            // `validate` reads no file and returns only the two variants above
+            other => SimError::invalid(format!("path ({other})"), f64::NAN, "valid"),
+        })
+
     }
 
     /// `nominal` with this scenario's perturbation applied.

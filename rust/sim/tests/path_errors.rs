@@ -351,13 +351,18 @@ fn inconsistent_in_memory_trajectories_and_huge_spans() {
         matches!(e, PathError::InvalidTrajectory { index: 3, .. }),
         "{e:?}"
     );
-    // ns timestamps read as seconds: a span of 1e9 s must be refused, not allocated
+    // ns timestamps read as seconds: a span of 1e9 s is refused at the line, not allocated
     let text = "# timestamp tx ty tz qx qy qz qw\n0 0 0 0 0 0 0 1\n0.005 0 0 0 0 0 0 1\n0.01 0 0 0 0 0 0 1\n1000000000 0 0 0 0 0 0 1\n";
-    let raw = parse_trajectory(text, "huge.tum", None).expect("parses");
-    let e = Path::from_trajectory(&raw, &opts, "huge.tum").expect_err("too long");
-    assert!(matches!(e, PathError::TooLong { .. }), "{e:?}");
-    // extreme timestamps do not overflow
+    let e = parse_trajectory(text, "huge.tum", None).expect_err("span over MAX_RECORDING_S");
+    assert!(matches!(e, PathError::RecordingTooLong { line: 5, .. }), "{e:?}");
+    assert!(e.to_string().starts_with("huge.tum:5:"), "{e}");
+    // extreme timestamps are out of range, not overflowed or saturated into duplicates
     let text = "# timestamp tx ty tz qx qy qz qw\n-1e300 0 0 0 0 0 0 1\n1e300 0 0 0 0 0 0 1\n";
-    let raw = parse_trajectory(text, "extreme.tum", None).expect("parses without overflow");
-    assert!(raw.duration() > 0.0, "positive span");
+    let e = parse_trajectory(text, "extreme.tum", None).expect_err("out of range");
+    assert!(matches!(e, PathError::TimestampOutOfRange { line: 2, column: 1, .. }), "{e:?}");
+    // the grid limit still guards in-memory trajectories: 1e9 s at 0.5 s spacing
+    let mut t: Vec<f64> = (0..4).map(|k| f64::from(k) * 0.005).collect();
+    t.push(1e9);
+    let e = Path::from_trajectory(&ok(t), &opts, "mem").expect_err("too long");
+    assert!(matches!(e, PathError::TooLong { .. }), "{e:?}");
 }

@@ -730,7 +730,7 @@ fn parse_tolerates_layout_variations() {
     .expect("header-less TUM");
     assert_close(tum.t[1], 0.25, 1e-15, "header-less TUM time, s");
     // ASL without unit suffixes, with spaces
-    let asl = "#timestamp, p_RS_R_x, p_RS_R_y, p_RS_R_z, q_RS_w, q_RS_x, q_RS_y, q_RS_z\n100, 0, 0, 0, 1, 0, 0, 0\n5000100, 1, 0, 0, 1, 0, 0, 0\n";
+    let asl = "#timestamp, p_RS_R_x, p_RS_R_y, p_RS_R_z, q_RS_w, q_RS_x, q_RS_y, q_RS_z\n100, 0, 0, 0, 1, 0, 0, 0\n5000100, 0.5, 0, 0, 1, 0, 0, 0\n";
     let a = parse_trajectory(asl, "bare.csv", None).expect("ASL without units");
     assert_close(a.t[1], 0.005, 1e-15, "ASL ns -> s");
     let r = RawTrajectory {

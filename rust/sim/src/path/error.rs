@@ -19,6 +19,143 @@ pub enum PathError {
         #[source]
         source: std::io::Error,
     },
+    /// The file is larger than [`MAX_TRAJECTORY_FILE_BYTES`](crate::limits::MAX_TRAJECTORY_FILE_BYTES)
+    /// (read with a bounded reader, so an unbounded file such as `/dev/zero` stops there).
+    #[error("{file}: larger than the {limit_bytes}-byte limit for trajectory files (MAX_TRAJECTORY_FILE_BYTES)")]
+    FileTooLarge {
+        /// file name as given
+        file: String,
+        /// the limit, bytes
+        limit_bytes: u64,
+    },
+    /// The file is not UTF-8 text.
+    #[error("{file}: not a text file (invalid UTF-8 at byte {offset})")]
+    NotText {
+        /// file name as given
+        file: String,
+        /// offset of the first invalid byte
+        offset: usize,
+    },
+    /// The file has more sample lines than [`MAX_TRAJECTORY_SAMPLES`](crate::limits::MAX_TRAJECTORY_SAMPLES).
+    #[error("{file}:{line}: more than {limit} samples (MAX_TRAJECTORY_SAMPLES)")]
+    TooManySamples {
+        /// file name
+        file: String,
+        /// line of the first sample over the limit, 1-based
+        line: usize,
+        /// the limit
+        limit: usize,
+    },
+    /// The format was given explicitly but the first line is not a header (or sample) of it.
+    #[error(
+        "{file}:{line}: the first line `{header}` is not a {format} header or sample \
+         (a {format} file starts with {expected}){hint}"
+    )]
+    HeaderMismatch {
+        /// file name
+        file: String,
+        /// line number of the header, 1-based
+        line: usize,
+        /// the format that was asked for
+        format: TrajectoryFormat,
+        /// the line as found
+        header: String,
+        /// what that format's first line looks like
+        expected: &'static str,
+        /// `"; it looks like <format>: ..."` when another format matches, else empty
+        hint: String,
+    },
+    /// An EuRoC ASL timestamp is not an integer number of nanoseconds.
+    #[error(
+        "{file}:{line}:{column}: field `{field}`: `{text}` is not an integer number of nanoseconds \
+         (EuRoC ASL timestamps are integer ns; decimal seconds belong in a TUM or quadgain CSV file)"
+    )]
+    TimestampNotNanoseconds {
+        /// file name
+        file: String,
+        /// line number, 1-based
+        line: usize,
+        /// field index in the line, 1-based
+        column: usize,
+        /// column name (canonical)
+        field: String,
+        /// the text found
+        text: String,
+    },
+    /// A timestamp does not fit the 64-bit nanosecond range (about ±292 years).
+    #[error("{file}:{line}:{column}: field `{field}`: timestamp `{text}` is out of range (|t| < 9.2e18 ns, 64-bit nanoseconds)")]
+    TimestampOutOfRange {
+        /// file name
+        file: String,
+        /// line number, 1-based
+        line: usize,
+        /// field index in the line, 1-based
+        column: usize,
+        /// column name (canonical)
+        field: String,
+        /// the text found
+        text: String,
+    },
+    /// A sample lies more than [`MAX_RECORDING_S`](crate::limits::MAX_RECORDING_S) after the first.
+    #[error("{file}:{line}: timestamp {t_s:.3} s after the first sample: recordings may span at most {limit_s} s (MAX_RECORDING_S)")]
+    RecordingTooLong {
+        /// file name
+        file: String,
+        /// line number, 1-based
+        line: usize,
+        /// time since the first sample, s
+        t_s: f64,
+        /// the limit, s
+        limit_s: f64,
+    },
+    /// A position coordinate exceeds [`MAX_COORDINATE_M`](crate::limits::MAX_COORDINATE_M).
+    #[error("{file}:{line}:{column}: field `{field}`: |{value}| m exceeds the {limit_m} m coordinate limit (MAX_COORDINATE_M)")]
+    CoordinateOutOfRange {
+        /// file name
+        file: String,
+        /// line number, 1-based
+        line: usize,
+        /// field index in the line, 1-based
+        column: usize,
+        /// column name (canonical)
+        field: String,
+        /// the value, m
+        value: f64,
+        /// the limit, m
+        limit_m: f64,
+    },
+    /// Two consecutive samples are further apart than the vehicle could move (an outlier).
+    #[error(
+        "{file}:{line}: position jumps {distance_m:.3} m in {dt_s:.6} s from line {previous_line}: \
+         more than {limit_m:.3} m allowed (MAX_SAMPLE_SPEED_MPS * dt + SAMPLE_JUMP_SLACK_M)"
+    )]
+    PositionJump {
+        /// file name
+        file: String,
+        /// line number of the second sample, 1-based
+        line: usize,
+        /// line number of the previous sample, 1-based
+        previous_line: usize,
+        /// distance between the two positions, m
+        distance_m: f64,
+        /// time between them, s
+        dt_s: f64,
+        /// the largest jump allowed for that spacing, m
+        limit_m: f64,
+    },
+    /// A recorded path as flown (after trimming and `time_scale`) lasts longer than
+    /// [`MAX_DURATION_S`](crate::limits::MAX_DURATION_S).
+    #[error("{file}: the path lasts {duration_s:.3} s as flown (time scale {time_scale}), more than the {limit_s} s limit (MAX_DURATION_S)")]
+    FlownTooLong {
+        /// source name
+        file: String,
+        /// flown duration, s
+        duration_s: f64,
+        /// the time scale applied
+        time_scale: f64,
+        /// the limit, s
+        limit_s: f64,
+    },
     /// The file holds nothing but blank lines.
     #[error("{file}:{line}: empty file: no header and no samples")]
     Empty {

@@ -14,6 +14,10 @@ use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
 use super::error::PathError;
 use super::spec::TrajectoryFormat;
+use crate::limits::{
+    read_text_bounded, BoundedReadError, MAX_COORDINATE_M, MAX_RECORDING_S, MAX_SAMPLE_SPEED_MPS,
+    MAX_TRAJECTORY_FILE_BYTES, MAX_TRAJECTORY_SAMPLES, SAMPLE_JUMP_SLACK_M,
+};
 
 /// A trajectory exactly as recorded in a file (no smoothing, trimming or sign fixing).
 #[derive(Debug, Clone, PartialEq)]
@@ -78,17 +82,30 @@ pub fn make_sign_continuous(q: &mut [UnitQuaternion<f64>]) -> usize {
 
 /// Reads and parses a trajectory file; the format is detected from the header when `None`.
 ///
+/// At most [`MAX_TRAJECTORY_FILE_BYTES`] are read (a bounded reader: an unbounded file such
+/// as `/dev/zero` stops there).
+///
 /// ## Errors
-/// [`PathError::Io`] if the file cannot be read, otherwise those of [`parse_trajectory`],
-/// naming `file` as given.
+/// [`PathError::Io`] if the file cannot be read, [`PathError::FileTooLarge`],
+/// [`PathError::NotText`], otherwise those of [`parse_trajectory`], naming `file` as given.
 pub fn load_trajectory(
     file: &std::path::Path,
     format: Option<TrajectoryFormat>,
 ) -> Result<RawTrajectory, PathError> {
     let name = file.display().to_string();
-    let text = std::fs::read_to_string(file).map_err(|source| PathError::Io {
-        file: name.clone(),
-        source,
+    let text = read_text_bounded(file, MAX_TRAJECTORY_FILE_BYTES).map_err(|e| match e {
+        BoundedReadError::Io(source) => PathError::Io {
+            file: name.clone(),
+            source,
+        },
+        BoundedReadError::TooLarge(limit_bytes) => PathError::FileTooLarge {
+            file: name.clone(),
+            limit_bytes,
+        },
+        BoundedReadError::NotUtf8(e) => PathError::NotText {
+            file: name.clone(),
+            offset: e.utf8_error().valid_up_to(),
+        },
     })?;
     parse_trajectory(&text, &name, format)
 }
@@ -127,7 +144,11 @@ pub fn load_trajectory(
 /// [`PathError::Empty`], [`PathError::HeaderOnly`], [`PathError::UnknownHeader`],
 /// [`PathError::MissingColumn`], [`PathError::Truncated`], [`PathError::BadNumber`],
 /// [`PathError::NonFinite`], [`PathError::DuplicateTimestamp`], [`PathError::NonMonotonic`],
-/// [`PathError::BadQuaternion`]; each names `source_name` and the line.
+/// [`PathError::BadQuaternion`], [`PathError::HeaderMismatch`] (format given, first line of
+/// another layout), [`PathError::TimestampNotNanoseconds`], [`PathError::TimestampOutOfRange`],
+/// and the limits of [`crate::limits`]: [`PathError::TooManySamples`],
+/// [`PathError::RecordingTooLong`], [`PathError::CoordinateOutOfRange`],
+/// [`PathError::PositionJump`]; each names `source_name` and the line.
 pub fn parse_trajectory(
     text: &str,
     source_name: &str,
@@ -158,7 +179,7 @@ pub fn parse_trajectory(
 
     let mut ns: Vec<i128> = Vec::new();
     let mut line_of: Vec<usize> = Vec::new();
-    let mut p = Vec::new();
+    let mut p: Vec<Vector3<f64>> = Vec::new();
     let mut q = Vec::new();
     let first_data = if layout.header_is_data {
         Some((header_no, header))
@@ -185,6 +206,13 @@ pub fn parse_trajectory(
                 expected: layout.expected_fields,
             });
         }
+        if ns.len() == MAX_TRAJECTORY_SAMPLES {
+            return Err(PathError::TooManySamples {
+                file: file.to_owned(),
+                line: n,
+                limit: MAX_TRAJECTORY_SAMPLES,
+            });
+        }
         let col = |k: usize| -> (usize, &str) { (layout.cols[k], fields[layout.cols[k]]) };
         let (tc, ttext) = col(0);
         let stamp = parse_time_ns(ttext, layout.time_in_ns)
@@ -194,8 +222,30 @@ pub fn parse_trajectory(
             let (c, s) = col(k + 1);
             *v = parse_f64(s)
                 .map_err(|kind| field_error(kind, file, n, c, layout.names[k + 1], s))?;
+            if k < 3 && v.abs() > MAX_COORDINATE_M {
+                return Err(PathError::CoordinateOutOfRange {
+                    file: file.to_owned(),
+                    line: n,
+                    column: c + 1,
+                    field: layout.names[k + 1].to_owned(),
+                    value: *v,
+                    limit_m: MAX_COORDINATE_M,
+                });
+            }
         }
-        if let (Some(&prev), Some(&prev_line)) = (ns.last(), line_of.last()) {
+        if let Some(&first) = ns.first() {
+            let since = (stamp - first) as f64 * 1e-9;
+            if since > MAX_RECORDING_S {
+                return Err(PathError::RecordingTooLong {
+                    file: file.to_owned(),
+                    line: n,
+                    t_s: since,
+                    limit_s: MAX_RECORDING_S,
+                });
+            }
+        }
+        if let (Some(&prev), Some(&prev_line), Some(prev_p)) = (ns.last(), line_of.last(), p.last())
+        {
             let t_s = stamp.saturating_sub(ns[0]) as f64 * 1e-9;
             if stamp == prev {
                 return Err(PathError::DuplicateTimestamp {
@@ -212,6 +262,19 @@ pub fn parse_trajectory(
                     previous_line: prev_line,
                     t_s,
                     previous_t_s: prev.saturating_sub(ns[0]) as f64 * 1e-9,
+                });
+            }
+            let dt_s = (stamp - prev) as f64 * 1e-9;
+            let distance_m = (Vector3::<f64>::new(vals[0], vals[1], vals[2]) - prev_p).norm();
+            let limit_m = MAX_SAMPLE_SPEED_MPS * dt_s + SAMPLE_JUMP_SLACK_M;
+            if distance_m > limit_m {
+                return Err(PathError::PositionJump {
+                    file: file.to_owned(),
+                    line: n,
+                    previous_line: prev_line,
+                    distance_m,
+                    dt_s,
+                    limit_m,
                 });
             }
         }
@@ -319,28 +382,52 @@ impl Layout {
         let numeric_comma = !is_comment && comma_fields.len() > 1 && looks_numeric(&comma_fields);
         let numeric_ws = !is_comment && !body.contains(',') && looks_numeric(&ws_fields);
 
+        let auto_detect = || {
+            if body.contains(',')
+                && comma_names
+                    .iter()
+                    .any(|n| n.starts_with("p_rs_r") || n.starts_with("q_rs"))
+            {
+                Some(TrajectoryFormat::EurocAsl)
+            } else if body.contains(',')
+                && !numeric_comma
+                && (comma_names.iter().any(|n| n == "t_s")
+                    || (comma_names.iter().any(|n| n == "qw")
+                        && comma_names.iter().any(|n| n == "x")))
+            {
+                Some(TrajectoryFormat::QuadgainCsv)
+            } else if tum_header || (numeric_ws && ws_fields.len() == 8) {
+                Some(TrajectoryFormat::Tum)
+            } else {
+                None
+            }
+        };
+        // the format was given but the line is not of it: say what it should look like and,
+        // when another layout matches, which (never quote another layout's header as "expected")
+        let mismatch = |asked: TrajectoryFormat| PathError::HeaderMismatch {
+            file: file.to_owned(),
+            line: line_no,
+            format: asked,
+            header: line.to_owned(),
+            expected: match asked {
+                TrajectoryFormat::Tum => {
+                    "`# timestamp tx ty tz qx qy qz qw` or 8 space-separated numbers"
+                }
+                TrajectoryFormat::EurocAsl => {
+                    "a comma-separated header such as `#timestamp [ns],p_RS_R_x [m],...`"
+                }
+                TrajectoryFormat::QuadgainCsv => "the comma-separated header `t_s,x,y,z,qw,qx,qy,qz`",
+            },
+            hint: match auto_detect() {
+                Some(other) if other != asked => {
+                    format!("; it looks like {other}: give that format, or none to detect it")
+                }
+                _ => String::new(),
+            },
+        };
         let detected = match format {
             Some(f) => f,
-            None => {
-                if body.contains(',')
-                    && comma_names
-                        .iter()
-                        .any(|n| n.starts_with("p_rs_r") || n.starts_with("q_rs"))
-                {
-                    TrajectoryFormat::EurocAsl
-                } else if body.contains(',')
-                    && !numeric_comma
-                    && (comma_names.iter().any(|n| n == "t_s")
-                        || (comma_names.iter().any(|n| n == "qw")
-                            && comma_names.iter().any(|n| n == "x")))
-                {
-                    TrajectoryFormat::QuadgainCsv
-                } else if tum_header || (numeric_ws && ws_fields.len() == 8) {
-                    TrajectoryFormat::Tum
-                } else {
-                    return Err(unknown());
-                }
-            }
+            None => auto_detect().ok_or_else(unknown)?,
         };
 
         match detected {
@@ -367,7 +454,7 @@ impl Layout {
                             false,
                         ));
                     }
-                    return Err(unknown());
+                    return Err(mismatch(detected));
                 }
                 let names: Vec<String> = ws_fields.iter().map(|f| normalize(f)).collect();
                 let aliases: [&[&str]; 8] = [
@@ -411,7 +498,7 @@ impl Layout {
                     return Ok(Self::standard(true, asl, cols, names, expected, true));
                 }
                 if !body.contains(',') {
-                    return Err(unknown());
+                    return Err(mismatch(detected));
                 }
                 let lower: Vec<String> = names.iter().map(|n| n.to_ascii_lowercase()).collect();
                 let aliases_owned: Vec<Vec<&str>> = lower
@@ -503,6 +590,10 @@ fn find_columns(
 enum FieldFault {
     Unparsable,
     NotFinite,
+    /// an ASL timestamp with a fraction or exponent
+    NotNanoseconds,
+    /// a timestamp outside the 64-bit nanosecond range
+    OutOfRange,
 }
 
 fn field_error(
@@ -530,6 +621,20 @@ fn field_error(
             field,
             text,
         },
+        FieldFault::NotNanoseconds => PathError::TimestampNotNanoseconds {
+            file,
+            line,
+            column,
+            field,
+            text,
+        },
+        FieldFault::OutOfRange => PathError::TimestampOutOfRange {
+            file,
+            line,
+            column,
+            field,
+            text,
+        },
     }
 }
 
@@ -542,27 +647,46 @@ fn parse_f64(s: &str) -> Result<f64, FieldFault> {
     }
 }
 
-/// Parses a timestamp into integer nanoseconds: integer ns when `in_ns`, else decimal seconds.
-/// Plain decimals are parsed exactly (digits after the 9th decimal are rounded); other forms
-/// (exponents) go through `f64`.
+/// Parses a timestamp into integer nanoseconds: integer ns when `in_ns` (EuRoC ASL: a
+/// fraction or exponent is [`FieldFault::NotNanoseconds`]), else decimal seconds. Plain
+/// decimals are parsed exactly (digits after the 9th decimal are rounded); other forms
+/// (exponents) go through `f64`. The result must fit an `i64` (about ±292 years), else
+/// [`FieldFault::OutOfRange`].
 fn parse_time_ns(s: &str, in_ns: bool) -> Result<i128, FieldFault> {
-    if in_ns {
-        if let Ok(v) = s.parse::<i128>() {
-            return Ok(v);
+    let range = |v: i128| {
+        if i64::try_from(v).is_ok() {
+            Ok(v)
+        } else {
+            Err(FieldFault::OutOfRange)
         }
-        let v = parse_f64(s)?;
-        return Ok(v.round() as i128);
-    }
+    };
     let (neg, digits) = match s.strip_prefix('-') {
         Some(r) => (true, r),
         None => (false, s.strip_prefix('+').unwrap_or(s)),
     };
     let (int_part, frac_part) = digits.split_once('.').unwrap_or((digits, ""));
     let plain = !(int_part.is_empty() && frac_part.is_empty())
-        && int_part.len() <= 20
         && int_part.bytes().all(|b| b.is_ascii_digit())
         && frac_part.bytes().all(|b| b.is_ascii_digit());
+    if in_ns {
+        if !plain {
+            // not a decimal number at all: unparsable, NaN/inf, or an exponent form
+            parse_f64(s)?;
+            return Err(FieldFault::NotNanoseconds);
+        }
+        if frac_part.bytes().any(|b| b != b'0') {
+            return Err(FieldFault::NotNanoseconds);
+        }
+        if int_part.len() > 20 {
+            return Err(FieldFault::OutOfRange);
+        }
+        let v: i128 = int_part.parse().map_err(|_| FieldFault::Unparsable)?;
+        return range(if neg { -v } else { v });
+    }
     if plain {
+        if int_part.len() > 20 {
+            return Err(FieldFault::OutOfRange);
+        }
         let whole: i128 = if int_part.is_empty() {
             0
         } else {
@@ -584,8 +708,11 @@ fn parse_time_ns(s: &str, in_ns: bool) -> Result<i128, FieldFault> {
             frac * 10_i128.pow(9 - kept)
         };
         let total = whole * 1_000_000_000 + frac_ns;
-        return Ok(if neg { -total } else { total });
+        return range(if neg { -total } else { total });
     }
-    let v = parse_f64(s)?;
-    Ok((v * 1e9).round() as i128)
+    let v = parse_f64(s)? * 1e9;
+    if v.abs() >= 9.2e18 {
+        return Err(FieldFault::OutOfRange);
+    }
+    Ok(v.round() as i128)
 }

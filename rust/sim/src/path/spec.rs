@@ -6,6 +6,7 @@ use super::builtin::builtin_trajectory;
 use super::error::PathError;
 use super::load::load_trajectory;
 use super::reference::{Path, Shape};
+use crate::limits::{MAX_COORDINATE_M, MAX_DURATION_S, MAX_SAMPLE_SPEED_MPS};
 
 /// Which layout a trajectory file is in.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -169,37 +170,26 @@ impl PathOptions {
 }
 
 impl PathSpec {
-    /// Builds the time-parameterised reference.
-    ///
-    /// Recorded paths (`Euroc`, `File`) go through sign fixing, resampling, trimming (when
-    /// `opts.trim`), smoothing and a C2 spline fit; synthetic paths are analytic. All are then
-    /// time-scaled by `opts.time_scale` (`trim`, `smoothing_s` and `heading_axis` only affect
-    /// recorded paths).
+    /// Checks the options and, for synthetic paths, every parameter, without reading any
+    /// file: coordinates finite and within [`MAX_COORDINATE_M`], radii and half-widths
+    /// positive and within it, speeds finite and within [`MAX_SAMPLE_SPEED_MPS`], and the
+    /// flown duration `duration_s / time_scale` positive and at most [`MAX_DURATION_S`].
+    /// [`PathSpec::build`] runs it first; scenario validation runs it so that a scenario
+    /// file's error names the file.
     ///
     /// ## Errors
-    /// [`PathError::InvalidOption`], [`PathError::InvalidSpec`] (naming the field),
-    /// [`PathError::UnknownSequence`], the loader errors of
-    /// [`load_trajectory`](super::load_trajectory) and [`PathError::TooShort`].
-    pub fn build(&self, opts: &PathOptions) -> Result<Path, PathError> {
+    /// [`PathError::InvalidOption`] or [`PathError::InvalidSpec`] naming the field.
+    pub fn validate(&self, opts: &PathOptions) -> Result<(), PathError> {
         opts.validate()?;
         let s = opts.time_scale;
         match self {
-            PathSpec::Euroc { sequence } => {
-                let raw = builtin_trajectory(sequence)?;
-                Path::from_trajectory(&raw, opts, &format!("builtin:{sequence}.csv"))
-            }
-            PathSpec::File { path, format } => {
-                let raw = load_trajectory(std::path::Path::new(path), *format)?;
-                Path::from_trajectory(&raw, opts, path)
-            }
+            PathSpec::Euroc { .. } | PathSpec::File { .. } => Ok(()),
             PathSpec::Hover {
                 position,
                 duration_s,
             } => {
-                let kind = "hover";
-                let p = point(kind, "position", position)?;
-                duration(kind, *duration_s)?;
-                Ok(Path::from_shape(Shape::Hover { p }, *duration_s, s))
+                point("hover", "position", position)?;
+                duration("hover", *duration_s, s)
             }
             PathSpec::Step {
                 start,
@@ -208,25 +198,19 @@ impl PathSpec {
                 duration_s,
             } => {
                 let kind = "step";
-                let (start, end) = (point(kind, "start", start)?, point(kind, "end", end)?);
-                duration(kind, *duration_s)?;
-                if !(step_time_s.is_finite() && (0.0..=*duration_s).contains(step_time_s)) {
-                    return Err(invalid(
+                point(kind, "start", start)?;
+                point(kind, "end", end)?;
+                duration(kind, *duration_s, s)?;
+                if step_time_s.is_finite() && (0.0..=*duration_s).contains(step_time_s) {
+                    Ok(())
+                } else {
+                    Err(invalid(
                         kind,
                         "step_time_s",
                         *step_time_s,
                         "must be finite and within [0, duration_s]",
-                    ));
+                    ))
                 }
-                Ok(Path::from_shape(
-                    Shape::Step {
-                        start,
-                        end,
-                        t_step: *step_time_s,
-                    },
-                    *duration_s,
-                    s,
-                ))
             }
             PathSpec::Circle {
                 center,
@@ -235,20 +219,10 @@ impl PathSpec {
                 duration_s,
             } => {
                 let kind = "circle";
-                let center = point(kind, "center", center)?;
-                positive(kind, "radius_m", *radius_m)?;
-                finite(kind, "speed_mps", *speed_mps)?;
-                duration(kind, *duration_s)?;
-                let omega = speed_mps / radius_m;
-                Ok(Path::from_shape(
-                    Shape::Circle {
-                        center,
-                        radius: *radius_m,
-                        omega,
-                    },
-                    *duration_s,
-                    s,
-                ))
+                point(kind, "center", center)?;
+                length(kind, "radius_m", *radius_m)?;
+                speed(kind, "speed_mps", *speed_mps)?;
+                duration(kind, *duration_s, s)
             }
             PathSpec::Lemniscate {
                 center,
@@ -257,20 +231,10 @@ impl PathSpec {
                 duration_s,
             } => {
                 let kind = "lemniscate";
-                let center = point(kind, "center", center)?;
-                positive(kind, "half_width_m", *half_width_m)?;
+                point(kind, "center", center)?;
+                length(kind, "half_width_m", *half_width_m)?;
                 positive(kind, "period_s", *period_s)?;
-                duration(kind, *duration_s)?;
-                let omega = std::f64::consts::TAU / period_s;
-                Ok(Path::from_shape(
-                    Shape::Lemniscate {
-                        center,
-                        half_width: *half_width_m,
-                        omega,
-                    },
-                    *duration_s,
-                    s,
-                ))
+                duration(kind, *duration_s, s)
             }
             PathSpec::Helix {
                 center,
@@ -280,16 +244,112 @@ impl PathSpec {
                 duration_s,
             } => {
                 let kind = "helix";
-                let center = point(kind, "center", center)?;
-                positive(kind, "radius_m", *radius_m)?;
-                finite(kind, "speed_mps", *speed_mps)?;
-                finite(kind, "climb_mps", *climb_mps)?;
-                duration(kind, *duration_s)?;
-                let omega = speed_mps / radius_m;
-                let shape = Shape::Helix {
-                    center,
+                point(kind, "center", center)?;
+                length(kind, "radius_m", *radius_m)?;
+                speed(kind, "speed_mps", *speed_mps)?;
+                speed(kind, "climb_mps", *climb_mps)?;
+                duration(kind, *duration_s, s)
+            }
+        }
+    }
+
+    /// Builds the time-parameterised reference.
+    ///
+    /// Recorded paths (`Euroc`, `File`) go through sign fixing, resampling, trimming (when
+    /// `opts.trim`), smoothing and a C2 spline fit; synthetic paths are analytic. All are then
+    /// time-scaled by `opts.time_scale` (`trim`, `smoothing_s` and `heading_axis` only affect
+    /// recorded paths). No path lasts more than [`MAX_DURATION_S`] as flown.
+    ///
+    /// ## Errors
+    /// Those of [`PathSpec::validate`], [`PathError::UnknownSequence`], the loader errors of
+    /// [`load_trajectory`](super::load_trajectory), [`PathError::TooShort`] and
+    /// [`PathError::FlownTooLong`].
+    pub fn build(&self, opts: &PathOptions) -> Result<Path, PathError> {
+        self.validate(opts)?;
+        let s = opts.time_scale;
+        let v3 = |p: &[f64; 3]| Vector3::new(p[0], p[1], p[2]);
+        let recorded = |raw: &super::RawTrajectory, file: &str| {
+            let path = Path::from_trajectory(raw, opts, file)?;
+            if path.duration() > MAX_DURATION_S {
+                return Err(PathError::FlownTooLong {
+                    file: file.to_owned(),
+                    duration_s: path.duration(),
+                    time_scale: s,
+                    limit_s: MAX_DURATION_S,
+                });
+            }
+            Ok(path)
+        };
+        match self {
+            PathSpec::Euroc { sequence } => {
+                let raw = builtin_trajectory(sequence)?;
+                recorded(&raw, &format!("builtin:{sequence}.csv"))
+            }
+            PathSpec::File { path, format } => {
+                let raw = load_trajectory(std::path::Path::new(path), *format)?;
+                recorded(&raw, path)
+            }
+            PathSpec::Hover {
+                position,
+                duration_s,
+            } => Ok(Path::from_shape(
+                Shape::Hover { p: v3(position) },
+                *duration_s,
+                s,
+            )),
+            PathSpec::Step {
+                start,
+                end,
+                step_time_s,
+                duration_s,
+            } => Ok(Path::from_shape(
+                Shape::Step {
+                    start: v3(start),
+                    end: v3(end),
+                    t_step: *step_time_s,
+                },
+                *duration_s,
+                s,
+            )),
+            PathSpec::Circle {
+                center,
+                radius_m,
+                speed_mps,
+                duration_s,
+            } => Ok(Path::from_shape(
+                Shape::Circle {
+                    center: v3(center),
                     radius: *radius_m,
-                    omega,
+                    omega: speed_mps / radius_m,
+                },
+                *duration_s,
+                s,
+            )),
+            PathSpec::Lemniscate {
+                center,
+                half_width_m,
+                period_s,
+                duration_s,
+            } => Ok(Path::from_shape(
+                Shape::Lemniscate {
+                    center: v3(center),
+                    half_width: *half_width_m,
+                    omega: std::f64::consts::TAU / period_s,
+                },
+                *duration_s,
+                s,
+            )),
+            PathSpec::Helix {
+                center,
+                radius_m,
+                speed_mps,
+                climb_mps,
+                duration_s,
+            } => {
+                let shape = Shape::Helix {
+                    center: v3(center),
+                    radius: *radius_m,
+                    omega: speed_mps / radius_m,
                     climb: *climb_mps,
                 };
                 Ok(Path::from_shape(shape, *duration_s, s))
@@ -307,14 +367,6 @@ fn invalid(kind: &'static str, field: &'static str, value: f64, reason: &'static
     }
 }
 
-fn finite(kind: &'static str, field: &'static str, v: f64) -> Result<(), PathError> {
-    if v.is_finite() {
-        Ok(())
-    } else {
-        Err(invalid(kind, field, v, "must be finite"))
-    }
-}
-
 fn positive(kind: &'static str, field: &'static str, v: f64) -> Result<(), PathError> {
     if v.is_finite() && v > 0.0 {
         Ok(())
@@ -323,13 +375,45 @@ fn positive(kind: &'static str, field: &'static str, v: f64) -> Result<(), PathE
     }
 }
 
-fn duration(kind: &'static str, v: f64) -> Result<(), PathError> {
-    positive(kind, "duration_s", v)
+/// A radius or half-width: positive and at most [`MAX_COORDINATE_M`].
+fn length(kind: &'static str, field: &'static str, v: f64) -> Result<(), PathError> {
+    if v.is_finite() && v > 0.0 && v <= MAX_COORDINATE_M {
+        Ok(())
+    } else {
+        Err(invalid(kind, field, v, "must be finite, > 0 and at most 10000 m (MAX_COORDINATE_M)"))
+    }
 }
 
-fn point(kind: &'static str, field: &'static str, p: &[f64; 3]) -> Result<Vector3<f64>, PathError> {
-    match p.iter().find(|x| !x.is_finite()) {
-        Some(&bad) => Err(invalid(kind, field, bad, "every coordinate must be finite")),
-        None => Ok(Vector3::new(p[0], p[1], p[2])),
+fn speed(kind: &'static str, field: &'static str, v: f64) -> Result<(), PathError> {
+    if v.is_finite() && v.abs() <= MAX_SAMPLE_SPEED_MPS {
+        Ok(())
+    } else {
+        Err(invalid(kind, field, v, "must be finite with |v| at most 50 m/s (MAX_SAMPLE_SPEED_MPS)"))
+    }
+}
+
+/// The base duration `v`: positive, and at most [`MAX_DURATION_S`] once flown at `time_scale`.
+fn duration(kind: &'static str, v: f64, time_scale: f64) -> Result<(), PathError> {
+    if v.is_finite() && v > 0.0 && v / time_scale <= MAX_DURATION_S {
+        Ok(())
+    } else {
+        Err(invalid(
+            kind,
+            "duration_s",
+            v,
+            "must be finite, > 0 and at most 3600 s as flown, i.e. duration_s / time_scale (MAX_DURATION_S)",
+        ))
+    }
+}
+
+fn point(kind: &'static str, field: &'static str, p: &[f64; 3]) -> Result<(), PathError> {
+    match p.iter().find(|x| !(x.is_finite() && x.abs() <= MAX_COORDINATE_M)) {
+        Some(&bad) => Err(invalid(
+            kind,
+            field,
+            bad,
+            "every coordinate must be finite and within ±10000 m (MAX_COORDINATE_M)",
+        )),
+        None => Ok(()),
     }
 }
