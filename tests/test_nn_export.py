@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import pathlib
 import shutil
+import stat
 import subprocess
 import sys
 
@@ -91,6 +93,24 @@ def test_manifest_contents(tmp_path: pathlib.Path) -> None:
         assert list(stored[t["name"]].shape) == t["shape"], t["name"]
         assert stored[t["name"]].dtype == torch.float32
     assert "input_mean" not in stored
+
+
+def test_export_files_are_world_readable_and_atomic(tmp_path: pathlib.Path) -> None:
+    """Both files get 0o666 less the umask (0o644 under umask 022), not 0o600; no temp left."""
+    old = os.umask(0o022)
+    try:
+        weights, manifest = export(_model(), tmp_path / "out")
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE(weights.stat().st_mode) == 0o644
+    assert stat.S_IMODE(manifest.stat().st_mode) == 0o644
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["model.json", "model.safetensors"]
+    old = os.umask(0o077)
+    try:
+        weights, _ = export(_model(), tmp_path / "private")
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE(weights.stat().st_mode) == 0o600, "a stricter umask is respected"
 
 
 def test_load_rejects_tampered_weights(tmp_path: pathlib.Path) -> None:

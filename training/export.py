@@ -17,11 +17,12 @@ import argparse
 import dataclasses
 import hashlib
 import json
+import os
 import pathlib
 import sys
 
 import torch
-from safetensors.torch import load_file, save_file
+from safetensors.torch import load_file, save
 
 if __package__ in (None, ""):
     sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent.parent))
@@ -88,6 +89,28 @@ def _sha256(path: pathlib.Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
+def _write_atomic(path: pathlib.Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` atomically, with the mode a plain ``open`` gives.
+
+    The bytes go to a temporary file in the same folder, which is then renamed over
+    ``path``: a reader never sees a half-written export. The temporary file is created with
+    ``open(..., "xb")``, so its mode is ``0o666`` less the umask (``0o644`` under the usual
+    umask 022), not the ``0o600`` of ``tempfile`` (which made exports unreadable to other
+    users).
+
+    Args:
+        path: Destination file.
+        data: Its whole content.
+    """
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        with open(tmp, "xb") as f:
+            f.write(data)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
 def export(
     model: GainTransformer, target: str | pathlib.Path, name: str = "model"
 ) -> tuple[pathlib.Path, pathlib.Path]:
@@ -122,7 +145,8 @@ def export(
         if not bool(torch.all(torch.isfinite(t))):
             raise ValueError(f"tensor {key!r} has non-finite values")
         tensors[key] = t
-    save_file(tensors, str(weights_path), metadata={"format": FORMAT_NAME})
+    weights = save(tensors, metadata={"format": FORMAT_NAME})
+    _write_atomic(weights_path, weights)
     manifest = {
         "format": FORMAT_NAME,
         "format_version": FORMAT_VERSION,
@@ -145,9 +169,9 @@ def export(
             {"name": key, "shape": list(tensors[key].shape), "dtype": "F32"} for key in expected
         ],
         "weights_file": weights_path.name,
-        "sha256": _sha256(weights_path),
+        "sha256": hashlib.sha256(weights).hexdigest(),
     }
-    manifest_path.write_text(json.dumps(manifest, indent=2) + "\n")
+    _write_atomic(manifest_path, (json.dumps(manifest, indent=2) + "\n").encode())
     return weights_path, manifest_path
 
 
@@ -244,7 +268,7 @@ def write_parity(model: GainTransformer, inputs: torch.Tensor, path: pathlib.Pat
     """
     with torch.no_grad():
         outputs = model(inputs).contiguous()
-    save_file({"inputs": inputs.contiguous(), "outputs": outputs}, str(path))
+    _write_atomic(path, save({"inputs": inputs.contiguous(), "outputs": outputs}))
 
 
 def make_fixture(directory: str | pathlib.Path) -> None:

@@ -18,6 +18,34 @@ pub enum NnError {
         #[source]
         source: std::io::Error,
     },
+    /// An error in one file of an export: names the file, then what is wrong with it.
+    #[error("{}: {source}", path.display())]
+    InFile {
+        /// The manifest or weights file at fault.
+        path: PathBuf,
+        /// What is wrong.
+        #[source]
+        source: Box<NnError>,
+    },
+    /// A file is larger than its limit ([`MAX_MANIFEST_BYTES`](crate::MAX_MANIFEST_BYTES) or
+    /// [`MAX_WEIGHTS_BYTES`](crate::MAX_WEIGHTS_BYTES)); read with a bounded reader.
+    #[error("{}: larger than the {limit_bytes}-byte limit for {what}", path.display())]
+    FileTooLarge {
+        /// The file.
+        path: PathBuf,
+        /// `"manifests"` or `"weights files"`.
+        what: &'static str,
+        /// The limit, bytes.
+        limit_bytes: u64,
+    },
+    /// `--regulator` (or another export path) does not name an export.
+    #[error("{}: {reason}", path.display())]
+    NotAnExport {
+        /// The path given.
+        path: PathBuf,
+        /// Why it is not one (e.g. a folder with no manifest, or several).
+        reason: String,
+    },
     /// The manifest is not valid JSON.
     #[error("manifest is not valid JSON: {message}")]
     ManifestJson {

@@ -10,6 +10,21 @@ pub const FORMAT_NAME: &str = "quadgain-gain-transformer";
 pub const FORMAT_VERSION: u64 = 1;
 /// Number of outputs (the 12 gain-adjustment factors alpha).
 pub const OUTPUTS: usize = 12;
+/// The manifest's `outputs`, in order (Eqs. 13-15): the gain each alpha adjusts.
+pub const OUTPUT_NAMES: [&str; OUTPUTS] = [
+    "kp_roll", "kp_pitch", "kp_yaw", "kp_thrust", "ki_roll", "ki_pitch", "ki_yaw", "ki_thrust", "kd_roll",
+    "kd_pitch", "kd_yaw", "kd_thrust",
+];
+/// Largest manifest file read, bytes (4 MiB; the Table-2 manifest is about 7 kB).
+pub const MAX_MANIFEST_BYTES: u64 = 4 << 20;
+/// Largest weights file read, bytes (256 MiB; the Table-2 weights are about 0.6 MB).
+pub const MAX_WEIGHTS_BYTES: u64 = 256 << 20;
+/// Most `f32` values a manifest's architecture may have in its weights
+/// ([`MAX_WEIGHTS_BYTES`] / 4), checked before anything is allocated.
+pub const MAX_PARAMETERS: usize = (MAX_WEIGHTS_BYTES / 4) as usize;
+/// Most `f32` values of one forward-pass [`Workspace`](crate::Workspace) (64 MiB), checked
+/// at manifest parse time so a workspace can always be allocated.
+pub const MAX_WORKSPACE_VALUES: usize = 16 << 20;
 
 /// Activation of the feed-forward sub-layer.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -112,6 +127,41 @@ impl Architecture {
         v.push(("head.bias".to_string(), vec![self.outputs]));
         v
     }
+
+    /// Number of `f32` weights (the product of every tensor shape, summed), or `None` on
+    /// overflow. Computed without building the tensor list.
+    ///
+    /// ```
+    /// let a = quadgain_nn::Architecture::table2();
+    /// let from_specs: usize = a.tensor_specs().iter().map(|(_, s)| s.iter().product::<usize>()).sum();
+    /// assert_eq!(a.parameter_count(), Some(from_specs));
+    /// assert_eq!(from_specs, 153_228);
+    /// ```
+    #[must_use]
+    pub fn parameter_count(&self) -> Option<usize> {
+        let (d, f, w, ffn, o) = (self.d_model, self.features, self.window, self.ffn, self.outputs);
+        let lin = |o: usize, i: usize| o.checked_mul(i)?.checked_add(o);
+        let layer = [lin(3 * d, d)?, lin(d, d)?, lin(ffn, d)?, lin(d, ffn)?, 4 * d]
+            .iter()
+            .try_fold(0usize, |a, b| a.checked_add(*b))?;
+        let layers = layer.checked_mul(self.layers)?;
+        let final_norm = if self.norm_first { 2 * d } else { 0 };
+        [lin(d, f)?, w.checked_mul(d)?, layers, final_norm, lin(o, d)?]
+            .iter()
+            .try_fold(0usize, |a, b| a.checked_add(*b))
+    }
+
+    /// `f32` values of one forward-pass workspace (batch 1), or `None` on overflow.
+    #[must_use]
+    pub fn workspace_values(&self) -> Option<usize> {
+        let (d, w) = (self.d_model, self.window);
+        let per_token = self.features.checked_add(d.checked_mul(7)?)?.checked_add(self.ffn)?;
+        w.checked_mul(per_token)?
+            .checked_add(w.checked_mul(w)?)?
+            .checked_add(d.checked_mul(4)?)?
+            .checked_add(self.ffn)?
+            .checked_add(OUTPUTS)
+    }
 }
 
 /// A parsed and validated manifest.
@@ -129,6 +179,8 @@ pub struct Manifest {
     pub tensors: Vec<(String, Vec<usize>, String)>,
     /// Lower-case hex SHA-256 of the weights file.
     pub sha256: String,
+    /// File name of the weights file (`weights_file`), a bare name in the manifest's folder.
+    pub weights_file: String,
 }
 
 fn field_err(field: &str, reason: impl Into<String>) -> NnError {
@@ -316,6 +368,30 @@ impl Manifest {
                 format!("is {}; the regulator has {OUTPUTS} outputs", a.outputs),
             ));
         }
+        match a.parameter_count() {
+            Some(n) if n <= MAX_PARAMETERS => {}
+            n => {
+                return Err(field_err(
+                    "architecture",
+                    format!(
+                        "implies {} weights, more than the {MAX_PARAMETERS} allowed (MAX_PARAMETERS)",
+                        n.map_or_else(|| "over usize::MAX".to_string(), |n| n.to_string())
+                    ),
+                ))
+            }
+        }
+        match a.workspace_values() {
+            Some(n) if n <= MAX_WORKSPACE_VALUES => {}
+            n => {
+                return Err(field_err(
+                    "architecture",
+                    format!(
+                        "needs a workspace of {} values, more than the {MAX_WORKSPACE_VALUES} allowed (MAX_WORKSPACE_VALUES)",
+                        n.map_or_else(|| "over usize::MAX".to_string(), |n| n.to_string())
+                    ),
+                ))
+            }
+        }
         let window = get_usize(root, "", "window")?;
         if window != a.window {
             return Err(field_err(
@@ -347,9 +423,17 @@ impl Manifest {
             .iter()
             .enumerate()
             .map(|(i, v)| {
-                v.as_str()
-                    .map(str::to_string)
-                    .ok_or_else(|| field_err(&format!("outputs[{i}]"), "must be a string"))
+                let name = v
+                    .as_str()
+                    .ok_or_else(|| field_err(&format!("outputs[{i}]"), "must be a string"))?;
+                if name == OUTPUT_NAMES[i] {
+                    Ok(name.to_string())
+                } else {
+                    Err(field_err(
+                        &format!("outputs[{i}]"),
+                        format!("is {name:?}; output {i} is {:?} (order: {})", OUTPUT_NAMES[i], OUTPUT_NAMES.join(", ")),
+                    ))
+                }
             })
             .collect::<Result<Vec<_>, _>>()?;
         let list = get(root, "", "tensors")?
@@ -382,7 +466,16 @@ impl Manifest {
         if sha256.len() != 64 || !sha256.bytes().all(|b| b.is_ascii_hexdigit()) {
             return Err(field_err("sha256", "must be 64 hexadecimal digits"));
         }
-        get_str(root, "", "weights_file")?;
+        let weights_file = get_str(root, "", "weights_file")?;
+        let bare = std::path::Path::new(weights_file)
+            .file_name()
+            .is_some_and(|n| n == std::ffi::OsStr::new(weights_file));
+        if !bare || weights_file.contains('\\') {
+            return Err(field_err(
+                "weights_file",
+                format!("is {weights_file:?}; it must be a bare file name in the manifest's folder"),
+            ));
+        }
         let m = Self {
             architecture: a,
             mean,
@@ -390,6 +483,7 @@ impl Manifest {
             output_names,
             tensors,
             sha256,
+            weights_file: weights_file.to_string(),
         };
         m.check_tensor_list()?;
         Ok(m)

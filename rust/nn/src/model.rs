@@ -9,7 +9,8 @@ use pulp::{Simd, WithSimd};
 use safetensors::{Dtype, SafeTensors};
 
 use crate::kernels::{gelu, gemm, layer_norm, layer_norm_inplace, relu, softmax_scaled, Gemm};
-use crate::manifest::{Activation, Architecture, Manifest, OUTPUTS};
+use crate::manifest::{Activation, Architecture, Manifest, MAX_MANIFEST_BYTES, MAX_WEIGHTS_BYTES, OUTPUTS};
+use crate::paths::manifest_in_dir;
 use crate::{sha256_hex, NnError};
 
 /// A linear layer stored transposed: `wt` is `(in, out)` row-major so that the inner
@@ -163,25 +164,111 @@ impl Tensors<'_> {
     }
 }
 
-fn read(path: &Path) -> Result<Vec<u8>, NnError> {
-    std::fs::read(path).map_err(|source| NnError::Io {
+/// Reads at most `limit` bytes of `path` (a bounded reader: an unbounded file stops there).
+fn read(path: &Path, limit: u64, what: &'static str) -> Result<Vec<u8>, NnError> {
+    use std::io::Read;
+    let io = |source| NnError::Io {
         path: path.to_path_buf(),
         source,
-    })
+    };
+    let too_large = || NnError::FileTooLarge {
+        path: path.to_path_buf(),
+        what,
+        limit_bytes: limit,
+    };
+    let file = std::fs::File::open(path).map_err(io)?;
+    if file.metadata().is_ok_and(|m| m.is_file() && m.len() > limit) {
+        return Err(too_large());
+    }
+    let mut bytes = Vec::new();
+    file.take(limit + 1).read_to_end(&mut bytes).map_err(io)?;
+    if bytes.len() as u64 > limit {
+        return Err(too_large());
+    }
+    Ok(bytes)
+}
+
+fn in_file(path: &Path) -> impl Fn(NnError) -> NnError + '_ {
+    move |e| match e {
+        // these already name their file
+        e @ (NnError::Io { .. } | NnError::FileTooLarge { .. } | NnError::InFile { .. }) => e,
+        e => NnError::InFile {
+            path: path.to_path_buf(),
+            source: Box::new(e),
+        },
+    }
 }
 
 impl Transformer {
-    /// Load an exported model from its safetensors file and JSON manifest.
+    /// Load an exported model from its safetensors file and JSON manifest. Each error names
+    /// the file it is about: manifest errors the manifest, tensor, structure and checksum
+    /// errors the weights file. Each file is read with a bounded reader
+    /// ([`MAX_MANIFEST_BYTES`](crate::MAX_MANIFEST_BYTES),
+    /// [`MAX_WEIGHTS_BYTES`](crate::MAX_WEIGHTS_BYTES)).
     ///
     /// # Errors
-    /// [`NnError::Io`] if a file cannot be read, otherwise as [`Transformer::from_bytes`].
+    /// [`NnError::Io`] or [`NnError::FileTooLarge`] if a file cannot be read, otherwise the
+    /// errors of [`Transformer::from_bytes`] wrapped in [`NnError::InFile`].
     pub fn load(weights: &Path, manifest: &Path) -> Result<Self, NnError> {
-        let bytes = read(weights)?;
-        let text = read(manifest)?;
-        let text = String::from_utf8(text).map_err(|e| NnError::ManifestJson {
-            message: e.to_string(),
-        })?;
-        Self::from_bytes(&bytes, &text)
+        let text = read(manifest, MAX_MANIFEST_BYTES, "manifests")?;
+        let text = String::from_utf8(text)
+            .map_err(|e| NnError::ManifestJson {
+                message: e.to_string(),
+            })
+            .map_err(in_file(manifest))?;
+        let parsed = Manifest::parse(&text).map_err(in_file(manifest))?;
+        let bytes = read(weights, MAX_WEIGHTS_BYTES, "weights files")?;
+        Self::from_parts(&bytes, parsed).map_err(in_file(weights))
+    }
+
+    /// Load an export from the path a user gives (`--regulator`, `load_regulator`): the
+    /// folder `training/export.py --out DIR` writes (its `model.json`, or its only `.json`
+    /// manifest), the manifest `.json`, the `.safetensors` file or their common stem (see
+    /// [`export_paths`](crate::export_paths)). The weights file is the one the manifest's
+    /// `weights_file` names, in the manifest's folder; a `.safetensors` path given directly
+    /// must be that file.
+    ///
+    /// ```no_run
+    /// let model = quadgain_nn::Transformer::load_export("runs/".as_ref())?;
+    /// # Ok::<(), quadgain_nn::NnError>(())
+    /// ```
+    ///
+    /// # Errors
+    /// [`NnError::NotAnExport`] for a folder without exactly one manifest or a weights file
+    /// the manifest does not name; otherwise as [`Transformer::load`].
+    pub fn load_export(path: &Path) -> Result<Self, NnError> {
+        let (given_weights, manifest) = if path.is_dir() {
+            (None, manifest_in_dir(path)?)
+        } else {
+            let (w, m) = crate::export_paths(path);
+            let given = (path.extension().and_then(|e| e.to_str()) == Some("safetensors")).then_some(w);
+            (given, m)
+        };
+        let text = read(&manifest, MAX_MANIFEST_BYTES, "manifests")?;
+        let text = String::from_utf8(text)
+            .map_err(|e| NnError::ManifestJson {
+                message: e.to_string(),
+            })
+            .map_err(in_file(&manifest))?;
+        let parsed = Manifest::parse(&text).map_err(in_file(&manifest))?;
+        let weights = manifest
+            .parent()
+            .unwrap_or_else(|| Path::new(""))
+            .join(&parsed.weights_file);
+        if let Some(given) = given_weights {
+            if given.file_name() != weights.file_name() {
+                return Err(NnError::NotAnExport {
+                    path: given,
+                    reason: format!(
+                        "its manifest {} names the weights file {:?}, not this one",
+                        manifest.display(),
+                        parsed.weights_file
+                    ),
+                });
+            }
+        }
+        let bytes = read(&weights, MAX_WEIGHTS_BYTES, "weights files")?;
+        Self::from_parts(&bytes, parsed).map_err(in_file(&weights))
     }
 
     /// Build a model from in-memory weights and manifest (e.g. `include_bytes!` /
@@ -196,7 +283,11 @@ impl Transformer {
     /// # Errors
     /// An [`NnError`] naming the manifest field or tensor at fault.
     pub fn from_bytes(weights: &[u8], manifest: &str) -> Result<Self, NnError> {
-        let manifest = Manifest::parse(manifest)?;
+        Self::from_parts(weights, Manifest::parse(manifest)?)
+    }
+
+    /// [`Transformer::from_bytes`] with the manifest already parsed.
+    fn from_parts(weights: &[u8], manifest: Manifest) -> Result<Self, NnError> {
         let st = SafeTensors::deserialize(weights).map_err(|e| NnError::Safetensors {
             len: weights.len(),
             message: e.to_string(),

@@ -2,6 +2,8 @@
 
 use std::path::{Path, PathBuf};
 
+use crate::NnError;
+
 /// The two files of an export from any one of them (or their common stem):
 /// `(stem.safetensors, stem.json)`.
 ///
@@ -19,6 +21,43 @@ pub fn export_paths(file: &Path) -> (PathBuf, PathBuf) {
         Some("json") => (file.with_extension("safetensors"), file.to_path_buf()),
         Some("safetensors") => (file.to_path_buf(), file.with_extension("json")),
         _ => (file.with_extension("safetensors"), file.with_extension("json")),
+    }
+}
+
+/// The manifest of the export in folder `dir` (what `training/export.py --out DIR` writes):
+/// `DIR/model.json` (the default `--name`), else the folder's only `.json` file.
+///
+/// # Errors
+/// [`NnError::Io`] if the folder cannot be listed, [`NnError::NotAnExport`] if it holds no
+/// `.json` file or several (they are listed).
+pub(crate) fn manifest_in_dir(dir: &Path) -> Result<PathBuf, NnError> {
+    let default = dir.join("model.json");
+    if default.is_file() {
+        return Ok(default);
+    }
+    let entries = std::fs::read_dir(dir).map_err(|source| NnError::Io {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    let mut found: Vec<PathBuf> = entries
+        .filter_map(Result::ok)
+        .map(|e| e.path())
+        .filter(|p| p.is_file() && p.extension().is_some_and(|e| e == "json"))
+        .collect();
+    found.sort();
+    match found.len() {
+        1 => Ok(found.remove(0)),
+        0 => Err(NnError::NotAnExport {
+            path: dir.to_path_buf(),
+            reason: "the folder holds no manifest (.json) of an export".into(),
+        }),
+        _ => Err(NnError::NotAnExport {
+            path: dir.to_path_buf(),
+            reason: format!(
+                "the folder holds several manifests, name one: {}",
+                found.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")
+            ),
+        }),
     }
 }
 
