@@ -1,4 +1,4 @@
-//! The error type every subcommand returns.
+//! The error type every subcommand returns, and the exit status it maps to.
 use std::path::PathBuf;
 
 use quadgain_control::ControlError;
@@ -6,14 +6,15 @@ use quadgain_nn::NnError;
 use quadgain_sim::path::PathError;
 use quadgain_sim::ScenarioError;
 
-/// Why a subcommand failed; printed as `error: <message>`, exit status 2.
+/// Why a subcommand failed; printed as `error: <message>`, exit status 2 (a closed stdout
+/// pipe is not a failure: see [`CliError::is_broken_pipe`]).
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum CliError {
     /// Loading or building a reference path failed.
     #[error(transparent)]
     Path(#[from] PathError),
-    /// Writing the output failed (e.g. a closed pipe).
+    /// Writing standard output failed.
     #[error("cannot write the output: {0}")]
     Output(#[from] std::io::Error),
     /// Serialising the JSON output failed.
@@ -25,13 +26,45 @@ pub enum CliError {
     /// A controller, flight or configuration problem.
     #[error(transparent)]
     Control(#[from] ControlError),
-    /// An exported regulator could not be loaded (names the tensor or field).
+    /// An exported regulator could not be loaded (names the file and the tensor or field).
     #[error("regulator: {0}")]
     Regulator(#[from] NnError),
     /// Reading or writing a named file failed.
     #[error("{path}: {source}", path = .0.display(), source = .1)]
     File(PathBuf, std::io::Error),
-    /// The arguments do not make sense together.
-    #[error("{0}")]
-    Usage(String),
+    /// An output file would replace one of the inputs.
+    #[error("refusing to write {}: it is the input {}", output.display(), input.display())]
+    OverwritesInput {
+        /// the output file asked for
+        output: PathBuf,
+        /// the input it is the same file as
+        input: PathBuf,
+    },
+    /// An output file's folder does not exist (checked before any work is done).
+    #[error("cannot write {}: the folder {} does not exist", path.display(), folder.display())]
+    MissingFolder {
+        /// the output file asked for
+        path: PathBuf,
+        /// its folder
+        folder: PathBuf,
+    },
+    /// Neither `--scenario` nor `--scenario-file` was given.
+    #[error("name a scenario with --scenario NAME or --scenario-file FILE")]
+    NoScenario,
+    /// The worker thread pool could not be built.
+    #[error("--threads: cannot build the thread pool: {0}")]
+    ThreadPool(#[from] rayon::ThreadPoolBuildError),
+}
+
+impl CliError {
+    /// Whether this is a write to a closed standard output (`quadgain fly --json | head`):
+    /// `main` then exits 0 quietly, as `head`'s reader asked for no more.
+    #[must_use]
+    pub fn is_broken_pipe(&self) -> bool {
+        match self {
+            Self::Output(e) => e.kind() == std::io::ErrorKind::BrokenPipe,
+            Self::Json(e) => e.io_error_kind() == Some(std::io::ErrorKind::BrokenPipe),
+            _ => false,
+        }
+    }
 }

@@ -1,8 +1,11 @@
 //! The `quadgain` command-line tool.
 //!
 //! Each subcommand lives in its own module under `cmd/` and exposes an `Args` struct (clap
-//! derive) and a `run(&Args) -> Result<(), CliError>`; `main` only dispatches. Errors are
-//! printed as `error: ...` on stderr with exit status 2 (clap's own usage errors also exit 2).
+//! derive) and a `run(&Args) -> Result<(), CliError>`; `main` only dispatches. Exit status:
+//! 0 on success, and also when standard output is a pipe its reader closed early
+//! (`quadgain fly --json | head`: the rest of the output is dropped quietly); 2 on any error,
+//! printed as `error: ...` on stderr (clap's own usage errors, bad flag values included, also
+//! exit 2).
 #![deny(missing_docs)]
 // Doc comments on the clap types double as `--help` text, where backticks would show literally.
 #![allow(clippy::doc_markdown)]
@@ -13,6 +16,7 @@ use clap::{Parser, Subcommand};
 
 mod cmd;
 mod error;
+mod output;
 
 use error::CliError;
 
@@ -62,6 +66,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     match run(&cli) {
         Ok(()) => ExitCode::SUCCESS,
+        Err(e) if e.is_broken_pipe() => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e}");
             ExitCode::from(2)

@@ -258,9 +258,11 @@ impl Scenario {
         }
         self.path.validate(&self.path_options).map_err(|e| match e {
             PathError::InvalidOption { field, value, reason } => {
-                SimError::invalid(format!("path_options.{field}"), value, reason)
+                SimError::invalid(format!("path_options.{field}"), value, requirement(reason))
             }
-            PathError::InvalidSpec { field, value, reason, .. } => SimError::invalid(format!("path.{field}"), value, reason),
+            PathError::InvalidSpec { field, value, reason, .. } => {
+                SimError::invalid(format!("path.{field}"), value, requirement(reason))
+            }
             // `validate` reads no file and returns only the two variants above
             other => SimError::invalid(format!("path ({other})"), f64::NAN, "valid"),
         })
@@ -302,6 +304,12 @@ impl Scenario {
     pub fn to_json_string(&self) -> Result<String, serde_json::Error> {
         serde_json::to_string_pretty(self)
     }
+}
+
+/// A path error's `reason` ("must be ...") as a [`SimError`] requirement (which its message
+/// prefixes with "must be").
+fn requirement(reason: &'static str) -> &'static str {
+    reason.strip_prefix("must be ").unwrap_or(reason)
 }
 
 /// One level of the JSON nesting while scanning.

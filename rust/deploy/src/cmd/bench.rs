@@ -13,7 +13,7 @@ use quadgain_control::ControllerKind;
 use quadgain_nn::{Transformer, Workspace};
 use quadgain_sim::Scenario;
 
-use super::common::{self, RegulatorSource};
+use super::common::RegulatorSource;
 use crate::error::CliError;
 
 /// Benchmarks (one thread; medians over repeats).
@@ -27,21 +27,22 @@ pub enum BenchCommand {
         /// controllers (comma list or `all`)
         #[arg(long, default_value = "all")]
         controllers: String,
-        /// repeats per controller (the median is reported)
-        #[arg(long, default_value_t = 3)]
-        repeats: usize,
-        /// exported regulator for the adaptive controllers (required for `hybrid`)
+        /// repeats per controller (the median is reported), 1 to 1000
+        #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u64).range(1..=1000))]
+        repeats: u64,
+        /// exported regulator for the adaptive controllers (required for `hybrid`: naming
+        /// hybrid without it is an error; `all` then skips it with a note)
         #[arg(long)]
         regulator: Option<PathBuf>,
     },
     /// Regulator forward-pass latency (batch 1) and the whole control-period latency.
     Nn {
-        /// exported regulator (manifest .json or .safetensors)
+        /// exported regulator (export folder, manifest .json, .safetensors or stem)
         #[arg(long)]
         regulator: PathBuf,
-        /// forward passes timed
-        #[arg(long, default_value_t = 5000)]
-        iterations: usize,
+        /// forward passes timed, 1 to 10 000 000
+        #[arg(long, default_value_t = 5000, value_parser = clap::value_parser!(u64).range(1..=10_000_000))]
+        iterations: u64,
         /// scenario flown for the control-period latency
         #[arg(long, default_value = "V1_02_medium")]
         scenario: String,
@@ -73,12 +74,9 @@ pub fn run(cmd: &BenchCommand) -> Result<(), CliError> {
             let regs = RegulatorSource::load(regulator.as_ref())?;
             let mut rtf = serde_json::Map::new();
             let mut sim_s = 0.0;
-            for kind in common::controllers(controllers)? {
-                if kind == ControllerKind::Hybrid && !regs.is_some() {
-                    continue;
-                }
+            for kind in regs.flyable(controllers)? {
                 let mut rates = Vec::new();
-                for _ in 0..(*repeats).max(1) {
+                for _ in 0..*repeats {
                     let config = eval::config_for(kind);
                     let mut flight = FlightLoop::with_path(&sc, Arc::clone(&path), kind, config, sc.seed)?;
                     let mut reg = regs.make(kind)?;
@@ -93,8 +91,7 @@ pub fn run(cmd: &BenchCommand) -> Result<(), CliError> {
             serde_json::json!({"scenario": scenario, "simulated_s": sim_s, "repeats": repeats, "rtf": rtf})
         }
         BenchCommand::Nn { regulator, iterations, scenario } => {
-            let (w, m) = quadgain_nn::export_paths(regulator);
-            let net = Arc::new(Transformer::load(&w, &m)?);
+            let net = Arc::new(Transformer::load_export(regulator)?);
             let mut ws = Workspace::new(&net);
             let n = net.window_len();
             let window: Vec<f32> = (0..n).map(|i| ((i * 7919) % 1000) as f32 / 500.0 - 1.0).collect();
@@ -102,7 +99,7 @@ pub fn run(cmd: &BenchCommand) -> Result<(), CliError> {
             for _ in 0..200 {
                 net.forward(&mut ws, &window, &mut out)?;
             }
-            let mut lat = Vec::with_capacity(*iterations);
+            let mut lat = Vec::with_capacity(usize::try_from(*iterations).unwrap_or(usize::MAX));
             for _ in 0..*iterations {
                 let t = Instant::now();
                 net.forward(&mut ws, &window, &mut out)?;

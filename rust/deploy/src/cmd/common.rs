@@ -5,26 +5,62 @@ use std::sync::Arc;
 use quadgain_control::learned::LearnedRegulator;
 use quadgain_control::regulator::{Regulator, ZeroRegulator};
 use quadgain_control::{ControlError, ControllerKind};
-use quadgain_nn::{export_paths, Transformer};
+use quadgain_nn::Transformer;
+use quadgain_sim::limits::MAX_DURATION_S;
 use quadgain_sim::path::PathSpec;
 use quadgain_sim::Scenario;
 
 use crate::error::CliError;
 
-/// A scenario by built-in name or file, optionally with its path replaced by a trajectory file.
+/// A scenario by built-in name or file (clap makes the two conflict), optionally with its
+/// path replaced by a trajectory file, and its run length set by `duration_s`.
+///
+/// A user path (`path_file`) is flown to its end: the scenario's own `duration_s` (meant for
+/// its own path) is dropped unless `duration_s` is given explicitly.
 ///
 /// # Errors
 /// Unknown name, unreadable or invalid file.
-pub fn scenario(name: Option<&str>, file: Option<&PathBuf>, path_file: Option<&PathBuf>) -> Result<Scenario, CliError> {
+pub fn scenario(
+    name: Option<&str>,
+    file: Option<&PathBuf>,
+    path_file: Option<&PathBuf>,
+    duration_s: Option<f64>,
+) -> Result<Scenario, CliError> {
     let mut s = match (name, file) {
         (_, Some(f)) => Scenario::from_file(f)?,
         (Some(n), None) => Scenario::builtin(n)?,
-        (None, None) => return Err(CliError::Usage("name a scenario with --scenario NAME or --scenario-file FILE".into())),
+        (None, None) => return Err(CliError::NoScenario),
     };
     if let Some(p) = path_file {
         s.path = PathSpec::File { path: p.display().to_string(), format: None };
+        s.duration_s = None;
+    }
+    if duration_s.is_some() {
+        s.duration_s = duration_s;
     }
     Ok(s)
+}
+
+/// The trajectory file a scenario flies, if its path is one (`--path-file` or `"kind": "file"`).
+#[must_use]
+pub fn path_file(scenario: &Scenario) -> Option<&str> {
+    match &scenario.path {
+        PathSpec::File { path, .. } => Some(path),
+        _ => None,
+    }
+}
+
+/// Parses a `--duration` value: a flight length in `(0, MAX_DURATION_S]` seconds.
+///
+/// # Errors
+/// A message clap prints with the flag's name.
+pub fn parse_duration(text: &str) -> Result<f64, String> {
+    let d: f64 = text.parse().map_err(|e| format!("{e}"))?;
+    if d.is_finite() && d > 0.0 && d <= MAX_DURATION_S {
+        Ok(d)
+    } else {
+        Err(format!("must be a number of seconds in (0, {MAX_DURATION_S}] (MAX_DURATION_S)"))
+    }
 }
 
 /// Controller names, with `all` expanded.
@@ -45,19 +81,36 @@ pub struct RegulatorSource {
 }
 
 impl RegulatorSource {
-    /// Load `--regulator FILE` (the `.json` manifest or the `.safetensors` file of an export).
+    /// Load `--regulator PATH`: the folder `training/export.py --out DIR` writes, its `.json`
+    /// manifest, its `.safetensors` file or their stem ([`Transformer::load_export`]).
     ///
     /// # Errors
-    /// A missing file or an invalid export (naming the tensor or field).
+    /// A missing file or an invalid export (naming the file and the tensor or field).
     pub fn load(file: Option<&PathBuf>) -> Result<Self, CliError> {
         let net = match file {
             None => None,
-            Some(f) => {
-                let (weights, manifest) = export_paths(f);
-                Some(Arc::new(Transformer::load(&weights, &manifest)?))
-            }
+            Some(f) => Some(Arc::new(Transformer::load_export(f)?)),
         };
         Ok(Self { net })
+    }
+
+    /// The controllers of `list` this source can fly. Without a network, `hybrid` is dropped
+    /// with a note when it came from `all`, and refused (an error, exit status 2) when it was
+    /// named.
+    ///
+    /// # Errors
+    /// An unknown name; `hybrid` named without a network.
+    pub fn flyable(&self, list: &str) -> Result<Vec<ControllerKind>, CliError> {
+        let mut kinds = controllers(list)?;
+        if !self.is_some() && kinds.contains(&ControllerKind::Hybrid) {
+            if list == "all" {
+                eprintln!("note: no --regulator given: skipping `hybrid` (the ablations fly alpha = 0)");
+                kinds.retain(|k| *k != ControllerKind::Hybrid);
+            } else {
+                self.make(ControllerKind::Hybrid)?;
+            }
+        }
+        Ok(kinds)
     }
 
     /// Whether a network was given.

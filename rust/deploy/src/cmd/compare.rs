@@ -13,8 +13,13 @@ use quadgain_sim::path::Path;
 use quadgain_sim::Scenario;
 use rayon::prelude::*;
 
-use super::common::{self, RegulatorSource};
+use super::common::RegulatorSource;
 use crate::error::CliError;
+
+/// Most `--seeds` per scenario.
+pub const MAX_SEEDS: u64 = 1000;
+/// Most `--threads`.
+pub const MAX_THREADS: u64 = 256;
 
 /// The five EuRoC scenarios of the paper's Table 5.
 pub const EUROC: [&str; 5] = ["MH_01_easy", "V1_01_easy", "V1_02_medium", "V2_02_medium", "V2_03_difficult"];
@@ -32,16 +37,16 @@ pub struct CompareArgs {
     /// controller names (comma list) or `all`
     #[arg(long, default_value = "all")]
     pub controllers: String,
-    /// seeds per scenario
-    #[arg(long, default_value_t = 5)]
+    /// seeds per scenario, 1 to 1000 (run i uses the scenario's seed + i)
+    #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u64).range(1..=MAX_SEEDS))]
     pub seeds: u64,
     /// exported regulator for the adaptive controllers (without it `hybrid` is skipped and the
     /// ablations fly alpha = 0)
     #[arg(long)]
     pub regulator: Option<PathBuf>,
-    /// worker threads (default: all cores)
-    #[arg(long)]
-    pub threads: Option<usize>,
+    /// worker threads, 1 to 256 (default: one per core)
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=MAX_THREADS))]
+    pub threads: Option<u64>,
     /// print the rows as JSON
     #[arg(long, conflicts_with = "markdown")]
     pub json: bool,
@@ -70,15 +75,7 @@ pub fn run(args: &CompareArgs) -> Result<(), CliError> {
         scenarios.push((s, path));
     }
     let regulators = RegulatorSource::load(args.regulator.as_ref())?;
-    let mut kinds = common::controllers(&args.controllers)?;
-    if !regulators.is_some() && kinds.contains(&ControllerKind::Hybrid) {
-        if args.controllers == "all" {
-            eprintln!("note: no --regulator given: skipping `hybrid` (the ablations fly alpha = 0)");
-            kinds.retain(|k| *k != ControllerKind::Hybrid);
-        } else {
-            regulators.make(ControllerKind::Hybrid)?;
-        }
-    }
+    let kinds = regulators.flyable(&args.controllers)?;
     let jobs: Vec<(usize, ControllerKind, u64)> = (0..scenarios.len())
         .flat_map(|i| kinds.iter().flat_map(move |&k| (0..args.seeds).map(move |s| (i, k, s))))
         .collect();
@@ -90,15 +87,15 @@ pub fn run(args: &CompareArgs) -> Result<(), CliError> {
     let fly = |&(i, kind, s): &(usize, ControllerKind, u64)| -> Result<EvalRow, ControlError> {
         let (scenario, path): &(Scenario, Arc<Path>) = &scenarios[i];
         let factory = || regulators.make(kind);
-        let r = eval::evaluate(scenario, Arc::clone(path), kind, scenario.seed + s, &factory).map(|(row, _)| row);
+        let seed = scenario.seed.wrapping_add(s);
+        let r = eval::evaluate(scenario, Arc::clone(path), kind, seed, &factory).map(|(row, _)| row);
         bar.inc(1);
         r
     };
     let rows: Vec<Result<EvalRow, ControlError>> = match args.threads {
         Some(n) => rayon::ThreadPoolBuilder::new()
-            .num_threads(n.max(1))
-            .build()
-            .map_err(|e| CliError::Usage(format!("thread pool: {e}")))?
+            .num_threads(usize::try_from(n).unwrap_or(1))
+            .build()?
             .install(|| jobs.par_iter().map(fly).collect()),
         None => jobs.par_iter().map(fly).collect(),
     };
@@ -169,7 +166,7 @@ pub fn markdown(rows: &[EvalRow], kinds: &[ControllerKind], seeds: u64) -> Strin
     let _ = writeln!(s, "| controller | success | mean RMSE [m] | RMSE / mpc-pid | mean DRR | att. osc. / hybrid-fixed |");
     let _ = writeln!(s, "|---|---|---|---|---|---|");
     let summary = |name: &str, g: &dyn Fn(&EvalRow) -> Option<f64>| {
-        mean(&rows.iter().filter(|r| r.controller == name).filter_map(|r| g(r)).collect::<Vec<_>>())
+        mean(&rows.iter().filter(|r| r.controller == name).filter_map(g).collect::<Vec<_>>())
     };
     let base_rmse = summary("mpc-pid", &|r| Some(r.rmse_m));
     let base_osc = summary("hybrid-fixed", &|r| Some(r.attitude_osc));

@@ -1,6 +1,6 @@
 //! `quadgain fly`: one flight, with its metrics.
 use std::io::Write;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use clap::Args;
@@ -9,6 +9,7 @@ use quadgain_control::ControllerKind;
 
 use super::common::{self, RegulatorSource};
 use crate::error::CliError;
+use crate::output::AtomicFile;
 
 /// Fly one scenario with one controller and print its metrics.
 ///
@@ -19,8 +20,8 @@ pub struct FlyArgs {
     /// built-in scenario (see `quadgain scenario list`)
     #[arg(long, default_value = "V1_02_medium")]
     pub scenario: Option<String>,
-    /// a scenario JSON file instead of a built-in name
-    #[arg(long)]
+    /// a scenario JSON file instead of a built-in name (conflicts with --scenario)
+    #[arg(long, conflicts_with = "scenario")]
     pub scenario_file: Option<PathBuf>,
     /// controller: cascade-pid, mpc-pid, hybrid-fixed, hybrid, hybrid-no-smdob, hybrid-no-hinf
     #[arg(long, default_value = "hybrid-fixed")]
@@ -28,16 +29,22 @@ pub struct FlyArgs {
     /// master seed (default: the scenario's own)
     #[arg(long)]
     pub seed: Option<u64>,
-    /// fly this trajectory file (quadgain CSV, EuRoC ASL or TUM) instead of the scenario's path
+    /// fly this trajectory file (quadgain CSV, EuRoC ASL or TUM) instead of the scenario's
+    /// path, to its end (the scenario's duration_s is dropped unless --duration is given)
     #[arg(long)]
     pub path_file: Option<PathBuf>,
-    /// exported regulator (manifest .json or .safetensors of training/export.py) for hybrid
+    /// flight length, s, at most 3600 (default: the scenario's duration_s, else the path's)
+    #[arg(long, value_name = "S", value_parser = common::parse_duration)]
+    pub duration: Option<f64>,
+    /// exported regulator for hybrid: the folder training/export.py --out wrote, its manifest
+    /// .json, its .safetensors or their stem
     #[arg(long)]
     pub regulator: Option<PathBuf>,
     /// print one JSON object
     #[arg(long)]
     pub json: bool,
-    /// write the per-period flight log as CSV
+    /// write the per-period flight log as CSV (columns in docs/CLI.md); its folder must
+    /// exist, it must not be an input, and it is written atomically
     #[arg(long)]
     pub log: Option<PathBuf>,
 }
@@ -47,23 +54,51 @@ pub struct FlyArgs {
 /// # Errors
 /// Bad names or files, regulator errors, output errors.
 pub fn run(args: &FlyArgs) -> Result<(), CliError> {
-    let scenario = common::scenario(args.scenario.as_deref(), args.scenario_file.as_ref(), args.path_file.as_ref())?;
+    let scenario = common::scenario(
+        args.scenario.as_deref(),
+        args.scenario_file.as_ref(),
+        args.path_file.as_ref(),
+        args.duration,
+    )?;
+    let path_file = common::path_file(&scenario).map(str::to_owned);
+    // the log file is opened (as a temporary file beside it) before flying, so a bad folder
+    // or an input named as the log fails now, not after the flight
+    let log_file = match &args.log {
+        Some(target) => {
+            let mut inputs: Vec<&Path> = [&args.scenario_file, &args.path_file, &args.regulator]
+                .into_iter()
+                .flatten()
+                .map(PathBuf::as_path)
+                .collect();
+            if let Some(p) = &path_file {
+                inputs.push(Path::new(p));
+            }
+            Some(AtomicFile::create(target, &inputs)?)
+        }
+        None => None,
+    };
     let kind = ControllerKind::from_name(&args.controller)?;
     let regulators = RegulatorSource::load(args.regulator.as_ref())?;
     let seed = args.seed.unwrap_or(scenario.seed);
     let path = Arc::new(scenario.path.build(&scenario.path_options)?);
     let factory = || regulators.make(kind);
     let (row, log) = eval::evaluate(&scenario, path, kind, seed, &factory)?;
-    if let Some(file) = &args.log {
-        let mut f = std::io::BufWriter::new(std::fs::File::create(file).map_err(|e| CliError::File(file.clone(), e))?);
-        log.write_csv(&mut f).map_err(|e| CliError::File(file.clone(), e))?;
+    if let Some(file) = log_file {
+        file.commit(|mut w| log.write_csv(&mut w))?;
     }
     let mut out = std::io::stdout().lock();
     if args.json {
-        writeln!(out, "{}", serde_json::to_string_pretty(&row)?)?;
+        let mut value = serde_json::to_value(&row)?;
+        if let serde_json::Value::Object(map) = &mut value {
+            map.insert("path_file".into(), path_file.into());
+        }
+        writeln!(out, "{}", serde_json::to_string_pretty(&value)?)?;
     } else {
         let opt = |v: Option<f64>| v.map_or_else(|| "-".to_string(), |x| format!("{x:.3}"));
         writeln!(out, "scenario        {}", row.scenario)?;
+        if let Some(p) = &path_file {
+            writeln!(out, "path file       {p}")?;
+        }
         writeln!(out, "controller      {} (regulator: {})", row.controller, row.regulator)?;
         writeln!(out, "seed            {}", row.seed)?;
         writeln!(

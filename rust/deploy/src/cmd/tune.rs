@@ -9,6 +9,7 @@ use quadgain_control::ControllerKind;
 
 use super::common;
 use crate::error::CliError;
+use crate::output::AtomicFile;
 
 /// Tune the controllers' fixed gains (CEM, same budget for each) on the training scenarios
 /// and seeds, and write the gains file that the build embeds (tuned/gains.json).
@@ -29,7 +30,7 @@ pub struct TuneArgs {
     /// seed of the candidate stream
     #[arg(long, default_value_t = TuneConfig::default().seed)]
     pub seed: u64,
-    /// output file
+    /// output file: its folder must exist (checked before tuning); written atomically
     #[arg(long, default_value = "tuned/gains.json")]
     pub out: PathBuf,
 }
@@ -39,6 +40,8 @@ pub struct TuneArgs {
 /// # Errors
 /// Bad names or budget, output errors.
 pub fn run(args: &TuneArgs) -> Result<(), CliError> {
+    // opened before the (long) tuning run, so that a missing folder fails now
+    let out = AtomicFile::create(&args.out, &[])?;
     let config = TuneConfig {
         iterations: args.iterations,
         population: args.population,
@@ -84,7 +87,7 @@ pub fn run(args: &TuneArgs) -> Result<(), CliError> {
         controllers,
     };
     let text = serde_json::to_string_pretty(&file)? + "\n";
-    std::fs::write(&args.out, text).map_err(|e| CliError::File(args.out.clone(), e))?;
+    out.commit(|w| w.write_all(text.as_bytes()))?;
     writeln!(err, "wrote {} (rebuild to embed it)", args.out.display())?;
     Ok(())
 }
