@@ -22,7 +22,10 @@
 //! custom configuration. Built-in scenarios are the files in `scenarios/` at the repository
 //! root, embedded in the binary. A parse error names the source, the line and column and
 //! the dotted path of the field at the error position (reconstructed from the text, since
-//! `serde_json` reports positions only); a validation error names the field.
+//! `serde_json` reports positions only); a validation error names the field. `duration_s`
+//! and every synthetic path are bounded by [`MAX_DURATION_S`] (as flown), and
+//! [`Scenario::from_file`] reads at most [`MAX_SCENARIO_FILE_BYTES`] and resolves a relative
+//! trajectory `path` against the scenario file's folder (see [`crate::limits`]).
 
 use std::path::Path;
 
