@@ -277,6 +277,21 @@ fn get_f32_vec(
         .collect()
 }
 
+/// Refuses an architecture needing more than `limit` `f32` values of `what` (`None`: the
+/// count overflowed `usize`), before anything is allocated.
+fn size_limit(count: Option<usize>, limit: usize, what: &str, name: &str) -> Result<(), NnError> {
+    match count {
+        Some(n) if n <= limit => Ok(()),
+        n => Err(field_err(
+            "architecture",
+            format!(
+                "implies {} {what}, more than the {limit} allowed ({name})",
+                n.map_or_else(|| "over usize::MAX".to_string(), |n| n.to_string())
+            ),
+        )),
+    }
+}
+
 impl Manifest {
     /// Parse and validate a manifest (JSON text).
     ///
@@ -368,30 +383,8 @@ impl Manifest {
                 format!("is {}; the regulator has {OUTPUTS} outputs", a.outputs),
             ));
         }
-        match a.parameter_count() {
-            Some(n) if n <= MAX_PARAMETERS => {}
-            n => {
-                return Err(field_err(
-                    "architecture",
-                    format!(
-                        "implies {} weights, more than the {MAX_PARAMETERS} allowed (MAX_PARAMETERS)",
-                        n.map_or_else(|| "over usize::MAX".to_string(), |n| n.to_string())
-                    ),
-                ))
-            }
-        }
-        match a.workspace_values() {
-            Some(n) if n <= MAX_WORKSPACE_VALUES => {}
-            n => {
-                return Err(field_err(
-                    "architecture",
-                    format!(
-                        "needs a workspace of {} values, more than the {MAX_WORKSPACE_VALUES} allowed (MAX_WORKSPACE_VALUES)",
-                        n.map_or_else(|| "over usize::MAX".to_string(), |n| n.to_string())
-                    ),
-                ))
-            }
-        }
+        size_limit(a.parameter_count(), MAX_PARAMETERS, "weights", "MAX_PARAMETERS")?;
+        size_limit(a.workspace_values(), MAX_WORKSPACE_VALUES, "workspace values", "MAX_WORKSPACE_VALUES")?;
         let window = get_usize(root, "", "window")?;
         if window != a.window {
             return Err(field_err(

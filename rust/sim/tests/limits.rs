@@ -45,6 +45,14 @@ fn huge_scenario_duration_is_refused_quickly() {
 }
 
 #[test]
+fn a_recorded_path_slowed_past_the_limit_is_refused() {
+    let opts = PathOptions { time_scale: 0.01, ..PathOptions::default() };
+    let e = PathSpec::Euroc { sequence: "V1_02_medium".into() }.build(&opts).expect_err("8000 s as flown");
+    assert!(matches!(e, PathError::FlownTooLong { limit_s, .. } if limit_s == MAX_DURATION_S), "{e:?}");
+    assert!(e.to_string().starts_with("builtin:V1_02_medium.csv: the path lasts"), "{e}");
+}
+
+#[test]
 fn synthetic_paths_are_bounded() {
     let opts = PathOptions::default();
     let e = PathSpec::Hover { position: [0.0, 0.0, 1.0], duration_s: 1e9 }.build(&opts).expect_err("too long");
