@@ -28,6 +28,12 @@ impl AtomicFile {
         if let Some(input) = inputs.iter().find(|i| same_file(target, i)) {
             return Err(CliError::OverwritesInput { output: target.to_path_buf(), input: input.to_path_buf() });
         }
+        if target.is_dir() {
+            return Err(CliError::File(
+                target.to_path_buf(),
+                std::io::Error::new(std::io::ErrorKind::IsADirectory, "is a folder, not a file"),
+            ));
+        }
         let name = target.file_name().ok_or_else(|| {
             CliError::File(target.to_path_buf(), std::io::Error::new(std::io::ErrorKind::InvalidInput, "not a file name"))
         })?;

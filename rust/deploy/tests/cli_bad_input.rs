@@ -194,6 +194,7 @@ fn outputs_are_checked_before_flying_and_never_overwrite_inputs() {
     let start = Instant::now();
     assert_refused(&run_in(&dir, &["fly", "--scenario", "V1_02_medium", "--log", "missing/log.csv"]), &["missing", "does not exist"]);
     assert_refused(&run_in(&dir, &["tune", "--out", "missing/gains.json"]), &["missing", "does not exist"]);
+    assert_refused(&run_in(&dir, &["tune", "--out", "."]), &["is a folder"]);
     assert!(start.elapsed() < Duration::from_secs(10), "before any work: {:?}", start.elapsed());
     // a good log is complete, and no temporary file is left beside it
     let o = run_in(&dir, &["fly", "--scenario", "hover", "--controller", "cascade-pid", "--duration", "0.5", "--log", "log.csv"]);
