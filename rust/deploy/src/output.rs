@@ -31,7 +31,7 @@ impl AtomicFile {
         if target.is_dir() {
             return Err(CliError::File(
                 target.to_path_buf(),
-                std::io::Error::new(std::io::ErrorKind::IsADirectory, "is a folder, not a file"),
+                std::io::Error::other("is a folder, not a file"),
             ));
         }
         let name = target.file_name().ok_or_else(|| {

@@ -229,7 +229,7 @@ proptest! {
         }
         if let Ok(s) = Scenario::from_json_str(&v.to_string(), "mutated.json") {
             prop_assert!(s.validate().is_ok());
-            prop_assert!(s.duration_s.is_none_or(|d| d > 0.0 && d <= MAX_DURATION_S));
+            prop_assert!(s.duration_s.map_or(true, |d| d > 0.0 && d <= MAX_DURATION_S));
             let synthetic = !matches!(s.path, quadgain_sim::path::PathSpec::Euroc { .. } | quadgain_sim::path::PathSpec::File { .. });
             if synthetic {
                 let path = s.path.build(&s.path_options).expect("a validated synthetic path builds");
