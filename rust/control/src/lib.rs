@@ -23,7 +23,7 @@ pub use error::ControlError;
 pub use flight::{ControllerKind, FlightConfig, FlightLoop, FlightStatus, MpcInput};
 pub use features::{FeatureWindow, FEATURES_PER_STEP, FEATURE_NAMES};
 pub use log::{FlightLog, FlightRecord, MpcStepStatus};
-pub use mpc::{Mpc, MpcConfig, MpcMemory, MpcSolution, MpcStatus, VehicleModel};
+pub use mpc::{Mpc, MpcConfig, MpcCounters, MpcMemory, MpcSolution, MpcStatus, VehicleModel};
 pub use metrics::{Metrics, MetricsConfig, RunOutcome, StepSpec};
 pub use pid::{AdaptivePid, PidConfig, PidGains, PidInput, PidOutput};
 pub use regulator::{ConstantRegulator, ExternalRegulator, Regulator, ZeroRegulator};

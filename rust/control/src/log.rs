@@ -14,41 +14,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::ControlError;
 
-/// What the MPC did in a control period (the closed loop maps the solver's own status here).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-pub enum MpcStepStatus {
-    /// no MPC solve in this period (the MPC runs at a lower rate and its plan is held)
-    #[default]
-    NotRun,
-    /// solved to tolerance
-    Solved,
-    /// the unconstrained optimum satisfied every constraint (no solver call)
-    FastPath,
-    /// solved to reduced tolerance
-    AlmostSolved,
-    /// infeasible; a fallback command was used
-    Infeasible,
-    /// iteration limit; a fallback command was used
-    MaxIterations,
-    /// numerical trouble; a fallback command was used
-    NumericalError,
-}
-
-impl MpcStepStatus {
-    /// Name written to CSV.
-    #[must_use]
-    pub fn as_str(&self) -> &'static str {
-        match self {
-            Self::NotRun => "not_run",
-            Self::Solved => "solved",
-            Self::FastPath => "fast_path",
-            Self::AlmostSolved => "almost_solved",
-            Self::Infeasible => "infeasible",
-            Self::MaxIterations => "max_iterations",
-            Self::NumericalError => "numerical_error",
-        }
-    }
-}
+/// What the MPC did in a control period: the MPC's own status ([`MpcStatus`], the one status
+/// vocabulary; [`MpcStatus::NotRun`] in periods without a solve), under the log's name.
+pub use crate::mpc::MpcStatus as MpcStepStatus;
 
 /// One control step of a flight.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]

@@ -8,6 +8,13 @@ use quadgain_control::mpc::{
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+/// The default configuration without the wall-time budget: these tests compare against
+/// Clarabel, which takes milliseconds in test builds; the budget has its own tests
+/// (`tests/mpc_active_set.rs`).
+fn unbudgeted() -> MpcConfig {
+    MpcConfig { time_budget_us: None, ..MpcConfig::default() }
+}
+
 fn assert_close(expected: f64, actual: f64, tol: f64, what: &str) {
     assert!(
         (expected - actual).abs() <= tol,
@@ -63,7 +70,7 @@ fn integrate(vehicle: &VehicleModel, tau: f64, psi: f64, x0: &DVector<f64>, u: &
 #[test]
 fn continuous_model_matches_finite_difference_of_nonlinear_acceleration() {
     let vehicle = VehicleModel::default();
-    let config = MpcConfig { attitude_model: AttitudeModel::Instant, ..MpcConfig::default() };
+    let config = MpcConfig { attitude_model: AttitudeModel::Instant, ..unbudgeted() };
     let hover = vehicle.hover_thrust_n();
     let h = 1e-5;
     for psi in [0.0, 0.7, -2.1, 3.0] {
@@ -99,7 +106,7 @@ fn continuous_model_matches_finite_difference_of_nonlinear_acceleration() {
 #[test]
 fn discrete_model_matches_finite_difference_of_integrated_nonlinear_model() {
     let vehicle = VehicleModel::default();
-    let config = MpcConfig::default();
+    let config = unbudgeted();
     assert_eq!(config.attitude_model, AttitudeModel::FirstOrder, "default attitude model");
     let hover = vehicle.hover_thrust_n();
     let (tau, dt) = (config.tau_att_s, config.dt_s);
@@ -131,7 +138,7 @@ fn discrete_model_matches_finite_difference_of_integrated_nonlinear_model() {
 
 #[test]
 fn hessian_is_yaw_invariant_with_isotropic_weights() {
-    let mpc = Mpc::new(MpcConfig::default(), VehicleModel::default()).expect("default MPC");
+    let mpc = Mpc::new(unbudgeted(), VehicleModel::default()).expect("default MPC");
     let pr = mpc.prediction();
     let (_, phi0, _, qt0) = pr.world_frame(0.0);
     let h0 = phi0.transpose() * &qt0 * &phi0;
@@ -156,7 +163,7 @@ fn hessian_is_yaw_invariant_with_isotropic_weights() {
 
 #[test]
 fn closed_form_inner_max_equals_numeric_max() {
-    let config = MpcConfig { np: 5, nc: 2, ..MpcConfig::default() };
+    let config = MpcConfig { np: 5, nc: 2, ..unbudgeted() };
     let probe = Mpc::new(config.clone(), VehicleModel::default()).expect("small MPC");
     let gamma = 3.0 * probe.gamma_min();
     let mpc = Mpc::new(MpcConfig { gamma, ..config }, VehicleModel::default()).expect("small MPC, gamma = 3 gamma_min");
@@ -193,8 +200,8 @@ fn closed_form_inner_max_equals_numeric_max() {
 #[test]
 fn huge_gamma_reproduces_nominal_mpc() {
     let vehicle = VehicleModel::default();
-    let mut robust = Mpc::new(MpcConfig { gamma: 1e8, ..MpcConfig::default() }, vehicle).expect("gamma 1e8");
-    let mut nominal = Mpc::new(MpcConfig { hinf_enabled: false, ..MpcConfig::default() }, vehicle).expect("nominal");
+    let mut robust = Mpc::new(MpcConfig { gamma: 1e8, ..unbudgeted() }, vehicle).expect("gamma 1e8");
+    let mut nominal = Mpc::new(MpcConfig { hinf_enabled: false, ..unbudgeted() }, vehicle).expect("nominal");
     assert_mat_close(
         &DMatrix::from_diagonal(&nominal.prediction().qbar),
         &robust.prediction().qtilde,
@@ -219,7 +226,7 @@ fn huge_gamma_reproduces_nominal_mpc() {
 #[test]
 fn hinf_term_changes_the_solution_at_paper_gamma() {
     let vehicle = VehicleModel::default();
-    let robust = Mpc::new(MpcConfig::default(), vehicle).expect("gamma 1.5");
+    let robust = Mpc::new(unbudgeted(), vehicle).expect("gamma 1.5");
     let pr = robust.prediction();
     assert!(pr.gamma_min < 1.5, "gamma 1.5 admissible: gamma_min = {}", pr.gamma_min);
     assert!(pr.gamma_min > 0.5, "gamma 1.5 meaningful (not >> gamma_min): gamma_min = {}", pr.gamma_min);
@@ -231,7 +238,7 @@ fn hinf_term_changes_the_solution_at_paper_gamma() {
 #[test]
 fn fast_path_equals_clarabel_when_no_constraint_is_active() {
     let vehicle = VehicleModel::default();
-    let tight = MpcConfig { tol_gap: 1e-10, tol_feas: 1e-10, ..MpcConfig::default() };
+    let tight = MpcConfig { tol_gap: 1e-10, tol_feas: 1e-10, ..unbudgeted() };
     let mut fast = Mpc::new(tight.clone(), vehicle).expect("fast");
     let mut forced = Mpc::new(MpcConfig { force_clarabel: true, ..tight }, vehicle).expect("forced");
     let mut rng = ChaCha8Rng::seed_from_u64(3);
@@ -266,7 +273,7 @@ fn constrained_solutions_respect_every_bound() {
     let config = MpcConfig {
         v_max_mps: [1.0, 1.0, 0.5],
         geofence: Some(Geofence { min_m: [-3.0, -3.0, -1.0], max_m: [3.0, 3.0, 3.0] }),
-        ..MpcConfig::default()
+        ..unbudgeted()
     };
     let mut mpc = Mpc::new(config.clone(), vehicle).expect("constrained MPC");
     let hover = vehicle.hover_thrust_n();
@@ -322,7 +329,7 @@ fn constrained_solutions_respect_every_bound() {
 fn receding_horizon_converges_to_set_point_on_linear_model() {
     for attitude_model in [AttitudeModel::FirstOrder, AttitudeModel::Instant] {
         let vehicle = VehicleModel::default();
-        let config = MpcConfig { attitude_model, ..MpcConfig::default() };
+        let config = MpcConfig { attitude_model, ..unbudgeted() };
         let mut mpc = Mpc::new(config.clone(), vehicle).expect("MPC");
         let yaw = 0.8;
         let plant = discrete_model(&config, &vehicle, yaw);
@@ -359,7 +366,7 @@ fn receding_horizon_converges_to_set_point_on_linear_model() {
 #[test]
 fn active_set_fast_path_equals_clarabel_on_constrained_states() {
     let vehicle = VehicleModel::default();
-    let tight = MpcConfig { tol_gap: 1e-10, tol_feas: 1e-10, ..MpcConfig::default() };
+    let tight = MpcConfig { tol_gap: 1e-10, tol_feas: 1e-10, ..unbudgeted() };
     let mut fast = Mpc::new(tight.clone(), vehicle).expect("fast");
     let mut forced = Mpc::new(MpcConfig { force_clarabel: true, ..tight }, vehicle).expect("forced");
     let mut rng = ChaCha8Rng::seed_from_u64(21);

@@ -9,6 +9,13 @@ use quadgain_control::mpc::{Mpc, MpcConfig, MpcShared, MpcSolution, MpcStatus, Q
 use quadgain_control::ControlError;
 use stats_alloc::{Region, StatsAlloc, INSTRUMENTED_SYSTEM};
 
+/// The default configuration without the wall-time budget: these tests compare against
+/// Clarabel, which takes milliseconds in test builds; the budget has its own tests
+/// (`tests/mpc_active_set.rs`).
+fn unbudgeted() -> MpcConfig {
+    MpcConfig { time_budget_us: None, ..MpcConfig::default() }
+}
+
 #[global_allocator]
 static GLOBAL: &StatsAlloc<System> = &INSTRUMENTED_SYSTEM;
 
@@ -46,7 +53,7 @@ fn invalid_name(err: ControlError) -> &'static str {
 #[test]
 fn default_config_is_valid_and_round_trips_through_json() {
     let _g = serial();
-    let config = MpcConfig::default();
+    let config = unbudgeted();
     config.validate().expect("default config valid");
     config.validate_with(&VehicleModel::default()).expect("default config valid for the default vehicle");
     let json = serde_json::to_string(&config).expect("serialise");
@@ -90,23 +97,23 @@ fn validation_names_the_offending_field() {
 fn inadmissible_gamma_reports_the_smallest_admissible_gamma() {
     let _g = serial();
     let vehicle = VehicleModel::default();
-    let gamma_min = Mpc::new(MpcConfig::default(), vehicle).expect("default").gamma_min();
+    let gamma_min = Mpc::new(unbudgeted(), vehicle).expect("default").gamma_min();
     for gamma in [0.5 * gamma_min, gamma_min] {
-        let err = Mpc::new(MpcConfig { gamma, ..MpcConfig::default() }, vehicle).expect_err("gamma too small");
+        let err = Mpc::new(MpcConfig { gamma, ..unbudgeted() }, vehicle).expect_err("gamma too small");
         match &err {
             ControlError::InadmissibleGamma { gamma: g, gamma_min: gm, disturbance_unit_mps2 } => {
                 assert_eq!(*g, gamma, "reported gamma");
                 assert!((gm - gamma_min).abs() <= 1e-12 * gamma_min, "reported gamma_min {gm} vs {gamma_min}");
-                assert_eq!(*disturbance_unit_mps2, MpcConfig::default().disturbance_unit_mps2, "reported scaling");
+                assert_eq!(*disturbance_unit_mps2, unbudgeted().disturbance_unit_mps2, "reported scaling");
             }
             other => panic!("expected InadmissibleGamma, got {other:?}"),
         }
         let msg = err.to_string();
         assert!(msg.contains(&format!("gamma_min = {gamma_min}")), "message states gamma_min: {msg}");
     }
-    Mpc::new(MpcConfig { gamma: 1.001 * gamma_min, ..MpcConfig::default() }, vehicle).expect("gamma just above gamma_min");
+    Mpc::new(MpcConfig { gamma: 1.001 * gamma_min, ..unbudgeted() }, vehicle).expect("gamma just above gamma_min");
     // a larger disturbance unit raises gamma_min proportionally
-    let scaled = MpcConfig { disturbance_unit_mps2: 2.0 * MpcConfig::default().disturbance_unit_mps2, gamma: 10.0, ..MpcConfig::default() };
+    let scaled = MpcConfig { disturbance_unit_mps2: 2.0 * unbudgeted().disturbance_unit_mps2, gamma: 10.0, ..unbudgeted() };
     let gm2 = Mpc::new(scaled, vehicle).expect("gamma 10").gamma_min();
     assert!((gm2 - 2.0 * gamma_min).abs() <= 1e-9 * gamma_min, "gamma_min scales with d_nom: {gm2} vs {}", 2.0 * gamma_min);
 }
@@ -114,7 +121,7 @@ fn inadmissible_gamma_reports_the_smallest_admissible_gamma() {
 #[test]
 fn wrong_dimensions_and_non_finite_input_are_reported() {
     let _g = serial();
-    let mut mpc = Mpc::new(MpcConfig::default(), VehicleModel::default()).expect("default");
+    let mut mpc = Mpc::new(unbudgeted(), VehicleModel::default()).expect("default");
     let x0 = Vector6::zeros();
     let d = Vector3::zeros();
     let short = reference(19, Vector3::zeros());
@@ -156,7 +163,7 @@ fn wrong_dimensions_and_non_finite_input_are_reported() {
 fn fallback_shifts_the_previous_plan_then_hovers() {
     let _g = serial();
     let vehicle = VehicleModel::default();
-    let mut mpc = Mpc::new(MpcConfig::default(), vehicle).expect("default");
+    let mut mpc = Mpc::new(unbudgeted(), vehicle).expect("default");
     let good = reference(20, Vector3::new(3.0, -2.0, 1.0));
     let sol = mpc.solve(&Vector6::zeros(), 0.3, &good, &Vector3::zeros());
     assert!(sol.status.is_ok() && !sol.fallback, "first solve ok: {:?}", sol.status);
@@ -180,7 +187,7 @@ fn exported_qp_solved_by_clarabel_matches_the_mpc() {
     use clarabel::algebra::CscMatrix;
     use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SupportedConeT};
     let _g = serial();
-    let config = MpcConfig { force_clarabel: true, ..MpcConfig::default() };
+    let config = MpcConfig { force_clarabel: true, ..unbudgeted() };
     let mut mpc = Mpc::new(config, VehicleModel::default()).expect("default");
     let sol = mpc.solve(&Vector6::new(0.0, 0.0, 0.0, 1.0, 0.0, 0.0), 1.1, &reference(20, Vector3::new(6.0, 3.0, 1.0)), &Vector3::new(0.2, 0.0, 0.0));
     assert_eq!(sol.status, MpcStatus::Solved, "status");
@@ -206,8 +213,8 @@ fn solve_loop_allocates_nothing_after_setup() {
     let _g = serial();
     let vehicle = VehicleModel::default();
     let refs = [reference(20, Vector3::new(0.02, 0.0, 0.0)), reference(20, Vector3::new(8.0, -6.0, 2.0))];
-    let mut fast_mpc = Mpc::new(MpcConfig::default(), vehicle).expect("fast");
-    let mut forced = Mpc::new(MpcConfig { force_clarabel: true, ..MpcConfig::default() }, vehicle).expect("forced");
+    let mut fast_mpc = Mpc::new(unbudgeted(), vehicle).expect("fast");
+    let mut forced = Mpc::new(MpcConfig { force_clarabel: true, ..unbudgeted() }, vehicle).expect("forced");
     // warm up once so that lazily created solver internals exist
     let _ = fast_mpc.solve(&Vector6::zeros(), 0.1, &refs[0], &Vector3::zeros());
     let _ = forced.solve(&Vector6::zeros(), 0.1, &refs[1], &Vector3::zeros());
@@ -223,7 +230,7 @@ fn solve_loop_allocates_nothing_after_setup() {
     assert_eq!(fast_stats.allocations + fast_stats.reallocations, 0, "fast path allocations: {fast_stats:?}");
 
     // active-set fast path: a 1.5 m step saturates the tilt bounds for a few steps
-    let mut active = Mpc::new(MpcConfig::default(), vehicle).expect("active set");
+    let mut active = Mpc::new(unbudgeted(), vehicle).expect("active set");
     let step_ref = reference(20, Vector3::new(1.5, -1.0, 0.3));
     let _ = active.solve(&Vector6::zeros(), 0.2, &step_ref, &Vector3::zeros());
     let (mut certified, mut clarabel) = (0, 0);
@@ -296,7 +303,7 @@ fn instances_sharing_one_part_solve_exactly_like_independent_ones() {
     assert_send_sync::<MpcShared>();
 
     let vehicle = VehicleModel::default();
-    for config in [MpcConfig { force_clarabel: true, ..MpcConfig::default() }, MpcConfig::default()] {
+    for config in [MpcConfig { force_clarabel: true, ..unbudgeted() }, unbudgeted()] {
         let mut independent = [Mpc::new(config.clone(), vehicle).expect("a"), Mpc::new(config.clone(), vehicle).expect("b")];
         let first = Mpc::new(config.clone(), vehicle).expect("shared");
         let second = first.fork();

@@ -25,14 +25,7 @@ fn crash_reason(info: &StepInfo) -> Option<&'static str> {
 fn status_name(info: &StepInfo) -> &'static str {
     match info.mpc_status {
         None => "not_run",
-        Some(s) => match s {
-            quadgain_control::mpc::MpcStatus::Solved => "solved",
-            quadgain_control::mpc::MpcStatus::AlmostSolved => "almost_solved",
-            quadgain_control::mpc::MpcStatus::FastPath => "fast_path",
-            quadgain_control::mpc::MpcStatus::Infeasible => "infeasible",
-            quadgain_control::mpc::MpcStatus::MaxIterations => "max_iterations",
-            quadgain_control::mpc::MpcStatus::NumericalError => "numerical_error",
-        },
+        Some(s) => s.as_str(),
     }
 }
 

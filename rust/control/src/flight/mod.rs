@@ -54,7 +54,7 @@ pub use cascade::{CascadeGains, CascadeOuter};
 
 use crate::error::ControlError;
 use crate::features::{step_features, FeatureWindow, DEFAULT_WINDOW};
-use crate::log::{FlightLog, FlightRecord, MpcStepStatus};
+use crate::log::{FlightLog, FlightRecord};
 use crate::metrics::{Metrics, MetricsConfig, RunOutcome, StepSpec};
 use crate::mpc::{Mpc, MpcConfig, MpcMemory, MpcShared, MpcStatus, VehicleModel};
 use crate::pid::{AdaptivePid, PidConfig, PidGains, PidInput};
@@ -937,15 +937,7 @@ impl FlightLoop {
             d_hat: self.s.attitude_observer.estimate(),
             d_hat_translational: self.s.translational_observer.estimate(),
             disturbance_accel: self.s.world.disturbance_accel().into(),
-            mpc_status: match info.mpc_status {
-                None => MpcStepStatus::NotRun,
-                Some(MpcStatus::Solved) => MpcStepStatus::Solved,
-                Some(MpcStatus::FastPath) => MpcStepStatus::FastPath,
-                Some(MpcStatus::AlmostSolved) => MpcStepStatus::AlmostSolved,
-                Some(MpcStatus::Infeasible) => MpcStepStatus::Infeasible,
-                Some(MpcStatus::MaxIterations) => MpcStepStatus::MaxIterations,
-                Some(MpcStatus::NumericalError) => MpcStepStatus::NumericalError,
-            },
+            mpc_status: info.mpc_status.unwrap_or(MpcStatus::NotRun),
             mpc_solve_time: info.mpc_status.map(|_| info.mpc_solve_time_us * 1e-6),
         }
     }

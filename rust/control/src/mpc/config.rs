@@ -123,11 +123,25 @@ pub struct MpcConfig {
     pub slack_weight: f64,
     /// linear slack weight `rho` (>= 0): with `rho` large enough the soft constraints are exact
     pub slack_weight_linear: f64,
-    /// `true` always calls Clarabel, skipping both fast paths (tests, benchmarks)
+    /// `true` always calls Clarabel, skipping the fast path and the active-set tier, without a
+    /// time budget: reference solutions for tests and benchmarks
     pub force_clarabel: bool,
     /// most input/increment rows the active-set fast path may hold active before it hands the
     /// step to Clarabel (0 disables that path; at most 16)
     pub active_set_max: usize,
+    /// iteration cap of the warm-started dual active-set tier (its anti-cycling guard; each
+    /// iteration adds or drops one row); 0 disables the tier
+    pub active_set_iterations: u32,
+    /// hard wall-time budget of one MPC step, microseconds (`None`: unlimited). A step that
+    /// would exceed it returns the shifted previous plan with status `BudgetExceeded`
+    /// instead of a late answer: the active-set tier checks the deadline every iteration and
+    /// Clarabel gets what is left as its `time_limit` (not with `force_clarabel`). A budget
+    /// makes a step's outcome depend on wall time when it is exceeded (counted in
+    /// `MpcCounters::budget_fallbacks`): set `None` where bit-for-bit reproducibility matters
+    /// more than the real-time bound. Default 500 us: half of the 1 ms compute
+    /// target for a whole control period (regulator, MPC, PID, observers), well above the active-set tier's measured maximum on the hard flights
+    /// (`docs/MPC.md`), and below Clarabel's typical 1-2 ms, which the budget therefore cuts off
+    pub time_budget_us: Option<f64>,
     /// Clarabel iteration limit
     pub max_iterations: u32,
     /// Clarabel absolute and relative duality-gap tolerance (`tol_gap_abs`, `tol_gap_rel`)
@@ -163,6 +177,8 @@ impl Default for MpcConfig {
             slack_weight_linear: 1.0e3,
             force_clarabel: false,
             active_set_max: 16,
+            active_set_iterations: 500,
+            time_budget_us: Some(500.0),
             max_iterations: 100,
             tol_gap: 1.0e-8,
             tol_feas: 1.0e-8,
@@ -239,6 +255,9 @@ impl MpcConfig {
         nonnegative("slack_weight_linear", self.slack_weight_linear)?;
         if self.active_set_max > 16 {
             return Err(invalid("active_set_max", self.active_set_max as f64, "must be in 0..=16"));
+        }
+        if let Some(budget) = self.time_budget_us {
+            positive("time_budget_us", budget)?;
         }
         if self.max_iterations == 0 {
             return Err(invalid("max_iterations", 0.0, "must be at least 1"));

@@ -93,13 +93,14 @@
 //! 1 short-lived block (about 400 bytes, freed within the call) per Clarabel step, made by
 //! Clarabel 0.11's own timer bookkeeping (`InnerTimer::reset` drops and rebuilds a nested timer
 //! map on every `solve()`), which cannot be switched off from outside.
+mod active_set;
 pub mod config;
 pub mod model;
 pub mod prediction;
 pub mod qp;
 
 use std::sync::{Arc, Mutex, MutexGuard};
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
@@ -111,28 +112,54 @@ use serde::{Deserialize, Serialize};
 pub use config::{AttitudeModel, Geofence, MpcConfig, VehicleModel};
 pub use model::{continuous_model, discrete_model, discretize_zoh, rotation_zyx, translational_acceleration, LinearModel};
 pub use prediction::Prediction;
+pub use active_set::KktResiduals;
 pub use qp::{CscData, QpData, QpStructure};
 
 use crate::error::ControlError;
+use active_set::{DualData, DualSetup, DualWorkspace, Outcome, Problem};
 use model::NU;
 use qp::{assemble, csc_mul, Entry};
 
-/// Outcome of one MPC step.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+/// Outcome of one MPC step: which tier produced the command, or why a fallback was used.
+///
+/// The one status vocabulary of the MPC, the flight log ([`crate::log::MpcStepStatus`] is this
+/// type) and the bindings ([`MpcStatus::as_str`]). The tiers, cheapest first: [`FastPath`],
+/// [`ActiveSet`], Clarabel ([`Solved`], [`AlmostSolved`]); the fallbacks: [`BudgetExceeded`],
+/// [`Infeasible`], [`MaxIterations`], [`NumericalError`].
+///
+/// [`FastPath`]: MpcStatus::FastPath
+/// [`ActiveSet`]: MpcStatus::ActiveSet
+/// [`Solved`]: MpcStatus::Solved
+/// [`AlmostSolved`]: MpcStatus::AlmostSolved
+/// [`BudgetExceeded`]: MpcStatus::BudgetExceeded
+/// [`Infeasible`]: MpcStatus::Infeasible
+/// [`MaxIterations`]: MpcStatus::MaxIterations
+/// [`NumericalError`]: MpcStatus::NumericalError
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
 pub enum MpcStatus {
-    /// Clarabel converged to full accuracy.
-    Solved,
-    /// Clarabel converged to reduced accuracy; the solution is used.
-    AlmostSolved,
-    /// The optimum was found without Clarabel: the unconstrained optimum satisfied every
-    /// constraint, or a small active set of input/increment bounds was certified optimal by
-    /// the KKT conditions ([`Mpc::last_active_set`] tells which).
+    /// No MPC solve in this control period (the MPC runs at a lower rate and its plan is
+    /// held); used by the flight log, never returned by [`Mpc::solve`].
+    #[default]
+    NotRun,
+    /// Tier 1: the optimum was found without an iterative solver: the unconstrained optimum
+    /// satisfied every constraint, or a small active set of input/increment bounds was
+    /// certified optimal by the KKT conditions ([`Mpc::last_active_set`] tells which).
     FastPath,
-    /// Clarabel found the problem (primal or dual) infeasible.
+    /// Tier 2: the warm-started dual active-set method found the optimum and it passed the
+    /// KKT check ([`Mpc::last_kkt`]).
+    ActiveSet,
+    /// Tier 3: Clarabel converged to full accuracy.
+    Solved,
+    /// Tier 3: Clarabel converged to reduced accuracy; the solution is used.
+    AlmostSolved,
+    /// Fallback: the step's time budget ([`MpcConfig::time_budget_us`]) ran out before a tier
+    /// finished; the shifted previous plan (else hover) is applied.
+    BudgetExceeded,
+    /// Fallback: Clarabel found the problem (primal or dual) infeasible.
     Infeasible,
-    /// Clarabel hit its iteration or time limit.
+    /// Fallback: Clarabel hit its iteration limit.
     MaxIterations,
-    /// Non-finite input, non-finite result or a numerical failure inside Clarabel.
+    /// Fallback: non-finite input, non-finite result or a numerical failure inside Clarabel.
     NumericalError,
 }
 
@@ -140,13 +167,35 @@ impl MpcStatus {
     /// `true` for the outcomes whose input is the QP's (approximate) optimum.
     #[must_use]
     pub fn is_ok(self) -> bool {
-        matches!(self, Self::Solved | Self::AlmostSolved | Self::FastPath)
+        matches!(self, Self::Solved | Self::AlmostSolved | Self::FastPath | Self::ActiveSet)
+    }
+
+    /// `true` when the command came from the fallback policy (shifted plan or hover).
+    #[must_use]
+    pub fn is_fallback(self) -> bool {
+        matches!(self, Self::BudgetExceeded | Self::Infeasible | Self::MaxIterations | Self::NumericalError)
     }
 
     /// `true` when Clarabel reported infeasibility.
     #[must_use]
     pub fn is_infeasible(self) -> bool {
         matches!(self, Self::Infeasible)
+    }
+
+    /// Name used in CSV logs, JSON reports and the Python env's info.
+    #[must_use]
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::NotRun => "not_run",
+            Self::FastPath => "fast_path",
+            Self::ActiveSet => "active_set",
+            Self::Solved => "solved",
+            Self::AlmostSolved => "almost_solved",
+            Self::BudgetExceeded => "budget_exceeded",
+            Self::Infeasible => "infeasible",
+            Self::MaxIterations => "max_iterations",
+            Self::NumericalError => "numerical_error",
+        }
     }
 
     fn from_clarabel(status: SolverStatus) -> Self {
@@ -157,8 +206,42 @@ impl MpcStatus {
             | SolverStatus::DualInfeasible
             | SolverStatus::AlmostPrimalInfeasible
             | SolverStatus::AlmostDualInfeasible => Self::Infeasible,
-            SolverStatus::MaxIterations | SolverStatus::MaxTime => Self::MaxIterations,
+            SolverStatus::MaxIterations => Self::MaxIterations,
+            SolverStatus::MaxTime => Self::BudgetExceeded,
             _ => Self::NumericalError,
+        }
+    }
+}
+
+/// Per-instance counts of MPC steps by outcome (see [`Mpc::counters`]); zeroed by
+/// [`Mpc::reset`] and [`Mpc::reset_counters`], so after a flight they are that flight's.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct MpcCounters {
+    /// steps solved ([`Mpc::solve`] and its variants, bad input included)
+    pub solves: u64,
+    /// steps solved by the fast path ([`MpcStatus::FastPath`])
+    pub fast_path: u64,
+    /// steps solved by the active-set tier ([`MpcStatus::ActiveSet`])
+    pub active_set: u64,
+    /// steps solved by Clarabel ([`MpcStatus::Solved`], [`MpcStatus::AlmostSolved`])
+    pub clarabel: u64,
+    /// fallbacks because the time budget ran out ([`MpcStatus::BudgetExceeded`])
+    pub budget_fallbacks: u64,
+    /// other fallbacks: infeasible, iteration limit, numerical error, bad input
+    pub failure_fallbacks: u64,
+}
+
+impl MpcCounters {
+    fn record(&mut self, status: MpcStatus) {
+        self.solves += 1;
+        match status {
+            MpcStatus::FastPath => self.fast_path += 1,
+            MpcStatus::ActiveSet => self.active_set += 1,
+            MpcStatus::Solved | MpcStatus::AlmostSolved => self.clarabel += 1,
+            MpcStatus::BudgetExceeded => self.budget_fallbacks += 1,
+            MpcStatus::Infeasible | MpcStatus::MaxIterations | MpcStatus::NumericalError | MpcStatus::NotRun => {
+                self.failure_fallbacks += 1;
+            }
         }
     }
 }
@@ -172,7 +255,8 @@ pub struct MpcSolution {
     pub u: Vector3<f64>,
     /// wall time of the whole step (setup of q, b, fast path and/or Clarabel), microseconds
     pub solve_time_us: f64,
-    /// Clarabel iterations (0 on the fast path or when Clarabel was not reached)
+    /// iterations of the tier that produced the solution: active-set iterations
+    /// ([`MpcStatus::ActiveSet`]) or Clarabel iterations; 0 on the fast path
     pub iterations: u32,
     /// `true` when `u` comes from the fallback policy, not from this step's QP
     pub fallback: bool,
@@ -203,6 +287,9 @@ pub struct MpcMemory {
     attitude_est: Vector2<f64>,
     /// the last plan
     plan: MpcPlan,
+    /// rows active at the last solution (QP row indices), the next step's warm start
+    #[serde(default)]
+    active_set: Vec<usize>,
 }
 
 /// The per-step QP vectors in the workspace (see [`Mpc::qp_vectors`]).
@@ -255,6 +342,8 @@ pub struct MpcShared {
     u_max: Vector3<f64>,
     /// dense hard rows (input and increment bounds), `soft_start x 3Nc`
     a_hard: DMatrix<f64>,
+    /// constant data of the active-set tier
+    dual: DualData,
     solver: Mutex<SolverSlot>,
 }
 
@@ -304,10 +393,15 @@ pub struct Mpc {
     lambda: Vec<f64>,
     col_tmp: DVector<f64>,
     active_rows: usize,
+    /// workspace of the active-set tier
+    dual: DualWorkspace,
+    counters: MpcCounters,
     // state
     u_prev: Vector3<f64>,
     attitude_est: Vector2<f64>,
     plan: MpcPlan,
+    /// rows active at the last solution (warm start of the active-set tier)
+    warm_rows: Vec<usize>,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -467,6 +561,33 @@ impl MpcShared {
                 }
             }
         }
+        // the soft rows' U parts, dense, for the active-set tier
+        let nsoft = soft_rows.len();
+        let mut a_soft = [DMatrix::zeros(nsoft, nu_total), DMatrix::zeros(nsoft, nu_total), DMatrix::zeros(nsoft, nu_total)];
+        for j in 0..nu_total {
+            for k in asm.colptr[j]..asm.colptr[j + 1] {
+                let r = asm.rowval[k];
+                if (soft_start..soft_start + nsoft).contains(&r) {
+                    a_soft[0][(r - soft_start, j)] = asm.a_const[k];
+                    a_soft[1][(r - soft_start, j)] = asm.a_cos[k];
+                    a_soft[2][(r - soft_start, j)] = asm.a_sin[k];
+                }
+            }
+        }
+        let dual = DualData::new(DualSetup {
+            nc,
+            np,
+            nu: NU,
+            soft_start,
+            soft_per_step: nsoft / np,
+            a_hard: &a_hard,
+            a_soft: [&a_soft[0], &a_soft[1], &a_soft[2]],
+            soft_step: soft_rows.iter().map(|r| r.step).collect(),
+            l_u: chol.l(),
+            two_h,
+            sigma: config.slack_weight,
+            rho: config.slack_weight_linear,
+        });
         let a_nz = yaw_zero_values(&asm.a_const, &asm.a_cos);
 
         let settings = solver_settings(&config)?;
@@ -506,6 +627,7 @@ impl MpcShared {
             u_min,
             u_max,
             a_hard,
+            dual,
             solver: Mutex::new(SolverSlot { solver, a_yaw: 0.0 }),
         })
     }
@@ -598,9 +720,12 @@ impl Mpc {
             lambda: vec![0.0; asm],
             col_tmp: DVector::zeros(nu_total),
             active_rows: 0,
+            dual: DualWorkspace::new(&sh.dual),
+            counters: MpcCounters::default(),
             u_prev: Vector3::zeros(),
             attitude_est: Vector2::zeros(),
             plan,
+            warm_rows: Vec::with_capacity(m),
             shared,
         }
     }
@@ -696,6 +821,29 @@ impl Mpc {
         self.plan.inputs.iter_mut().for_each(|u| *u = Vector3::new(0.0, 0.0, hover));
         self.plan.states.iter_mut().for_each(|x| *x = Vector6::zeros());
         self.plan.attitude.iter_mut().for_each(|a| *a = Vector2::zeros());
+        self.warm_rows.clear();
+        self.counters = MpcCounters::default();
+    }
+
+    /// Counts of this instance's steps by outcome since construction or the last
+    /// [`reset`](Self::reset) / [`reset_counters`](Self::reset_counters): one flight's counts
+    /// when the instance is reset per flight. Not part of [`memory`](Self::memory).
+    #[must_use]
+    pub fn counters(&self) -> MpcCounters {
+        self.counters
+    }
+
+    /// Zero the [`counters`](Self::counters) (nothing else changes).
+    pub fn reset_counters(&mut self) {
+        self.counters = MpcCounters::default();
+    }
+
+    /// KKT residuals of the active-set tier's last candidate point (`None` when the tier did
+    /// not reach a candidate in the last step). A step with [`MpcStatus::ActiveSet`] had
+    /// [`KktResiduals::certified`] residuals.
+    #[must_use]
+    pub fn last_kkt(&self) -> Option<KktResiduals> {
+        self.dual.last_kkt
     }
 
     /// The state that carries over between steps (previous input, attitude estimate, plan),
@@ -703,7 +851,7 @@ impl Mpc {
     /// [`restore_memory`](Self::restore_memory) continues exactly as this one.
     #[must_use]
     pub fn memory(&self) -> MpcMemory {
-        MpcMemory { u_prev: self.u_prev, attitude_est: self.attitude_est, plan: self.plan.clone() }
+        MpcMemory { u_prev: self.u_prev, attitude_est: self.attitude_est, plan: self.plan.clone(), active_set: self.warm_rows.clone() }
     }
 
     /// Continue from [`memory`](Self::memory) taken from an `Mpc` of the same configuration.
@@ -723,6 +871,8 @@ impl Mpc {
         self.u_prev = memory.u_prev;
         self.attitude_est = memory.attitude_est;
         self.plan.clone_from(&memory.plan);
+        self.warm_rows.clear();
+        self.warm_rows.extend(memory.active_set.iter().copied().filter(|&r| r < self.shared.m));
         Ok(())
     }
 
@@ -855,6 +1005,7 @@ impl Mpc {
         let start = Instant::now();
         if self.check_input(x0, attitude, yaw, reference, d_hat).is_err() {
             let u = self.fallback_input();
+            self.counters.record(MpcStatus::NumericalError);
             return MpcSolution {
                 status: MpcStatus::NumericalError,
                 u,
@@ -935,18 +1086,52 @@ impl Mpc {
             self.a_yaw = yaw;
         }
 
-        // fast path: unconstrained optimum, accepted if it satisfies every row
+        // tier 1, fast path: unconstrained optimum, accepted if it satisfies every row
         self.active_rows = 0;
-        if !self.shared.config.force_clarabel {
+        self.dual.last_kkt = None;
+        let (force_clarabel, max_iterations) = (self.shared.config.force_clarabel, self.shared.config.active_set_iterations);
+        // `force_clarabel` asks for Clarabel's answer (reference solutions): no budget
+        let deadline = (!force_clarabel).then_some(self.shared.config.time_budget_us).flatten().map(|us| start + Duration::from_secs_f64(us * 1e-6));
+        if !force_clarabel {
             self.u_fast.copy_from(&self.qu);
             self.u_fast.neg_mut();
             self.shared.chol.solve_mut(&mut self.u_fast);
             if self.active_set() {
+                self.warm_rows.clear();
+                self.warm_rows.extend_from_slice(&self.w_rows);
+                self.warm_rows.extend(self.shared.m - np..self.shared.m);
                 return self.accept(start, MpcStatus::FastPath, 0);
+            }
+            // tier 2: warm-started dual active set, certified by the KKT check
+            if max_iterations > 0 {
+                let problem = Problem {
+                    q: &self.q,
+                    b: &self.b,
+                    a_colptr: &self.shared.a_colptr,
+                    a_rowval: &self.shared.a_rowval,
+                    a_nz: &self.a_nz,
+                    cos_sin: (c, s),
+                    u_unc: &self.u_fast,
+                };
+                match self.dual.solve(&self.shared.dual, &problem, &self.warm_rows, max_iterations, deadline) {
+                    Outcome::Optimal(iterations) => {
+                        self.z.copy_from_slice(&self.dual.z);
+                        self.warm_rows.clear();
+                        self.warm_rows.extend_from_slice(&self.dual.rows);
+                        return self.accept(start, MpcStatus::ActiveSet, iterations);
+                    }
+                    Outcome::Deadline => return self.fail(start, MpcStatus::BudgetExceeded, 0),
+                    Outcome::Failed => {}
+                }
             }
         }
 
-        // Clarabel on the updated data, under the shared solver's lock
+        // tier 3: Clarabel on the updated data, under the shared solver's lock, with what is
+        // left of the budget as its time limit
+        let remaining_s = deadline.map(|d| d.saturating_duration_since(Instant::now()).as_secs_f64());
+        if remaining_s.is_some_and(|r| r <= 0.0) {
+            return self.fail(start, MpcStatus::BudgetExceeded, 0);
+        }
         let (status, iterations) = {
             let mut slot = self.shared.lock_solver();
             let slot = &mut *slot;
@@ -959,7 +1144,18 @@ impl Mpc {
                     slot.a_yaw = self.a_yaw;
                 }
             }
-            if updated.is_err() {
+            let limited = match remaining_s {
+                // Clarabel checks `time_limit` (seconds, from the start of `solve()`) after each
+                // iteration; the settings clone copies two short strings (clarabel-0.11.1
+                // `DefaultSettings::direct_solve_method`, `chordal_decomposition_merge_method`)
+                Some(limit) => {
+                    let mut settings = slot.solver.settings().clone();
+                    settings.time_limit = limit;
+                    slot.solver.update_settings(settings).is_ok()
+                }
+                None => true,
+            };
+            if updated.is_err() || !limited {
                 (MpcStatus::NumericalError, None)
             } else {
                 slot.solver.solve();
@@ -968,6 +1164,11 @@ impl Mpc {
                 let x = &slot.solver.solution.x;
                 if status.is_ok() && x.len() == self.shared.n && x.iter().all(|v| v.is_finite()) {
                     self.z.copy_from_slice(x);
+                    // warm start of the next step: rows with a positive multiplier
+                    let zdual = &slot.solver.solution.z;
+                    self.warm_rows.clear();
+                    let scale = zdual.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+                    self.warm_rows.extend(zdual.iter().enumerate().filter(|(_, &y)| y > 1e-6 * scale.max(1.0)).map(|(r, _)| r));
                     (status, Some(iterations))
                 } else {
                     (if status.is_ok() { MpcStatus::NumericalError } else { status }, Some(iterations))
@@ -1144,11 +1345,13 @@ impl Mpc {
         self.plan.age = 0;
         let u_abs = self.plan.inputs[0];
         self.apply(u_abs);
+        self.counters.record(status);
         MpcSolution { status, u: u_abs, solve_time_us: elapsed_us(start), iterations, fallback: false }
     }
 
     fn fail(&mut self, start: Instant, status: MpcStatus, iterations: u32) -> MpcSolution {
         let u = self.fallback_input();
+        self.counters.record(status);
         MpcSolution { status, u, solve_time_us: elapsed_us(start), iterations, fallback: true }
     }
 
