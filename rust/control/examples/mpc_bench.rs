@@ -5,7 +5,8 @@
 //!     [--source flight | synthetic | replay --replay INPUTS.json] [--steps 5000] [--seed 1 (synthetic)]
 //!     [--scenario V1_02_medium] [--controller hybrid-fixed]
 //!     [--record QPS.json] [--attitude-model first_order|instant] [--save-inputs INPUTS.json]
-//!     [--omega 1.0] [--force-clarabel]
+//!     [--omega 1.0] [--force-clarabel] [--intensity-scale 1.0] [--regulator MODEL.json]
+//!     [--time-budget-us 500 (0: none)] [--active-set-iterations 500 (0: tier off)] [--repeats 1]
 //! ```
 //!
 //! `flight` (default): the real closed loop. [`FlightLoop`] flies the built-in `--scenario`
@@ -18,6 +19,18 @@
 //! replayed QP is the flight's QP; this is checked (`replay_max_qp_diff`, the largest
 //! difference of `q`, `b` from the flight's own [`Mpc::qp_vectors`], must be 0 to 1e-12).
 //! The same replay with `force_clarabel` gives the `clarabel_forced_*` figures.
+//!
+//! `--intensity-scale` multiplies the scenario's disturbances (`V2_03_difficult` at 8 is the
+//! strong-wind source of `bench_mpc.py`); `--regulator` flies the gains of an exported network
+//! (`LearnedRegulator`, e.g. the random-weight fixture `rust/nn/tests/fixtures/model.json` with
+//! `--controller hybrid`) instead of `alpha = 0`.
+//!
+//! Every replayed step is also classified by the tier that solved it (`tiers`: count, p50,
+//! p99, max per tier) and, on the `flight` source, compared with the forced-Clarabel replay of
+//! the same QP: largest `|z - z_clarabel|` and relative objective difference
+//! `|J - J_clarabel| / (1 + |J_clarabel|)` over the steps the tiers solved without Clarabel,
+//! and `kkt_failures`, the accepted active-set solutions whose independent re-check (every row
+//! within 1e-9 relative, the tier's own certificate) fails.
 //!
 //! `synthetic`: the MPC flies receding-horizon on the nonlinear translational model
 //! (`translational_acceleration`, RK4 at 1 kHz) with a first-order attitude lag (tau 0.08 s),
@@ -33,8 +46,11 @@ use std::io::{BufWriter, Write};
 
 use nalgebra::{Vector2, Vector3, Vector6};
 use quadgain_control::eval::config_for;
-use quadgain_control::mpc::{translational_acceleration, AttitudeModel, Mpc, MpcConfig, MpcMemory, MpcStatus, VehicleModel};
+use quadgain_control::learned::LearnedRegulator;
+use quadgain_control::mpc::{translational_acceleration, AttitudeModel, Mpc, MpcConfig, MpcMemory, MpcStatus, QpStructure, VehicleModel};
+use quadgain_control::regulator::Regulator;
 use quadgain_control::{ControllerKind, FlightLoop, FlightStatus};
+use quadgain_nn::Transformer;
 use quadgain_sim::Scenario;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -108,6 +124,15 @@ struct Args {
     attitude_model: AttitudeModel,
     omega: f64,
     force_clarabel: bool,
+    intensity_scale: Option<f64>,
+    regulator: Option<String>,
+    /// `--time-budget-us X` (0: none) overrides the configuration's budget
+    time_budget_us: Option<f64>,
+    /// `--active-set-iterations N` (0: tier off) overrides the configuration's cap
+    active_set_iterations: Option<u32>,
+    /// `--repeats K`: time each recorded step K times (memory restored before each) and keep
+    /// the fastest, which filters out preemptions on a loaded machine (flight source)
+    repeats: usize,
 }
 
 fn parse_args() -> Result<Args, String> {
@@ -123,6 +148,11 @@ fn parse_args() -> Result<Args, String> {
         attitude_model: MpcConfig::default().attitude_model,
         omega: 1.0,
         force_clarabel: false,
+        intensity_scale: None,
+        regulator: None,
+        time_budget_us: None,
+        active_set_iterations: None,
+        repeats: 1,
     };
     let mut it = std::env::args().skip(1);
     while let Some(flag) = it.next() {
@@ -137,6 +167,13 @@ fn parse_args() -> Result<Args, String> {
             "--record" => args.record = Some(value()?),
             "--save-inputs" => args.save_inputs = Some(value()?),
             "--force-clarabel" => args.force_clarabel = true,
+            "--intensity-scale" => args.intensity_scale = Some(value()?.parse().map_err(|e| format!("--intensity-scale: {e}"))?),
+            "--regulator" => args.regulator = Some(value()?),
+            "--repeats" => args.repeats = value()?.parse::<usize>().map_err(|e| format!("--repeats: {e}"))?.clamp(1, 16),
+            "--time-budget-us" => args.time_budget_us = Some(value()?.parse().map_err(|e| format!("--time-budget-us: {e}"))?),
+            "--active-set-iterations" => {
+                args.active_set_iterations = Some(value()?.parse().map_err(|e| format!("--active-set-iterations: {e}"))?);
+            }
             "--omega" => args.omega = value()?.parse().map_err(|e| format!("--omega: {e}"))?,
             "--attitude-model" => {
                 args.attitude_model = match value()?.as_str() {
@@ -243,16 +280,38 @@ fn synthetic_inputs(args: &Args, mpc: &mut Mpc, vehicle: &VehicleModel, mut on_s
     (sq_err / args.steps as f64).sqrt()
 }
 
+/// Apply `--time-budget-us` and `--active-set-iterations` to an MPC configuration.
+fn override_mpc(args: &Args, mpc: &mut MpcConfig) {
+    if let Some(us) = args.time_budget_us {
+        mpc.time_budget_us = (us > 0.0).then_some(us);
+    }
+    if let Some(n) = args.active_set_iterations {
+        mpc.active_set_iterations = n;
+    }
+}
+
 /// Fly the real closed loop until `args.steps` MPC steps are recorded (see the module docs).
 fn fly_flights(args: &Args) -> Result<Flights, String> {
-    let scenario = Scenario::builtin(&args.scenario).map_err(|e| e.to_string())?;
+    let mut scenario = Scenario::builtin(&args.scenario).map_err(|e| e.to_string())?;
+    if let Some(scale) = args.intensity_scale {
+        scenario.disturbance.intensity_scale = scale;
+    }
+    let mut regulator = match &args.regulator {
+        Some(file) => {
+            let (weights, manifest) = quadgain_nn::export_paths(std::path::Path::new(file));
+            let net = Transformer::load(&weights, &manifest).map_err(|e| format!("{file}: {e}"))?;
+            Some(LearnedRegulator::new(std::sync::Arc::new(net)).map_err(|e| e.to_string())?)
+        }
+        None => None,
+    };
     let kind = ControllerKind::from_name(&args.controller).map_err(|e| e.to_string())?;
     if !kind.uses_mpc() {
         return Err(format!("--controller {} flies no MPC", args.controller));
     }
     let path = std::sync::Arc::new(scenario.path.build(&scenario.path_options).map_err(|e| e.to_string())?);
-    let config = config_for(kind);
-    let alpha = [0.0; 12];
+    let mut config = config_for(kind);
+    override_mpc(args, &mut config.mpc);
+    let mut alpha = [0.0; 12];
     let (mut steps, mut qps, mut seeds, mut crashed) = (Vec::with_capacity(args.steps), Vec::with_capacity(args.steps), Vec::new(), 0);
     let mut mpc_config = None;
     let mut vehicle = None;
@@ -266,7 +325,13 @@ fn fly_flights(args: &Args) -> Result<Flights, String> {
         let mpc = flight.mpc().ok_or("the loop has no MPC")?;
         mpc_config.get_or_insert_with(|| mpc.config().clone());
         vehicle.get_or_insert(*mpc.vehicle());
+        if let Some(reg) = regulator.as_mut() {
+            reg.reset();
+        }
         while flight.status() == FlightStatus::Running && steps.len() < args.steps {
+            if let Some(reg) = regulator.as_mut() {
+                reg.alpha(flight.features(), &mut alpha).map_err(|e| e.to_string())?;
+            }
             let memory = flight.mpc().map(Mpc::memory);
             let info = flight.step(&alpha).map_err(|e| e.to_string())?;
             let (Some(status), Some(input), Some(mpc)) = (info.mpc_status, flight.mpc_input(), flight.mpc()) else {
@@ -316,6 +381,12 @@ struct Replay {
     max_qp_diff: f64,
     max_z_diff: f64,
     status_mismatches: usize,
+    /// per step: status and solve time
+    statuses: Vec<(MpcStatus, f64, u32)>,
+    /// per step: the decision vector `z` (kept for the comparison with forced Clarabel)
+    zs: Vec<Vec<f64>>,
+    /// accepted active-set solutions failing the independent re-check
+    kkt_failures: usize,
 }
 
 /// The QP recording being written (`--record`): steps written so far, for the separators.
@@ -330,6 +401,7 @@ fn replay_steps(
     flight: Option<&[FlightQp]>,
     mut record: Option<&mut Recorder>,
     np: usize,
+    repeats: usize,
 ) -> Result<Replay, String> {
     let mut out = Replay { times: Vec::with_capacity(steps.len()), ..Replay::default() };
     let mut reference = vec![Vector6::zeros(); np];
@@ -340,21 +412,39 @@ fn replay_steps(
         for (dst, src) in reference.iter_mut().zip(&step.reference) {
             *dst = Vector6::from_column_slice(src);
         }
-        if let Some(memory) = &step.memory {
-            mpc.restore_memory(memory).map_err(|e| format!("step {k}: {e}"))?;
+        let (x0, att, d_hat) = (Vector6::from_column_slice(&step.x0), Vector2::from_column_slice(&step.attitude), Vector3::from_column_slice(&step.d_hat));
+        // repeats need the memory to restore: the last solve is the step's result, timed by
+        // the fastest repeat that ended with the same status (a preempted repeat can end on
+        // the budget instead)
+        let mut times = [(MpcStatus::NotRun, f64::INFINITY); 16];
+        let n = if step.memory.is_some() { repeats.min(times.len()) } else { 1 };
+        let mut last = None;
+        for t in times.iter_mut().take(n) {
+            if let Some(memory) = &step.memory {
+                mpc.restore_memory(memory).map_err(|e| format!("step {k}: {e}"))?;
+            }
+            let s = mpc.solve_with_attitude(&x0, &att, step.yaw, &reference, &d_hat);
+            *t = (s.status, s.solve_time_us);
+            last = Some(s);
         }
-        let sol = mpc.solve_with_attitude(
-            &Vector6::from_column_slice(&step.x0),
-            &Vector2::from_column_slice(&step.attitude),
-            step.yaw,
-            &reference,
-            &Vector3::from_column_slice(&step.d_hat),
-        );
+        let mut sol = last.ok_or("no solve")?;
+        sol.solve_time_us = times[..n].iter().filter(|(st, _)| *st == sol.status).map(|(_, t)| *t).fold(f64::INFINITY, f64::min);
         out.times.push(sol.solve_time_us);
+        out.statuses.push((sol.status, sol.solve_time_us, sol.iterations));
+        out.zs.push(mpc.qp_vectors().z.to_vec());
+        if sol.status == MpcStatus::ActiveSet {
+            let certified = mpc.last_kkt().is_some_and(|k| k.certified());
+            let qp = mpc.qp_data();
+            let row = worst_row(&qp.a, &qp.b, mpc.qp_vectors().z);
+            if !certified || row > 1e-9 {
+                eprintln!("mpc_bench: step {k}: accepted active-set solution fails the re-check: {:?}, worst row {row:e}", mpc.last_kkt());
+                out.kkt_failures += 1;
+            }
+        }
         if sol.status == MpcStatus::FastPath {
             out.fast += 1;
             out.active_set_steps += usize::from(mpc.last_active_set() > 0);
-        } else {
+        } else if matches!(sol.status, MpcStatus::Solved | MpcStatus::AlmostSolved) {
             out.clarabel_times.push(sol.solve_time_us);
         }
         out.fallbacks += usize::from(sol.fallback);
@@ -378,6 +468,51 @@ fn replay_steps(
     Ok(out)
 }
 
+/// Largest `(a_r^T z - b_r) / (1 + |b_r|)` over the rows.
+fn worst_row(a: &quadgain_control::mpc::CscData, b: &[f64], z: &[f64]) -> f64 {
+    let mut az = vec![0.0; a.m];
+    for (j, zj) in z.iter().enumerate() {
+        for k in a.colptr[j]..a.colptr[j + 1] {
+            az[a.rowval[k]] += a.nzval[k] * zj;
+        }
+    }
+    az.iter().zip(b).map(|(x, bi)| (x - bi) / (1.0 + bi.abs())).fold(f64::NEG_INFINITY, f64::max)
+}
+
+/// `1/2 z^T P z + q^T z` with `P` stored as its upper triangle.
+fn objective(s: &QpStructure, q: &[f64], z: &[f64]) -> f64 {
+    let mut quad = 0.0;
+    for j in 0..s.n {
+        for k in s.p.colptr[j]..s.p.colptr[j + 1] {
+            let i = s.p.rowval[k];
+            let w = if i == j { 0.5 } else { 1.0 };
+            quad += w * s.p.nzval[k] * z[i] * z[j];
+        }
+    }
+    quad + q.iter().zip(z).map(|(a, b)| a * b).sum::<f64>()
+}
+
+/// Count, p50, p99 and max of the solve times per tier.
+fn tier_table(statuses: &[(MpcStatus, f64, u32)]) -> serde_json::Value {
+    let mut out = serde_json::Map::new();
+    let total = statuses.len().max(1) as f64;
+    for tier in [MpcStatus::FastPath, MpcStatus::ActiveSet, MpcStatus::Solved, MpcStatus::AlmostSolved, MpcStatus::BudgetExceeded, MpcStatus::Infeasible, MpcStatus::MaxIterations, MpcStatus::NumericalError] {
+        let t = sorted(statuses.iter().filter(|(s, _, _)| *s == tier).map(|(_, t, _)| *t).collect());
+        let it = sorted(statuses.iter().filter(|(s, _, _)| *s == tier).map(|(_, _, i)| f64::from(*i)).collect());
+        if !t.is_empty() {
+            out.insert(
+                tier.as_str().into(),
+                serde_json::json!({
+                    "count": t.len(), "share": t.len() as f64 / total,
+                    "p50_us": percentile(&t, 0.5), "p99_us": percentile(&t, 0.99), "max_us": t.last().copied(),
+                    "iterations_p50": percentile(&it, 0.5), "iterations_p99": percentile(&it, 0.99), "iterations_max": it.last().copied(),
+                }),
+            );
+        }
+    }
+    out.into()
+}
+
 fn sorted(mut v: Vec<f64>) -> Vec<f64> {
     v.sort_by(f64::total_cmp);
     v
@@ -389,7 +524,11 @@ fn run() -> Result<serde_json::Value, String> {
     let flights = if args.source == "flight" { Some(fly_flights(&args)?) } else { None };
     let (base_config, vehicle) = match &flights {
         Some(f) => (f.config.clone(), f.vehicle),
-        None => (MpcConfig { attitude_model: args.attitude_model, ..MpcConfig::default() }, VehicleModel::default()),
+        None => {
+            let mut c = MpcConfig { attitude_model: args.attitude_model, ..MpcConfig::default() };
+            override_mpc(&args, &mut c);
+            (c, VehicleModel::default())
+        }
     };
     let config = MpcConfig { force_clarabel: args.force_clarabel, ..base_config.clone() };
     let mut mpc = Mpc::new(config.clone(), vehicle).map_err(|e| e.to_string())?;
@@ -419,7 +558,7 @@ fn run() -> Result<serde_json::Value, String> {
             let np = config.np;
             let mut err = None;
             let rms = synthetic_inputs(&args, &mut mpc, &vehicle, |mpc, step| {
-                let one = replay_steps(mpc, std::slice::from_ref(step), None, record.as_mut(), np);
+                let one = replay_steps(mpc, std::slice::from_ref(step), None, record.as_mut(), np, 1);
                 match one {
                     Ok(r) => {
                         times_in_flight.times.extend(r.times);
@@ -450,17 +589,34 @@ fn run() -> Result<serde_json::Value, String> {
             let text = std::fs::read_to_string(path).map_err(|e| format!("{path}: {e}"))?;
             let inputs: Inputs = serde_json::from_str(&text).map_err(|e| format!("{path}: {e}"))?;
             let steps = &inputs.steps[..inputs.steps.len().min(args.steps)];
-            replay_steps(&mut mpc, steps, None, record.as_mut(), config.np)?
+            replay_steps(&mut mpc, steps, None, record.as_mut(), config.np, args.repeats)?
         }
         _ => {
             let f = flights.as_ref().ok_or("flight source without flights")?;
-            let r = replay_steps(&mut mpc, &f.steps, Some(&f.qps), record.as_mut(), config.np)?;
+            let r = replay_steps(&mut mpc, &f.steps, Some(&f.qps), record.as_mut(), config.np, args.repeats)?;
             if r.max_qp_diff > 1e-12 {
                 return Err(format!("the replayed QPs differ from the flight's by {:e} (q, b)", r.max_qp_diff));
             }
             // the same QPs with the fast paths off: Rust Clarabel on every QP
             let mut forced_mpc = Mpc::new(MpcConfig { force_clarabel: true, ..base_config.clone() }, vehicle).map_err(|e| e.to_string())?;
-            let forced = replay_steps(&mut forced_mpc, &f.steps, Some(&f.qps), None, config.np)?;
+            let forced = replay_steps(&mut forced_mpc, &f.steps, Some(&f.qps), None, config.np, 1)?;
+            // the tiers' solutions against Clarabel's on the same QPs (the steps Clarabel did
+            // not solve itself in the tiered replay)
+            let (mut max_dz, mut max_rel_j, mut compared) = (0.0_f64, 0.0_f64, 0_usize);
+            for (k, ((st, _, _), z)) in r.statuses.iter().zip(&r.zs).enumerate() {
+                if !matches!(st, MpcStatus::FastPath | MpcStatus::ActiveSet) || forced.statuses[k].0 != MpcStatus::Solved {
+                    continue;
+                }
+                let zc = &forced.zs[k];
+                let q = &f.qps[k].q;
+                let (j, jc) = (objective(&structure, q, z), objective(&structure, q, zc));
+                max_rel_j = max_rel_j.max((j - jc).abs() / (1.0 + jc.abs()));
+                max_dz = max_dz.max(max_abs_diff(z, zc));
+                compared += 1;
+            }
+            extra.insert("vs_clarabel_compared".into(), compared.into());
+            extra.insert("vs_clarabel_max_z_diff".into(), max_dz.into());
+            extra.insert("vs_clarabel_max_rel_objective_diff".into(), max_rel_j.into());
             let forced_times = sorted(forced.times);
             let in_loop = sorted(f.qps.iter().map(|q| q.solve_time_us).collect());
             extra.insert("scenario".into(), args.scenario.clone().into());
@@ -516,6 +672,12 @@ fn run() -> Result<serde_json::Value, String> {
         "clarabel_mean_iterations": replay.iterations as f64 / clarabel_times.len().max(1) as f64,
         "fallbacks": replay.fallbacks,
         "active_set_steps": replay.active_set_steps,
+        "tiers": tier_table(&replay.statuses),
+        "kkt_failures": replay.kkt_failures,
+        "time_budget_us": config.time_budget_us,
+        "intensity_scale": args.intensity_scale,
+        "regulator": args.regulator,
+        "repeats": args.repeats,
         "record": args.record,
     });
     if args.source == "synthetic" {

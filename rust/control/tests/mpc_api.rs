@@ -229,8 +229,9 @@ fn solve_loop_allocates_nothing_after_setup() {
     assert_eq!(fast_steps, 150, "all steps on the fast path");
     assert_eq!(fast_stats.allocations + fast_stats.reallocations, 0, "fast path allocations: {fast_stats:?}");
 
-    // active-set fast path: a 1.5 m step saturates the tilt bounds for a few steps
-    let mut active = Mpc::new(unbudgeted(), vehicle).expect("active set");
+    // active-set fast path: a 1.5 m step saturates the tilt bounds for a few steps (the
+    // active-set tier off, so that the steps it would take go to Clarabel as before)
+    let mut active = Mpc::new(MpcConfig { active_set_iterations: 0, ..unbudgeted() }, vehicle).expect("active set");
     let step_ref = reference(20, Vector3::new(1.5, -1.0, 0.3));
     let _ = active.solve(&Vector6::zeros(), 0.2, &step_ref, &Vector3::zeros());
     let (mut certified, mut clarabel) = (0, 0);
@@ -248,6 +249,23 @@ fn solve_loop_allocates_nothing_after_setup() {
     // steps the active set could not certify went to Clarabel: its one timer block each (below)
     assert_eq!(active_stats.reallocations, 0, "active-set loop reallocations: {active_stats:?}");
     assert!(active_stats.allocations <= clarabel, "active-set loop: {active_stats:?} with {clarabel} Clarabel steps");
+
+    // the active-set tier (default configuration) on QPs whose soft rows bind
+    let mut tier2 = Mpc::new(unbudgeted(), vehicle).expect("tier 2");
+    let fast_x0 = Vector6::new(0.0, 0.0, 0.0, 5.0, -4.0, 0.0);
+    let _ = tier2.solve(&fast_x0, 0.3, &refs[1], &Vector3::zeros());
+    let mut tier2_steps = 0;
+    let tier2_stats = quietest(|| {
+        tier2.reset();
+        tier2_steps = 0;
+        for k in 0..10 {
+            let sol = tier2.solve(&fast_x0, 0.3 + 0.02 * f64::from(k), &refs[1], &Vector3::new(0.5, 0.0, 0.0));
+            assert!(matches!(sol.status, MpcStatus::FastPath | MpcStatus::ActiveSet), "step {k}: {sol:?}");
+            tier2_steps += usize::from(sol.status == MpcStatus::ActiveSet);
+        }
+    });
+    assert!(tier2_steps > 0, "the active-set tier was exercised");
+    assert_eq!(tier2_stats.allocations + tier2_stats.reallocations, 0, "active-set tier allocations: {tier2_stats:?}");
 
     let clarabel_stats = quietest(|| {
         for k in 0..20 {

@@ -229,9 +229,13 @@ pub(crate) struct DualWorkspace {
     mu: Vec<f64>,
     /// slack entry of each working row (`usize::MAX`: none)
     meps: Vec<usize>,
-    /// Gram matrix of the working rows and its Cholesky factor, row-major `cap x cap`
-    g: Vec<f64>,
+    /// whether each working row has a `U` part (slack-sign rows have none)
+    has_u: Vec<bool>,
+    /// Cholesky factor of the Gram matrix `M_W M_W^T` of the working rows, row-major
+    /// `cap x cap`, lower triangle
     l: Vec<f64>,
+    /// scratch of the rank-one update after a drop
+    upd: Vec<f64>,
     lam: Vec<f64>,
     lam_star: Vec<f64>,
     tmp: Vec<f64>,
@@ -260,8 +264,9 @@ impl DualWorkspace {
             in_w: vec![false; data.m],
             mu: vec![0.0; cap * data.nut],
             meps: vec![usize::MAX; cap],
-            g: vec![0.0; cap * cap],
+            has_u: vec![false; cap],
             l: vec![0.0; cap * cap],
+            upd: vec![0.0; cap],
             lam: vec![0.0; cap],
             lam_star: vec![0.0; cap],
             tmp: vec![0.0; cap],
@@ -305,14 +310,19 @@ impl DualWorkspace {
     fn gram_candidate(&mut self, data: &DualData, eps: usize) -> f64 {
         let nut = data.nut;
         let e2 = data.inv_sqrt_2sigma * data.inv_sqrt_2sigma;
+        let cand_has_u = self.cand_u.iter().any(|&a| a != 0.0);
         for k in 0..self.rows.len() {
-            let mut acc: f64 = self.mu[k * nut..(k + 1) * nut].iter().zip(&self.cand_u).map(|(a, b)| a * b).sum();
+            let mut acc = if cand_has_u && self.has_u[k] {
+                self.mu[k * nut..(k + 1) * nut].iter().zip(&self.cand_u).map(|(a, b)| a * b).sum()
+            } else {
+                0.0
+            };
             if eps != usize::MAX && self.meps[k] == eps {
                 acc += e2;
             }
             self.cand_g[k] = acc;
         }
-        let own: f64 = self.cand_u.iter().map(|a| a * a).sum();
+        let own: f64 = if cand_has_u { self.cand_u.iter().map(|a| a * a).sum() } else { 0.0 };
         own + if eps == usize::MAX { 0.0 } else { e2 }
     }
 
@@ -336,14 +346,10 @@ impl DualWorkspace {
         if w == cap || pivot.is_nan() || pivot <= PIVOT_REL * gjj {
             return false;
         }
-        for i in 0..w {
-            self.g[w * cap + i] = self.cand_g[i];
-            self.g[i * cap + w] = self.cand_g[i];
-            self.l[w * cap + i] = self.tmp[i];
-        }
-        self.g[w * cap + w] = gjj;
+        self.l[w * cap..w * cap + w].copy_from_slice(&self.tmp[..w]);
         self.l[w * cap + w] = pivot.sqrt();
         self.mu[w * nut..(w + 1) * nut].copy_from_slice(&self.cand_u);
+        self.has_u[w] = self.cand_u.iter().any(|&a| a != 0.0);
         self.meps[w] = eps;
         self.lam[w] = 0.0;
         self.rows.push(r);
@@ -351,7 +357,9 @@ impl DualWorkspace {
         true
     }
 
-    /// Drop the working row at position `k`; refactorise the trailing block.
+    /// Drop the working row at position `k`. The factor of the remaining rows keeps rows
+    /// `< k`; the rows below lose column `k`, which comes back as a rank-one update of the
+    /// trailing block (`L22' L22'^T = L22 L22^T + l_k l_k^T`, Givens-style, `O(|W|^2)`).
     fn remove(&mut self, k: usize, nut: usize) -> bool {
         let (w, cap) = (self.rows.len(), self.cap);
         let r = self.rows.remove(k);
@@ -359,35 +367,30 @@ impl DualWorkspace {
         for i in k..w - 1 {
             self.lam[i] = self.lam[i + 1];
             self.meps[i] = self.meps[i + 1];
+            self.has_u[i] = self.has_u[i + 1];
             self.mu.copy_within((i + 1) * nut..(i + 2) * nut, i * nut);
         }
-        // delete row and column k of G (row-major)
-        for i in 0..w {
-            for j in k..w - 1 {
-                self.g[i * cap + j] = self.g[i * cap + j + 1];
-            }
+        // shift rows k+1.. of L up by one and drop column k (kept in `upd`)
+        for i in k + 1..w {
+            self.upd[i - k - 1] = self.l[i * cap + k];
+            let (dst, src) = ((i - 1) * cap, i * cap);
+            self.l.copy_within(src..src + k, dst);
+            self.l.copy_within(src + k + 1..src + i + 1, dst + k);
         }
+        // rank-one update of the trailing block, rows and columns k..w-1
         for i in k..w - 1 {
-            for j in 0..w - 1 {
-                self.g[i * cap + j] = self.g[(i + 1) * cap + j];
+            let lii = self.l[i * cap + i];
+            let xi = self.upd[i - k];
+            let rr = lii.hypot(xi);
+            if !(rr.is_finite() && rr > 0.0) {
+                return false;
             }
-        }
-        // rows < k of L are unchanged; refactorise rows k..
-        let w = w - 1;
-        for i in k..w {
-            for j in 0..=i {
-                let mut s = self.g[i * cap + j];
-                for t in 0..j {
-                    s -= self.l[i * cap + t] * self.l[j * cap + t];
-                }
-                if i == j {
-                    if s.is_nan() || s <= PIVOT_REL * self.g[i * cap + i] {
-                        return false;
-                    }
-                    self.l[i * cap + i] = s.sqrt();
-                } else {
-                    self.l[i * cap + j] = s / self.l[j * cap + j];
-                }
+            let (c, s) = (rr / lii, xi / lii);
+            self.l[i * cap + i] = rr;
+            for j in i + 1..w - 1 {
+                let lji = (self.l[j * cap + i] + s * self.upd[j - k]) / c;
+                self.upd[j - k] = c * self.upd[j - k] - s * lji;
+                self.l[j * cap + i] = lji;
             }
         }
         true

@@ -1096,7 +1096,15 @@ impl Mpc {
             self.u_fast.copy_from(&self.qu);
             self.u_fast.neg_mut();
             self.shared.chol.solve_mut(&mut self.u_fast);
-            if self.active_set() {
+            // when constraints were active at the last solution, tier 2 (warm-started from
+            // them) is cheaper than the fast path's cold hard-row loop (measured on the
+            // intensity-8 flights, docs/MPC.md): only the unconstrained check is tried first.
+            // The warm set is part of the memory, so replays take the same branch.
+            let eps_start = self.shared.m - np;
+            let constrained_before = self.warm_rows.iter().any(|&r| r < eps_start)
+                || (!self.warm_rows.is_empty() && self.warm_rows.iter().filter(|&&r| r >= eps_start).count() < np);
+            let max_rows = if constrained_before && max_iterations > 0 { 0 } else { self.shared.config.active_set_max };
+            if self.active_set(max_rows) {
                 self.warm_rows.clear();
                 self.warm_rows.extend_from_slice(&self.w_rows);
                 self.warm_rows.extend(self.shared.m - np..self.shared.m);
@@ -1190,8 +1198,9 @@ impl Mpc {
     }
 
     /// Starting from the unconstrained optimum in `u_fast`, try to certify the QP optimum on a
-    /// small working set of hard rows (see the module documentation). On success `z` holds it.
-    fn active_set(&mut self) -> bool {
+    /// small working set of at most `max_rows` hard rows (see the module documentation). On
+    /// success `z` holds it.
+    fn active_set(&mut self, max_rows: usize) -> bool {
         let nut = self.shared.nu_total;
         self.w_rows.clear();
         loop {
@@ -1243,7 +1252,7 @@ impl Mpc {
                 return false;
             };
             let w = self.w_rows.len();
-            if w >= self.shared.config.active_set_max {
+            if w >= max_rows {
                 return false;
             }
             // append row r: column (2H)^{-1} a_r
