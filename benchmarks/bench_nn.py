@@ -7,6 +7,9 @@ difference of its alpha from PyTorch's. The same export is then flown by the rel
 (``quadgain bench nn --regulator``, built first): the latency of a whole control period
 (regulator forward + MPC + 25 PID/SMDOB steps + 50 RK4 physics steps) over a V1_02_medium
 flight of the ``hybrid`` controller gives ``control_step_p50_us`` / ``control_step_p99_us``.
+The same export also flies the strong-wind flight (``V2_03_difficult`` at ``intensity_scale`` 8,
+``--wind-scenario`` / ``--wind-intensity``), where the MPC's constraints bind: its figures are
+``wind_control_step_*``, with the MPC's per-tier counts (``*mpc_counters``).
 """
 
 from __future__ import annotations
@@ -41,6 +44,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--torch-iters", type=int, default=3000, help="timed PyTorch calls")
     parser.add_argument("--scenario", default="V1_02_medium",
                         help="scenario flown for the control-period latency")
+    parser.add_argument("--wind-scenario", default="V2_03_difficult",
+                        help="strong-wind scenario flown for the control-period latency")
+    parser.add_argument("--wind-intensity", type=float, default=8.0,
+                        help="intensity_scale of the strong-wind flight (0: skip it)")
 
 
 def _torch_latency(model: torch.nn.Module, x: torch.Tensor, iters: int) -> np.ndarray:
@@ -67,12 +74,13 @@ def _torch_latency(model: torch.nn.Module, x: torch.Tensor, iters: int) -> np.nd
     return out
 
 
-def _control_step(manifest: pathlib.Path, scenario: str) -> dict:
+def _control_step(manifest: pathlib.Path, scenario: str, intensity: float | None = None) -> dict:
     """Run ``quadgain bench nn`` (release binary, built first) on an export.
 
     Args:
         manifest: The export's ``.json`` manifest.
         scenario: Built-in scenario flown by the ``hybrid`` controller.
+        intensity: ``intensity_scale`` of the scenario's disturbances (``None``: as defined).
 
     Returns:
         The binary's JSON figures (``control_step_p50_us``, ``control_step_p99_us``, ...).
@@ -80,6 +88,8 @@ def _control_step(manifest: pathlib.Path, scenario: str) -> dict:
     subprocess.run(["cargo", "build", "--release", "--quiet", "-p", "quadgain-deploy"], cwd=ROOT, check=True)
     cmd = [str(ROOT / "target" / "release" / "quadgain"), "bench", "nn", "--regulator", str(manifest),
            "--scenario", scenario]
+    if intensity is not None:
+        cmd += ["--intensity-scale", str(intensity)]
     out = subprocess.run(cmd, cwd=ROOT, check=True, capture_output=True, text=True).stdout
     return json.loads(out)
 
@@ -111,7 +121,19 @@ def run(args: argparse.Namespace) -> dict:
             str(d / "inputs.safetensors"), str(args.rust_iters),
         )
         loop = _control_step(manifest, args.scenario)
+        wind = _control_step(manifest, args.wind_scenario, args.wind_intensity) if args.wind_intensity > 0 else None
     torch_p50 = float(np.percentile(torch_us, 50))
+    extra = {}
+    if wind is not None:
+        extra = {
+            "wind_control_step_p50_us": wind["control_step_p50_us"],
+            "wind_control_step_p99_us": wind["control_step_p99_us"],
+            "wind_control_step_max_us": wind["control_step_max_us"],
+            "wind_control_steps": wind["control_steps"],
+            "wind_control_step_scenario": f"{args.wind_scenario} x{args.wind_intensity:g}",
+            "wind_flight_status": wind.get("flight_status"),
+            "wind_mpc_counters": wind.get("mpc_counters"),
+        }
     return {
         "rust_p50_us": rust["rust_p50_us"],
         "rust_p99_us": rust["rust_p99_us"],
@@ -126,4 +148,6 @@ def run(args: argparse.Namespace) -> dict:
         "control_step_max_us": loop["control_step_max_us"],
         "control_steps": loop["control_steps"],
         "control_step_scenario": args.scenario,
+        "mpc_counters": loop.get("mpc_counters"),
+        **extra,
     }

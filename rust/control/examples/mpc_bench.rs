@@ -522,13 +522,12 @@ fn run() -> Result<serde_json::Value, String> {
     let args = parse_args()?;
     // the QP source: the inputs to replay, or the synthetic flight flown below
     let flights = if args.source == "flight" { Some(fly_flights(&args)?) } else { None };
-    let (base_config, vehicle) = match &flights {
-        Some(f) => (f.config.clone(), f.vehicle),
-        None => {
-            let mut c = MpcConfig { attitude_model: args.attitude_model, ..MpcConfig::default() };
-            override_mpc(&args, &mut c);
-            (c, VehicleModel::default())
-        }
+    let (base_config, vehicle) = if let Some(f) = &flights {
+        (f.config.clone(), f.vehicle)
+    } else {
+        let mut c = MpcConfig { attitude_model: args.attitude_model, ..MpcConfig::default() };
+        override_mpc(&args, &mut c);
+        (c, VehicleModel::default())
     };
     let config = MpcConfig { force_clarabel: args.force_clarabel, ..base_config.clone() };
     let mut mpc = Mpc::new(config.clone(), vehicle).map_err(|e| e.to_string())?;

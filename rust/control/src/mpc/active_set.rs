@@ -375,7 +375,7 @@ impl DualWorkspace {
             self.upd[i - k - 1] = self.l[i * cap + k];
             let (dst, src) = ((i - 1) * cap, i * cap);
             self.l.copy_within(src..src + k, dst);
-            self.l.copy_within(src + k + 1..src + i + 1, dst + k);
+            self.l.copy_within((src + k + 1)..=(src + i), dst + k);
         }
         // rank-one update of the trailing block, rows and columns k..w-1
         for i in k..w - 1 {

@@ -45,6 +45,9 @@ pub enum BenchCommand {
         /// scenario flown for the control-period latency
         #[arg(long, default_value = "V1_02_medium")]
         scenario: String,
+        /// factor on the scenario's disturbance intensity (`intensity_scale`)
+        #[arg(long)]
+        intensity_scale: Option<f64>,
     },
 }
 
@@ -92,7 +95,7 @@ pub fn run(cmd: &BenchCommand) -> Result<(), CliError> {
             }
             serde_json::json!({"scenario": scenario, "simulated_s": sim_s, "repeats": repeats, "rtf": rtf})
         }
-        BenchCommand::Nn { regulator, iterations, scenario } => {
+        BenchCommand::Nn { regulator, iterations, scenario, intensity_scale } => {
             let (w, m) = quadgain_nn::export_paths(regulator);
             let net = Arc::new(Transformer::load(&w, &m)?);
             let mut ws = Workspace::new(&net);
@@ -110,7 +113,10 @@ pub fn run(cmd: &BenchCommand) -> Result<(), CliError> {
             }
             lat.sort_by(f64::total_cmp);
             // the whole control period: MPC + observers + PID + regulator (+ the physics steps)
-            let sc = Scenario::builtin(scenario)?;
+            let mut sc = Scenario::builtin(scenario)?;
+            if let Some(scale) = intensity_scale {
+                sc.disturbance.intensity_scale = *scale;
+            }
             let mut flight = FlightLoop::new(&sc, ControllerKind::Hybrid, eval::config_for(ControllerKind::Hybrid), sc.seed)?;
             let mut reg = LearnedRegulator::new(Arc::clone(&net))?;
             let mut periods = Vec::new();
@@ -130,6 +136,9 @@ pub fn run(cmd: &BenchCommand) -> Result<(), CliError> {
                 "control_step_p99_us": percentile(&periods, 0.99),
                 "control_step_max_us": percentile(&periods, 1.0),
                 "control_steps": periods.len(),
+                "intensity_scale": sc.disturbance.intensity_scale,
+                "flight_status": format!("{:?}", flight.status()),
+                "mpc_counters": flight.mpc().map(quadgain_control::Mpc::counters),
                 "control_step_includes": "regulator forward + MPC + 25 PID/SMDOB steps + 50 RK4 physics steps",
             })
         }
