@@ -48,6 +48,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="strong-wind scenario flown for the control-period latency")
     parser.add_argument("--wind-intensity", type=float, default=8.0,
                         help="intensity_scale of the strong-wind flight (0: skip it)")
+    parser.add_argument("--flight-repeats", type=int, default=2,
+                        help="extra identical flights (MPC budget off) for the fastest time per period")
 
 
 def _torch_latency(model: torch.nn.Module, x: torch.Tensor, iters: int) -> np.ndarray:
@@ -74,13 +76,15 @@ def _torch_latency(model: torch.nn.Module, x: torch.Tensor, iters: int) -> np.nd
     return out
 
 
-def _control_step(manifest: pathlib.Path, scenario: str, intensity: float | None = None) -> dict:
+def _control_step(manifest: pathlib.Path, scenario: str, intensity: float | None = None, repeats: int = 0) -> dict:
     """Run ``quadgain bench nn`` (release binary, built first) on an export.
 
     Args:
         manifest: The export's ``.json`` manifest.
         scenario: Built-in scenario flown by the ``hybrid`` controller.
         intensity: ``intensity_scale`` of the scenario's disturbances (``None``: as defined).
+        repeats: Extra flights without the MPC budget (identical), for ``control_step_fastest_*``:
+            the fastest time of each period over them, which filters preemptions.
 
     Returns:
         The binary's JSON figures (``control_step_p50_us``, ``control_step_p99_us``, ...).
@@ -90,6 +94,8 @@ def _control_step(manifest: pathlib.Path, scenario: str, intensity: float | None
            "--scenario", scenario]
     if intensity is not None:
         cmd += ["--intensity-scale", str(intensity)]
+    if repeats:
+        cmd += ["--repeats", str(repeats)]
     out = subprocess.run(cmd, cwd=ROOT, check=True, capture_output=True, text=True).stdout
     return json.loads(out)
 
@@ -120,8 +126,9 @@ def run(args: argparse.Namespace) -> dict:
             "quadgain-nn", "nn_bench", str(weights), str(manifest),
             str(d / "inputs.safetensors"), str(args.rust_iters),
         )
-        loop = _control_step(manifest, args.scenario)
-        wind = _control_step(manifest, args.wind_scenario, args.wind_intensity) if args.wind_intensity > 0 else None
+        loop = _control_step(manifest, args.scenario, repeats=args.flight_repeats)
+        wind = (_control_step(manifest, args.wind_scenario, args.wind_intensity, args.flight_repeats)
+                if args.wind_intensity > 0 else None)
     torch_p50 = float(np.percentile(torch_us, 50))
     extra = {}
     if wind is not None:
@@ -133,6 +140,9 @@ def run(args: argparse.Namespace) -> dict:
             "wind_control_step_scenario": f"{args.wind_scenario} x{args.wind_intensity:g}",
             "wind_flight_status": wind.get("flight_status"),
             "wind_mpc_counters": wind.get("mpc_counters"),
+            "wind_control_step_fastest_p50_us": wind.get("control_step_fastest_p50_us"),
+            "wind_control_step_fastest_p99_us": wind.get("control_step_fastest_p99_us"),
+            "wind_control_step_fastest_max_us": wind.get("control_step_fastest_max_us"),
         }
     return {
         "rust_p50_us": rust["rust_p50_us"],
@@ -149,5 +159,9 @@ def run(args: argparse.Namespace) -> dict:
         "control_steps": loop["control_steps"],
         "control_step_scenario": args.scenario,
         "mpc_counters": loop.get("mpc_counters"),
+        "control_step_fastest_p50_us": loop.get("control_step_fastest_p50_us"),
+        "control_step_fastest_p99_us": loop.get("control_step_fastest_p99_us"),
+        "control_step_fastest_max_us": loop.get("control_step_fastest_max_us"),
+        "control_step_fastest_of": args.flight_repeats,
         **extra,
     }

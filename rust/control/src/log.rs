@@ -14,8 +14,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::ControlError;
 
-/// What the MPC did in a control period: the MPC's own status ([`MpcStatus`], the one status
-/// vocabulary; [`MpcStatus::NotRun`] in periods without a solve), under the log's name.
+/// What the MPC did in a control period: the MPC's own status ([`MpcStatus`](crate::mpc::MpcStatus), the one status
+/// vocabulary; [`NotRun`](crate::mpc::MpcStatus::NotRun) in periods without a solve), under the log's name.
 pub use crate::mpc::MpcStatus as MpcStepStatus;
 
 /// One control step of a flight.

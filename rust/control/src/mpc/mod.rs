@@ -1,4 +1,5 @@
-//! Upper layer: H-infinity robust MPC on Clarabel (paper Eqs. 1-7, Table 1).
+//! Upper layer: H-infinity robust MPC (paper Eqs. 1-7, Table 1): a certified fast path, a
+//! warm-started dual active-set tier and Clarabel, under a time budget.
 //!
 //! # Prediction model
 //! The DTLPV translational model of [`model`]: state `x = [p, v]` (m, m/s, world frame),
@@ -67,9 +68,24 @@
 //! multiplier, a violated soft row, a singular working set, or too many rows) the step goes to
 //! Clarabel. [`Mpc::last_active_set`] tells how many rows were held active.
 //!
+//! # Tier 2: warm-started dual active set
+//! When the fast path cannot certify the step, the dual active-set method of `active_set.rs`
+//! (DAQP-style, on the least-distance form `min 1/2 ||v||^2 s.t. A L^{-T} v <= b - A z_u`
+//! with the same Cholesky factor) starts from the previous period's active set, shifted one
+//! stage, and returns [`MpcStatus::ActiveSet`] only after an independent KKT check of the
+//! point on the original QP ([`Mpc::last_kkt`]). It allocates nothing. An iteration cap
+//! ([`MpcConfig::active_set_iterations`]) guards against cycling; then Clarabel solves the step.
+//! After a step with active constraints the fast path only tries the unconstrained optimum.
+//!
+//! # Time budget
+//! [`MpcConfig::time_budget_us`] bounds a step: tier 2 checks the deadline every iteration and
+//! Clarabel gets the rest as its `time_limit`; a step past it applies the shifted previous
+//! plan with [`MpcStatus::BudgetExceeded`]. [`Mpc::counters`] counts the steps per tier and
+//! the fallbacks.
+//!
 //! # Fallback policy
 //! When Clarabel does not return a usable solution (infeasible, iteration limit, numerical
-//! error, non-finite result) or the input is not finite, [`Mpc::solve`] applies the next input
+//! error, non-finite result), the budget runs out or the input is not finite, [`Mpc::solve`] applies the next input
 //! of the last good plan (shifted by one step per failure, clipped to the bounds); when that
 //! plan is exhausted or absent it commands hover (`phi = theta = 0`, `T = m g`). The solution
 //! then has `fallback = true` and the status says why. It never panics and never returns NaN.
@@ -89,7 +105,8 @@
 //! [`Mpc::new`] or [`Mpc::from_shared`], like optimization-engine's `PANOCCache`): after construction [`Mpc::solve`]
 //! allocates nothing on the fast path and nothing in its own code on the Clarabel path, whose
 //! data updates (`update_q`, `update_b`, `update_A`) copy into the solver built at setup.
-//! Measured with a counting allocator (`tests/mpc_api.rs`): 0 allocations per fast-path step;
+//! Measured with a counting allocator (`tests/mpc_api.rs`): 0 allocations per fast-path or
+//! active-set step;
 //! 1 short-lived block (about 400 bytes, freed within the call) per Clarabel step, made by
 //! Clarabel 0.11's own timer bookkeeping (`InnerTimer::reset` drops and rebuilds a nested timer
 //! map on every `solve()`), which cannot be switched off from outside.

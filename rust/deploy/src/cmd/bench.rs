@@ -48,6 +48,10 @@ pub enum BenchCommand {
         /// factor on the scenario's disturbance intensity (`intensity_scale`)
         #[arg(long)]
         intensity_scale: Option<f64>,
+        /// also fly the flight this many more times without the MPC time budget (identical
+        /// flights) and report the fastest time of each period (`control_step_fastest_*`)
+        #[arg(long, default_value_t = 0)]
+        repeats: usize,
     },
 }
 
@@ -95,7 +99,7 @@ pub fn run(cmd: &BenchCommand) -> Result<(), CliError> {
             }
             serde_json::json!({"scenario": scenario, "simulated_s": sim_s, "repeats": repeats, "rtf": rtf})
         }
-        BenchCommand::Nn { regulator, iterations, scenario, intensity_scale } => {
+        BenchCommand::Nn { regulator, iterations, scenario, intensity_scale, repeats } => {
             let (w, m) = quadgain_nn::export_paths(regulator);
             let net = Arc::new(Transformer::load(&w, &m)?);
             let mut ws = Workspace::new(&net);
@@ -117,16 +121,33 @@ pub fn run(cmd: &BenchCommand) -> Result<(), CliError> {
             if let Some(scale) = intensity_scale {
                 sc.disturbance.intensity_scale = *scale;
             }
-            let mut flight = FlightLoop::new(&sc, ControllerKind::Hybrid, eval::config_for(ControllerKind::Hybrid), sc.seed)?;
-            let mut reg = LearnedRegulator::new(Arc::clone(&net))?;
-            let mut periods = Vec::new();
-            let mut alpha = [0.0; 12];
-            while flight.status() == quadgain_control::flight::FlightStatus::Running {
-                let t = Instant::now();
-                reg.alpha(flight.features(), &mut alpha)?;
-                flight.step(&alpha)?;
-                periods.push(t.elapsed().as_secs_f64() * 1e6);
+            let fly = |config: quadgain_control::FlightConfig| -> Result<(Vec<f64>, FlightLoop), CliError> {
+                let mut flight = FlightLoop::new(&sc, ControllerKind::Hybrid, config, sc.seed)?;
+                let mut reg = LearnedRegulator::new(Arc::clone(&net))?;
+                let mut periods = Vec::new();
+                let mut alpha = [0.0; 12];
+                while flight.status() == quadgain_control::flight::FlightStatus::Running {
+                    let t = Instant::now();
+                    reg.alpha(flight.features(), &mut alpha)?;
+                    flight.step(&alpha)?;
+                    periods.push(t.elapsed().as_secs_f64() * 1e6);
+                }
+                Ok((periods, flight))
+            };
+            let (mut periods, flight) = fly(eval::config_for(ControllerKind::Hybrid))?;
+            // without the budget the flights are identical, so period i is the same work in each
+            let mut unbudgeted = eval::config_for(ControllerKind::Hybrid);
+            unbudgeted.mpc.time_budget_us = None;
+            let mut fastest: Vec<f64> = Vec::new();
+            for _ in 0..*repeats {
+                let (p, _) = fly(unbudgeted.clone())?;
+                if fastest.is_empty() {
+                    fastest = p;
+                } else {
+                    fastest.iter_mut().zip(&p).for_each(|(a, b)| *a = a.min(*b));
+                }
             }
+            fastest.sort_by(f64::total_cmp);
             periods.sort_by(f64::total_cmp);
             serde_json::json!({
                 "rust_p50_us": percentile(&lat, 0.5),
@@ -139,6 +160,10 @@ pub fn run(cmd: &BenchCommand) -> Result<(), CliError> {
                 "intensity_scale": sc.disturbance.intensity_scale,
                 "flight_status": format!("{:?}", flight.status()),
                 "mpc_counters": flight.mpc().map(quadgain_control::Mpc::counters),
+                "control_step_fastest_p50_us": (*repeats > 0).then(|| percentile(&fastest, 0.5)),
+                "control_step_fastest_p99_us": (*repeats > 0).then(|| percentile(&fastest, 0.99)),
+                "control_step_fastest_max_us": (*repeats > 0).then(|| percentile(&fastest, 1.0)),
+                "control_step_fastest_of": repeats,
                 "control_step_includes": "regulator forward + MPC + 25 PID/SMDOB steps + 50 RK4 physics steps",
             })
         }
