@@ -6,7 +6,7 @@
 //!     [--scenario V1_02_medium] [--controller hybrid-fixed]
 //!     [--record QPS.json] [--attitude-model first_order|instant] [--save-inputs INPUTS.json]
 //!     [--omega 1.0] [--force-clarabel] [--intensity-scale 1.0] [--regulator MODEL.json]
-//!     [--time-budget-us 500 (0: none)] [--active-set-iterations 500 (0: tier off)] [--repeats 1]
+//!     [--time-budget-us 500 (real-time default; 0: none)] [--active-set-iterations 500 (0: tier off)] [--repeats 1]
 //! ```
 //!
 //! `flight` (default): the real closed loop. [`FlightLoop`] flies the built-in `--scenario`
@@ -126,7 +126,7 @@ struct Args {
     force_clarabel: bool,
     intensity_scale: Option<f64>,
     regulator: Option<String>,
-    /// `--time-budget-us X` (0: none) overrides the configuration's budget
+    /// `--time-budget-us X` (0: none; default the real-time budget, 500 us) sets the budget
     time_budget_us: Option<f64>,
     /// `--active-set-iterations N` (0: tier off) overrides the configuration's cap
     active_set_iterations: Option<u32>,
@@ -150,7 +150,7 @@ fn parse_args() -> Result<Args, String> {
         force_clarabel: false,
         intensity_scale: None,
         regulator: None,
-        time_budget_us: None,
+        time_budget_us: Some(MpcConfig::REAL_TIME_BUDGET_US),
         active_set_iterations: None,
         repeats: 1,
     };

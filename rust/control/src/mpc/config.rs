@@ -132,15 +132,15 @@ pub struct MpcConfig {
     /// iteration cap of the warm-started dual active-set tier (its anti-cycling guard; each
     /// iteration adds or drops one row); 0 disables the tier
     pub active_set_iterations: u32,
-    /// hard wall-time budget of one MPC step, microseconds (`None`: unlimited). A step that
-    /// would exceed it returns the shifted previous plan with status `BudgetExceeded`
-    /// instead of a late answer: the active-set tier checks the deadline every iteration and
-    /// Clarabel gets what is left as its `time_limit` (not with `force_clarabel`). A budget
-    /// makes a step's outcome depend on wall time when it is exceeded (counted in
-    /// `MpcCounters::budget_fallbacks`): set `None` where bit-for-bit reproducibility matters
-    /// more than the real-time bound. Default 500 us: half of the 1 ms compute
-    /// target for a whole control period (regulator, MPC, PID, observers), well above the active-set tier's measured maximum on the hard flights
-    /// (`docs/MPC.md`), and below Clarabel's typical 1-2 ms, which the budget therefore cuts off
+    /// hard wall-time budget of one MPC step, microseconds (`None`, the default: unlimited;
+    /// real-time use: [`MpcConfig::REAL_TIME_BUDGET_US`] = 500). A step that would exceed it
+    /// returns the shifted previous plan with status `BudgetExceeded` instead of a late
+    /// answer: the active-set tier checks the deadline every iteration and Clarabel gets what
+    /// is left as its `time_limit` (not with `force_clarabel`). Off by default because a budget
+    /// makes a step's outcome depend on wall time whenever it is exceeded (a preempted step on
+    /// a loaded machine becomes a fallback), which would break the simulator's bit-for-bit
+    /// reproducibility (seeded rollouts, snapshots, binary-vs-env parity); counted in
+    /// `MpcCounters::budget_fallbacks`
     pub time_budget_us: Option<f64>,
     /// Clarabel iteration limit
     pub max_iterations: u32,
@@ -178,7 +178,7 @@ impl Default for MpcConfig {
             force_clarabel: false,
             active_set_max: 16,
             active_set_iterations: 500,
-            time_budget_us: Some(500.0),
+            time_budget_us: None,
             max_iterations: 100,
             tol_gap: 1.0e-8,
             tol_feas: 1.0e-8,
@@ -187,6 +187,12 @@ impl Default for MpcConfig {
 }
 
 impl MpcConfig {
+    /// The time budget for real-time use, microseconds: half of the 1 ms compute target for a
+    /// whole control period (regulator, MPC, PID, observers); 2-8x the active-set tier's
+    /// maxima measured without preemption on the hard flights (60-230 us, `docs/MPC.md`); below
+    /// Clarabel's typical 1-2 ms, so that Clarabel only answers steps it can finish in time.
+    pub const REAL_TIME_BUDGET_US: f64 = 500.0;
+
     /// Number of states of the prediction model (6 or 8).
     #[must_use]
     pub fn nx(&self) -> usize {

@@ -78,7 +78,8 @@
 //! After a step with active constraints the fast path only tries the unconstrained optimum.
 //!
 //! # Time budget
-//! [`MpcConfig::time_budget_us`] bounds a step: tier 2 checks the deadline every iteration and
+//! [`MpcConfig::time_budget_us`] (off by default for reproducibility; [`MpcConfig::REAL_TIME_BUDGET_US`]
+//! for real-time use) bounds a step: tier 2 checks the deadline every iteration and
 //! Clarabel gets the rest as its `time_limit`; a step past it applies the shifted previous
 //! plan with [`MpcStatus::BudgetExceeded`]. [`Mpc::counters`] counts the steps per tier and
 //! the fallbacks.

@@ -49,7 +49,8 @@ pub enum BenchCommand {
         #[arg(long)]
         intensity_scale: Option<f64>,
         /// also fly the flight this many more times without the MPC time budget (identical
-        /// flights) and report the fastest time of each period (`control_step_fastest_*`)
+        /// flights) and report the fastest time of each period (`control_step_fastest_*`);
+        /// the first flight runs under the real-time budget (`MpcConfig::REAL_TIME_BUDGET_US`)
         #[arg(long, default_value_t = 0)]
         repeats: usize,
     },
@@ -134,8 +135,11 @@ pub fn run(cmd: &BenchCommand) -> Result<(), CliError> {
                 }
                 Ok((periods, flight))
             };
-            let (mut periods, flight) = fly(eval::config_for(ControllerKind::Hybrid))?;
-            // without the budget the flights are identical, so period i is the same work in each
+            // the timed flight runs under the real-time MPC budget; the repeats without it are
+            // identical flights, so period i is the same work in each
+            let mut budgeted = eval::config_for(ControllerKind::Hybrid);
+            budgeted.mpc.time_budget_us = Some(quadgain_control::MpcConfig::REAL_TIME_BUDGET_US);
+            let (mut periods, flight) = fly(budgeted)?;
             let mut unbudgeted = eval::config_for(ControllerKind::Hybrid);
             unbudgeted.mpc.time_budget_us = None;
             let mut fastest: Vec<f64> = Vec::new();
