@@ -47,7 +47,7 @@ use std::io::{BufWriter, Write};
 use nalgebra::{Vector2, Vector3, Vector6};
 use quadgain_control::eval::config_for;
 use quadgain_control::learned::LearnedRegulator;
-use quadgain_control::mpc::{translational_acceleration, AttitudeModel, Mpc, MpcConfig, MpcMemory, MpcStatus, QpStructure, VehicleModel};
+use quadgain_control::mpc::{translational_acceleration, AttitudeModel, Mpc, MpcConfig, MpcMemory, MpcStatus, VehicleModel};
 use quadgain_control::regulator::Regulator;
 use quadgain_control::{ControllerKind, FlightLoop, FlightStatus};
 use quadgain_nn::Transformer;
@@ -479,18 +479,6 @@ fn worst_row(a: &quadgain_control::mpc::CscData, b: &[f64], z: &[f64]) -> f64 {
     az.iter().zip(b).map(|(x, bi)| (x - bi) / (1.0 + bi.abs())).fold(f64::NEG_INFINITY, f64::max)
 }
 
-/// `1/2 z^T P z + q^T z` with `P` stored as its upper triangle.
-fn objective(s: &QpStructure, q: &[f64], z: &[f64]) -> f64 {
-    let mut quad = 0.0;
-    for j in 0..s.n {
-        for k in s.p.colptr[j]..s.p.colptr[j + 1] {
-            let i = s.p.rowval[k];
-            let w = if i == j { 0.5 } else { 1.0 };
-            quad += w * s.p.nzval[k] * z[i] * z[j];
-        }
-    }
-    quad + q.iter().zip(z).map(|(a, b)| a * b).sum::<f64>()
-}
 
 /// Count, p50, p99 and max of the solve times per tier.
 fn tier_table(statuses: &[(MpcStatus, f64, u32)]) -> serde_json::Value {
@@ -608,7 +596,7 @@ fn run() -> Result<serde_json::Value, String> {
                 }
                 let zc = &forced.zs[k];
                 let q = &f.qps[k].q;
-                let (j, jc) = (objective(&structure, q, z), objective(&structure, q, zc));
+                let (j, jc) = (structure.objective(q, z), structure.objective(q, zc));
                 max_rel_j = max_rel_j.max((j - jc).abs() / (1.0 + jc.abs()));
                 max_dz = max_dz.max(max_abs_diff(z, zc));
                 compared += 1;

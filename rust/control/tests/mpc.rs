@@ -29,18 +29,6 @@ fn assert_mat_close(expected: &DMatrix<f64>, actual: &DMatrix<f64>, tol: f64, wh
     assert!(diff <= tol, "{what}: max |diff| = {diff:e} > {tol:e}");
 }
 
-/// `1/2 z^T P z + q^T z` with `P` stored as its upper triangle.
-fn qp_objective(qp: &quadgain_control::mpc::QpData, z: &[f64]) -> f64 {
-    let mut quad = 0.0;
-    for j in 0..qp.n {
-        for k in qp.p.colptr[j]..qp.p.colptr[j + 1] {
-            let i = qp.p.rowval[k];
-            let w = if i == j { 0.5 } else { 1.0 };
-            quad += w * qp.p.nzval[k] * z[i] * z[j];
-        }
-    }
-    quad + qp.q.iter().zip(z).map(|(a, b)| a * b).sum::<f64>()
-}
 
 fn hover_reference(np: usize, p: Vector3<f64>) -> Vec<Vector6<f64>> {
     vec![Vector6::new(p.x, p.y, p.z, 0.0, 0.0, 0.0); np]
@@ -397,7 +385,7 @@ fn active_set_fast_path_equals_clarabel_on_constrained_states() {
             // exactly on them, so compare objectives too: the certified point must not be worse
             assert!(diff <= 1e-5, "trial {trial}: active set of {} rows: |z - z_clarabel| = {diff:e}", fast.last_active_set());
             let qp = fast.qp_data();
-            let (ja, jb) = (qp_objective(&qp, &za), qp_objective(&qp, &zb));
+            let (ja, jb) = (qp.objective(&za), qp.objective(&zb));
             assert!(ja <= jb + 1e-9 * jb.abs().max(1.0), "trial {trial}: objective active set {ja} vs Clarabel {jb}");
             let mut az = vec![0.0; qp.m];
             for (j, zj) in za.iter().enumerate() {

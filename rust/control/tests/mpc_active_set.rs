@@ -19,18 +19,6 @@ use quadgain_control::mpc::{Geofence, Mpc, MpcConfig, MpcStatus, QpData, Vehicle
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-/// `1/2 z^T P z + q^T z` with `P` stored as its upper triangle.
-fn objective(qp: &QpData, z: &[f64]) -> f64 {
-    let mut quad = 0.0;
-    for j in 0..qp.n {
-        for k in qp.p.colptr[j]..qp.p.colptr[j + 1] {
-            let i = qp.p.rowval[k];
-            let w = if i == j { 0.5 } else { 1.0 };
-            quad += w * qp.p.nzval[k] * z[i] * z[j];
-        }
-    }
-    quad + qp.q.iter().zip(z).map(|(a, b)| a * b).sum::<f64>()
-}
 
 /// Largest `(a_r^T z - b_r) / (1 + |b_r|)` over the rows of the exported QP.
 fn worst_row(qp: &QpData, z: &[f64]) -> f64 {
@@ -134,7 +122,7 @@ fn compare(config: &MpcConfig, seqs: &[Vec<Case>]) -> Agreement {
             }
             let qp = tiered.qp_data();
             let (za, zb) = (tiered.qp_vectors().z, forced.qp_vectors().z);
-            let (ja, jb) = (objective(&qp, za), objective(&qp, zb));
+            let (ja, jb) = (qp.objective(za), qp.objective(zb));
             let rel = (ja - jb).abs() / (1.0 + jb.abs());
             let dz = za.iter().zip(zb).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
             let row = worst_row(&qp, za);
@@ -335,7 +323,7 @@ fn active_set_tier_agrees_with_clarabel_on_recorded_strong_wind_qps() {
         }
         if b.status == MpcStatus::Solved && status != MpcStatus::Solved {
             let qp = mpc.qp_data();
-            let (ja, jb) = (objective(&qp, mpc.qp_vectors().z), objective(&qp, forced.qp_vectors().z));
+            let (ja, jb) = (qp.objective(mpc.qp_vectors().z), qp.objective(forced.qp_vectors().z));
             let rel = (ja - jb).abs() / (1.0 + jb.abs());
             assert!(rel <= 1e-6, "step {steps}: objective {ja} vs Clarabel {jb}");
             assert!(worst_row(&qp, mpc.qp_vectors().z) <= 1e-9, "step {steps}: feasible");

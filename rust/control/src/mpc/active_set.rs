@@ -123,6 +123,30 @@ pub(crate) struct DualData {
     soft_step: Vec<usize>,
 }
 
+/// `x <- L^{-1} x` for the leading `n x n` block of the row-major `cap`-wide lower
+/// triangular `l`.
+pub(crate) fn forward_substitute(l: &[f64], cap: usize, n: usize, x: &mut [f64]) {
+    for i in 0..n {
+        let mut s = x[i];
+        for k in 0..i {
+            s -= l[i * cap + k] * x[k];
+        }
+        x[i] = s / l[i * cap + i];
+    }
+}
+
+/// `x <- L^{-T} x` for the leading `n x n` block of the row-major `cap`-wide lower
+/// triangular `l`.
+pub(crate) fn backward_substitute(l: &[f64], cap: usize, n: usize, x: &mut [f64]) {
+    for i in (0..n).rev() {
+        let mut s = x[i];
+        for k in i + 1..n {
+            s -= l[k * cap + i] * x[k];
+        }
+        x[i] = s / l[i * cap + i];
+    }
+}
+
 /// What [`DualData::new`] needs from the QP assembly.
 pub(crate) struct DualSetup<'a> {
     pub nc: usize,
@@ -398,20 +422,8 @@ impl DualWorkspace {
 
     /// `out = G_W^{-1} rhs` with the factor (forward then backward substitution).
     fn gram_solve(l: &[f64], cap: usize, w: usize, out: &mut [f64]) {
-        for i in 0..w {
-            let mut s = out[i];
-            for k in 0..i {
-                s -= l[i * cap + k] * out[k];
-            }
-            out[i] = s / l[i * cap + i];
-        }
-        for i in (0..w).rev() {
-            let mut s = out[i];
-            for k in i + 1..w {
-                s -= l[k * cap + i] * out[k];
-            }
-            out[i] = s / l[i * cap + i];
-        }
+        forward_substitute(l, cap, w, out);
+        backward_substitute(l, cap, w, out);
     }
 
     /// The primal point of the multipliers `lam` on the working set: `z = z_u + L^{-T} v`,
@@ -571,13 +583,7 @@ impl DualWorkspace {
                 return false; // a zero row: nothing to do
             }
             // m_j = M_W^T p with p = G^{-1} g_j = L^{-T} (L^{-1} g_j); tmp holds L^{-1} g_j
-            for i in (0..w).rev() {
-                let mut s = self.tmp[i];
-                for k in i + 1..w {
-                    s -= self.l[k * cap + i] * self.tmp[k];
-                }
-                self.tmp[i] = s / self.l[i * cap + i];
-            }
+            backward_substitute(&self.l, cap, w, &mut self.tmp);
             let mut block = None;
             let mut best = f64::INFINITY;
             for k in 0..w {

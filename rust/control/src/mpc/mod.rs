@@ -1448,20 +1448,8 @@ fn small_cholesky_solve(s: &[f64], l: &mut [f64], cap: usize, n: usize, rhs: &mu
             }
         }
     }
-    for i in 0..n {
-        let mut sum = rhs[i];
-        for k in 0..i {
-            sum -= l[i * cap + k] * rhs[k];
-        }
-        rhs[i] = sum / l[i * cap + i];
-    }
-    for i in (0..n).rev() {
-        let mut sum = rhs[i];
-        for k in i + 1..n {
-            sum -= l[k * cap + i] * rhs[k];
-        }
-        rhs[i] = sum / l[i * cap + i];
-    }
+    active_set::forward_substitute(l, cap, n, rhs);
+    active_set::backward_substitute(l, cap, n, rhs);
     rhs[..n].iter().all(|v| v.is_finite())
 }
 

@@ -66,6 +66,35 @@ pub struct QpStructure {
     pub nonnegative_cone: usize,
 }
 
+/// `1/2 z^T P z` for `P` stored as its upper triangle.
+fn half_quadratic_upper(p: &CscData, z: &[f64]) -> f64 {
+    let mut quad = 0.0;
+    for (j, zj) in z.iter().enumerate().take(p.n) {
+        for k in p.colptr[j]..p.colptr[j + 1] {
+            let i = p.rowval[k];
+            let w = if i == j { 0.5 } else { 1.0 };
+            quad += w * p.nzval[k] * z[i] * zj;
+        }
+    }
+    quad
+}
+
+impl QpData {
+    /// The objective `1/2 z^T P z + q^T z` at `z`.
+    #[must_use]
+    pub fn objective(&self, z: &[f64]) -> f64 {
+        half_quadratic_upper(&self.p, z) + self.q.iter().zip(z).map(|(a, b)| a * b).sum::<f64>()
+    }
+}
+
+impl QpStructure {
+    /// The objective `1/2 z^T P z + q^T z` at `z` for the linear cost `q` of one step.
+    #[must_use]
+    pub fn objective(&self, q: &[f64], z: &[f64]) -> f64 {
+        half_quadratic_upper(&self.p, z) + q.iter().zip(z).map(|(a, b)| a * b).sum::<f64>()
+    }
+}
+
 /// One entry of the constraint matrix under assembly.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Entry {
