@@ -29,9 +29,10 @@
 //! Rows of `M`: hard rows (input and increment bounds) are constant, `M_hard = A_hard L_U^{-T}`
 //! precomputed; soft rows rotate with the yaw like `A` does, so their `U` part is
 //! `M_c + cos(psi) M_cos + sin(psi) M_sin` (precomputed) and their slack part is the single
-//! entry `-1/sqrt(2 sigma)`; slack-sign rows are `-e_k / sqrt(2 sigma)`. The Gram matrix of
-//! the working set and its Cholesky factor are kept and updated: a row joins with one forward
-//! substitution (`O(|W|^2)`), a dropped row refactorises the trailing block only.
+//! entry `-1/sqrt(2 sigma)`; slack-sign rows are `-e_k / sqrt(2 sigma)`. The Cholesky factor of
+//! the working set's Gram matrix is kept and updated: a row joins with one forward
+//! substitution (`O(|W|^2)`), a dropped row leaves by a rank-one update of the trailing block
+//! (`O(|W|^2)`).
 //!
 //! # Warm start
 //! The working set starts from the previous period's final active set, shifted one stage
