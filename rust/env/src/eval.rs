@@ -12,7 +12,8 @@ use quadgain_sim::Scenario;
 use serde::{Deserialize, Serialize};
 
 use quadgain_control::flight::{ControllerKind, FlightConfig, FlightLoop, FlightStatus};
-use quadgain_control::log::{FlightLog, MpcStepStatus};
+use quadgain_control::log::FlightLog;
+use quadgain_control::mpc::MpcCounters;
 use quadgain_control::metrics::Metrics;
 use quadgain_control::regulator::Regulator;
 use quadgain_control::{config_for, ControlError};
@@ -58,8 +59,13 @@ pub struct EvalRow {
     pub mpc_p99_us: Option<f64>,
     /// MPC solve time maximum, us
     pub mpc_max_us: Option<f64>,
-    /// MPC steps that used the fallback command
+    /// MPC steps that used the fallback command (budget exceeded, infeasible, iteration limit,
+    /// numerical error)
     pub mpc_fallbacks: usize,
+    /// the MPC's time budget per solve, us (`None`: no budget, the default)
+    pub mpc_time_budget_us: Option<f64>,
+    /// MPC steps by the tier that solved them, and fallbacks by cause (`None` for the cascade)
+    pub mpc_counters: Option<MpcCounters>,
 }
 
 /// A factory of fresh regulators (one per run; the calm twin gets its own).
@@ -123,16 +129,7 @@ fn row(scenario: &Scenario, kind: ControllerKind, seed: u64, flight: &FlightLoop
         FlightStatus::Crashed(r) => Some(r.describe().to_string()),
         _ => None,
     };
-    let fallbacks = log
-        .records()
-        .iter()
-        .filter(|r| {
-            matches!(
-                r.mpc_status,
-                MpcStepStatus::Infeasible | MpcStepStatus::MaxIterations | MpcStepStatus::NumericalError
-            )
-        })
-        .count();
+    let fallbacks = log.records().iter().filter(|r| r.mpc_status.is_fallback()).count();
     EvalRow {
         scenario: scenario.name.clone(),
         controller: kind.name().to_string(),
@@ -154,5 +151,7 @@ fn row(scenario: &Scenario, kind: ControllerKind, seed: u64, flight: &FlightLoop
         mpc_p99_us: m.mpc_solve_time.as_ref().map(|s| s.p99_s * 1e6),
         mpc_max_us: m.mpc_solve_time.as_ref().map(|s| s.max_s * 1e6),
         mpc_fallbacks: fallbacks,
+        mpc_time_budget_us: flight.mpc().and_then(|m| m.config().time_budget_us),
+        mpc_counters: flight.mpc().map(quadgain_control::mpc::Mpc::counters),
     }
 }

@@ -123,11 +123,25 @@ pub struct MpcConfig {
     pub slack_weight: f64,
     /// linear slack weight `rho` (>= 0): with `rho` large enough the soft constraints are exact
     pub slack_weight_linear: f64,
-    /// `true` always calls Clarabel, skipping both fast paths (tests, benchmarks)
+    /// `true` always calls Clarabel, skipping the fast path and the active-set tier, without a
+    /// time budget: reference solutions for tests and benchmarks
     pub force_clarabel: bool,
     /// most input/increment rows the active-set fast path may hold active before it hands the
     /// step to Clarabel (0 disables that path; at most 16)
     pub active_set_max: usize,
+    /// iteration cap of the warm-started dual active-set tier (its anti-cycling guard; each
+    /// iteration adds or drops one row); 0 disables the tier
+    pub active_set_iterations: u32,
+    /// hard wall-time budget of one MPC step, microseconds (`None`, the default: unlimited;
+    /// real-time use: [`MpcConfig::REAL_TIME_BUDGET_US`] = 500). A step that would exceed it
+    /// returns the shifted previous plan with status `BudgetExceeded` instead of a late
+    /// answer: the active-set tier checks the deadline every iteration and Clarabel gets what
+    /// is left as its `time_limit` (not with `force_clarabel`). Off by default because a budget
+    /// makes a step's outcome depend on wall time whenever it is exceeded (a preempted step on
+    /// a loaded machine becomes a fallback), which would break the simulator's bit-for-bit
+    /// reproducibility (seeded rollouts, snapshots, binary-vs-env parity); counted in
+    /// `MpcCounters::budget_fallbacks`
+    pub time_budget_us: Option<f64>,
     /// Clarabel iteration limit
     pub max_iterations: u32,
     /// Clarabel absolute and relative duality-gap tolerance (`tol_gap_abs`, `tol_gap_rel`)
@@ -163,6 +177,8 @@ impl Default for MpcConfig {
             slack_weight_linear: 1.0e3,
             force_clarabel: false,
             active_set_max: 16,
+            active_set_iterations: 500,
+            time_budget_us: None,
             max_iterations: 100,
             tol_gap: 1.0e-8,
             tol_feas: 1.0e-8,
@@ -171,6 +187,12 @@ impl Default for MpcConfig {
 }
 
 impl MpcConfig {
+    /// The time budget for real-time use, microseconds: half of the 1 ms compute target for a
+    /// whole control period (regulator, MPC, PID, observers); 2-8x the active-set tier's
+    /// maxima measured without preemption on the hard flights (60-230 us, `docs/MPC.md`); below
+    /// Clarabel's typical 1-2 ms, so that Clarabel only answers steps it can finish in time.
+    pub const REAL_TIME_BUDGET_US: f64 = 500.0;
+
     /// Number of states of the prediction model (6 or 8).
     #[must_use]
     pub fn nx(&self) -> usize {
@@ -239,6 +261,9 @@ impl MpcConfig {
         nonnegative("slack_weight_linear", self.slack_weight_linear)?;
         if self.active_set_max > 16 {
             return Err(invalid("active_set_max", self.active_set_max as f64, "must be in 0..=16"));
+        }
+        if let Some(budget) = self.time_budget_us {
+            positive("time_budget_us", budget)?;
         }
         if self.max_iterations == 0 {
             return Err(invalid("max_iterations", 0.0, "must be at least 1"));

@@ -46,6 +46,14 @@ pub enum BenchCommand {
         /// scenario flown for the control-period latency
         #[arg(long, default_value = "V1_02_medium")]
         scenario: String,
+        /// factor on the scenario's disturbance intensity (`intensity_scale`)
+        #[arg(long)]
+        intensity_scale: Option<f64>,
+        /// also fly the flight this many more times without the MPC time budget (identical
+        /// flights) and report the fastest time of each period (`control_step_fastest_*`);
+        /// the first flight runs under the real-time budget (`MpcConfig::REAL_TIME_BUDGET_US`)
+        #[arg(long, default_value_t = 0)]
+        repeats: usize,
     },
 }
 
@@ -90,7 +98,7 @@ pub fn run(cmd: &BenchCommand) -> Result<(), CliError> {
             }
             serde_json::json!({"scenario": scenario, "simulated_s": sim_s, "repeats": repeats, "rtf": rtf})
         }
-        BenchCommand::Nn { regulator, iterations, scenario } => {
+        BenchCommand::Nn { regulator, iterations, scenario, intensity_scale, repeats } => {
             let net = Arc::new(Transformer::load_export(regulator)?);
             let mut ws = Workspace::new(&net);
             let n = net.window_len();
@@ -107,17 +115,40 @@ pub fn run(cmd: &BenchCommand) -> Result<(), CliError> {
             }
             lat.sort_by(f64::total_cmp);
             // the whole control period: MPC + observers + PID + regulator (+ the physics steps)
-            let sc = Scenario::builtin(scenario)?;
-            let mut flight = FlightLoop::new(&sc, ControllerKind::Hybrid, quadgain_control::config_for(ControllerKind::Hybrid), sc.seed)?;
-            let mut reg = LearnedRegulator::new(Arc::clone(&net))?;
-            let mut periods = Vec::new();
-            let mut alpha = [0.0; 12];
-            while flight.status() == quadgain_control::flight::FlightStatus::Running {
-                let t = Instant::now();
-                reg.alpha(flight.features(), &mut alpha)?;
-                flight.step(&alpha)?;
-                periods.push(t.elapsed().as_secs_f64() * 1e6);
+            let mut sc = Scenario::builtin(scenario)?;
+            if let Some(scale) = intensity_scale {
+                sc.disturbance.intensity_scale = *scale;
             }
+            let fly = |config: quadgain_control::FlightConfig| -> Result<(Vec<f64>, FlightLoop), CliError> {
+                let mut flight = FlightLoop::new(&sc, ControllerKind::Hybrid, config, sc.seed)?;
+                let mut reg = LearnedRegulator::new(Arc::clone(&net))?;
+                let mut periods = Vec::new();
+                let mut alpha = [0.0; 12];
+                while flight.status() == quadgain_control::flight::FlightStatus::Running {
+                    let t = Instant::now();
+                    reg.alpha(flight.features(), &mut alpha)?;
+                    flight.step(&alpha)?;
+                    periods.push(t.elapsed().as_secs_f64() * 1e6);
+                }
+                Ok((periods, flight))
+            };
+            // the timed flight runs under the real-time MPC budget; the repeats without it are
+            // identical flights, so period i is the same work in each
+            let mut budgeted = quadgain_control::config_for(ControllerKind::Hybrid);
+            budgeted.mpc.time_budget_us = Some(quadgain_control::MpcConfig::REAL_TIME_BUDGET_US);
+            let (mut periods, flight) = fly(budgeted)?;
+            let mut unbudgeted = quadgain_control::config_for(ControllerKind::Hybrid);
+            unbudgeted.mpc.time_budget_us = None;
+            let mut fastest: Vec<f64> = Vec::new();
+            for _ in 0..*repeats {
+                let (p, _) = fly(unbudgeted.clone())?;
+                if fastest.is_empty() {
+                    fastest = p;
+                } else {
+                    fastest.iter_mut().zip(&p).for_each(|(a, b)| *a = a.min(*b));
+                }
+            }
+            fastest.sort_by(f64::total_cmp);
             periods.sort_by(f64::total_cmp);
             serde_json::json!({
                 "rust_p50_us": percentile(&lat, 0.5),
@@ -127,6 +158,13 @@ pub fn run(cmd: &BenchCommand) -> Result<(), CliError> {
                 "control_step_p99_us": percentile(&periods, 0.99),
                 "control_step_max_us": percentile(&periods, 1.0),
                 "control_steps": periods.len(),
+                "intensity_scale": sc.disturbance.intensity_scale,
+                "flight_status": format!("{:?}", flight.status()),
+                "mpc_counters": flight.mpc().map(quadgain_control::Mpc::counters),
+                "control_step_fastest_p50_us": (*repeats > 0).then(|| percentile(&fastest, 0.5)),
+                "control_step_fastest_p99_us": (*repeats > 0).then(|| percentile(&fastest, 0.99)),
+                "control_step_fastest_max_us": (*repeats > 0).then(|| percentile(&fastest, 1.0)),
+                "control_step_fastest_of": repeats,
                 "control_step_includes": "regulator forward + MPC + 25 PID/SMDOB steps + 50 RK4 physics steps",
             })
         }
