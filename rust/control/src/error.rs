@@ -7,6 +7,24 @@ use quadgain_sim::path::PathError;
 use quadgain_sim::SimError;
 use thiserror::Error;
 
+/// Why Clarabel could not be set up for the MPC's QP.
+#[derive(Debug, Error)]
+#[non_exhaustive]
+pub enum SolverSetupError {
+    /// Building the solver failed.
+    #[error(transparent)]
+    Build(#[from] clarabel::solver::SolverError),
+    /// Passing data through the update path failed.
+    #[error(transparent)]
+    Update(#[from] clarabel::solver::DataUpdateError),
+    /// The settings builder refused the settings.
+    #[error(transparent)]
+    Settings(#[from] clarabel::solver::DefaultSettingsBuilderError),
+    /// Clarabel refuses data updates for this problem (the MPC needs them every step).
+    #[error("Clarabel refuses data updates for this problem")]
+    UpdatesRefused,
+}
+
 /// Bad configuration or input to a controller, observer or the closed loop.
 #[derive(Debug, Error)]
 #[non_exhaustive]
@@ -186,12 +204,9 @@ pub enum ControlError {
         /// which matrix
         what: &'static str,
     },
-    /// The QP solver could not be set up.
-    #[error("QP solver setup failed: {reason}")]
-    SolverSetup {
-        /// the solver's message
-        reason: String,
-    },
+    /// The QP solver could not be set up (Clarabel's own error is the source).
+    #[error("QP solver setup failed: {0}")]
+    SolverSetup(#[source] SolverSetupError),
     /// An input holds a NaN or an infinity.
     #[error("non-finite value in {what}")]
     NonFiniteInput {

@@ -17,7 +17,7 @@ pub mod regulator;
 pub mod smdob;
 pub mod tuned;
 
-pub use error::ControlError;
+pub use error::{ControlError, SolverSetupError};
 pub use flight::{ControllerKind, FlightConfig, FlightLoop, FlightStatus, MpcInput};
 pub use features::{FeatureWindow, FEATURES_PER_STEP, FEATURE_NAMES};
 pub use log::{FlightLog, FlightRecord, MpcStepStatus};

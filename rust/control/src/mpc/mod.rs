@@ -615,15 +615,15 @@ impl MpcShared {
         let b0 = vec![1.0; m];
         let cones = [SupportedConeT::NonnegativeConeT(m)];
         let mut solver = DefaultSolver::new(&p_mat, &q0, &a_mat, &b0, &cones, settings)
-            .map_err(|e| ControlError::SolverSetup { reason: e.to_string() })?;
+            .map_err(|e| ControlError::SolverSetup(e.into()))?;
         if !solver.is_data_update_allowed() {
-            return Err(ControlError::SolverSetup { reason: "Clarabel refuses data updates for this problem".into() });
+            return Err(ControlError::SolverSetup(crate::error::SolverSetupError::UpdatesRefused));
         }
         // Setup equilibrates A by successive in-place scalings, an update scales the raw values
         // once by the final factors: the two differ in the last bits. Pass A through the update
         // path now, so the solver's A is always the update path's function of its values and a
         // solve depends only on (q, b, A values), never on whether A was rewritten before.
-        solver.update_A(&a_nz).map_err(|e| ControlError::SolverSetup { reason: e.to_string() })?;
+        solver.update_A(&a_nz).map_err(|e| ControlError::SolverSetup(e.into()))?;
 
         Ok(Self {
             config,
@@ -1424,7 +1424,7 @@ fn solver_settings(config: &MpcConfig) -> Result<DefaultSettings<f64>, ControlEr
         .tol_gap_rel(config.tol_gap)
         .tol_feas(config.tol_feas)
         .build()
-        .map_err(|e| ControlError::SolverSetup { reason: e.to_string() })
+        .map_err(|e| ControlError::SolverSetup(e.into()))
 }
 
 /// Solve `S x = rhs` in place for the leading `n x n` block of the row-major `cap x cap`
