@@ -1,15 +1,23 @@
 //! `N` environments stepped together in parallel on a fixed thread pool, with Gymnasium's
 //! (`NEXT_STEP`) or stable-baselines3's (same-step) auto-reset. The Python vector env and the
 //! SB3 adapter both drive this one batch (the bindings release the GIL while it steps).
+//!
+//! Seeding follows the env's one rule (see [`crate::env`]): env `i` of a batch seeded `s` is
+//! an env seeded `s + i`, and every reset, explicit or automatic, takes the next core seed of
+//! that env's own episode stream.
 use quadgain_control::flight::StepInfo;
 use quadgain_control::ControlError;
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::env::{Env, EnvConfig, ResetOptions, STREAM_RANDOMISATION};
+use crate::env::{Env, EnvConfig, EnvSnapshot, ResetOptions};
 use crate::error::EnvError;
+
+/// The most envs one batch holds (each env holds its own flight loop, about 1 MB with the
+/// default window; 4096 envs are a few GB and a long build).
+pub const MAX_NUM_ENVS: usize = 4096;
+/// The most threads one batch's pool runs.
+pub const MAX_NUM_THREADS: usize = 256;
 
 /// How a batch restarts finished envs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -39,39 +47,43 @@ pub struct BatchOutput<'a> {
 }
 
 /// `N` environments stepped together, in parallel on a fixed thread pool.
+///
+/// An env whose episode has ended ([`Env::is_done`]) is the one to reset on its next step.
 pub struct BatchEnv {
     envs: Vec<Env>,
     pool: rayon::ThreadPool,
-    next_seeds: Vec<ChaCha8Rng>,
-    needs_reset: Vec<bool>,
     terminal: Vec<f32>,
     obs_len: usize,
 }
 
 impl BatchEnv {
-    /// `num_envs` envs of one configuration; env `i` is first reset with seed `seed + i`.
+    /// `num_envs` envs of one configuration; env `i` is seeded `seed + i` (wrapping).
     ///
     /// # Errors
-    /// A bad configuration, `num_envs == 0` or `num_threads == 0`.
+    /// [`EnvError::Limit`] beyond [`MAX_NUM_ENVS`] or [`MAX_NUM_THREADS`] (checked before
+    /// anything is built), `num_envs == 0`, `num_threads == 0`, or a bad configuration.
     pub fn new(config: &EnvConfig, num_envs: usize, num_threads: usize, seed: u64) -> Result<Self, EnvError> {
         if num_envs == 0 {
             return Err(EnvError::Control(ControlError::InvalidParameter { name: "num_envs", value: 0.0, reason: "must be at least 1".into() }));
         }
+        if num_envs > MAX_NUM_ENVS {
+            return Err(EnvError::Limit { name: "num_envs", value: num_envs, limit: MAX_NUM_ENVS });
+        }
         if num_threads == 0 {
             return Err(EnvError::Control(ControlError::InvalidParameter { name: "num_threads", value: 0.0, reason: "must be at least 1".into() }));
         }
+        if num_threads > MAX_NUM_THREADS {
+            return Err(EnvError::Limit { name: "num_threads", value: num_threads, limit: MAX_NUM_THREADS });
+        }
+        config.validate()?;
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(num_threads)
             .build()?;
-        let first = Env::new(config.clone(), seed)?;
-        let obs_len = first.observation_len();
-        let mut envs = Vec::with_capacity(num_envs);
-        envs.push(first);
-        for i in 1..num_envs {
-            envs.push(Env::new(config.clone(), seed.wrapping_add(i as u64))?);
-        }
-        let next_seeds = (0..num_envs).map(|i| seed_stream(seed.wrapping_add(i as u64))).collect();
-        Ok(Self { envs, pool, next_seeds, needs_reset: vec![false; num_envs], terminal: vec![0.0; num_envs * obs_len], obs_len })
+        let envs = (0..num_envs)
+            .map(|i| Env::new(config.clone(), seed.wrapping_add(i as u64)))
+            .collect::<Result<Vec<_>, _>>()?;
+        let obs_len = envs[0].observation_len();
+        Ok(Self { envs, pool, terminal: vec![0.0; num_envs * obs_len], obs_len })
     }
 
     /// Number of envs.
@@ -111,30 +123,61 @@ impl BatchEnv {
         &self.envs
     }
 
-    /// Reset every env; env `i` with `seeds[i]`, or (no seeds) with the next seed of its own
-    /// stream. Writes the first observations.
+    /// Reset the envs selected by `mask` (all without one): env `i` reseeded with `seeds[i]`
+    /// when that is `Some`, else with the next seed of its own episode stream. Writes every
+    /// env's current observation (the first of the new episode where it was reset).
     ///
     /// # Errors
-    /// Wrong buffer or seed-list lengths, or an env's reset error.
-    pub fn reset(&mut self, seeds: Option<&[u64]>, options: &ResetOptions, obs: &mut [f32]) -> Result<(), EnvError> {
+    /// Wrong buffer, seed-list or mask lengths (checked before any env is reset), or an env's
+    /// reset error.
+    pub fn reset(
+        &mut self,
+        seeds: Option<&[Option<u64>]>,
+        mask: Option<&[bool]>,
+        options: &ResetOptions,
+        obs: &mut [f32],
+    ) -> Result<(), EnvError> {
         let n = self.envs.len();
         check_len("obs", obs.len(), n * self.obs_len)?;
         if let Some(s) = seeds {
             check_len("seeds", s.len(), n)?;
-            for (i, &seed) in s.iter().enumerate() {
-                self.next_seeds[i] = seed_stream(seed);
-            }
         }
-        for i in 0..n {
-            let seed = match seeds {
-                Some(s) => s[i],
-                None => self.next_seeds[i].random(),
-            };
-            self.envs[i].reset(seed, options)?;
-            self.envs[i].write_observation(&mut obs[i * self.obs_len..(i + 1) * self.obs_len])?;
-            self.needs_reset[i] = false;
+        if let Some(m) = mask {
+            check_len("reset_mask", m.len(), n)?;
+        }
+        for (i, (env, o)) in self.envs.iter_mut().zip(obs.chunks_mut(self.obs_len)).enumerate() {
+            if mask.map_or(true, |m| m[i]) {
+                env.reset_seeded(seeds.and_then(|s| s[i]), options)?;
+            }
+            env.write_observation(o)?;
         }
         Ok(())
+    }
+
+    /// The snapshot of env `index`.
+    ///
+    /// # Errors
+    /// [`EnvError::EnvIndex`].
+    pub fn snapshot(&self, index: usize) -> Result<EnvSnapshot, EnvError> {
+        Ok(self.env(index)?.snapshot())
+    }
+
+    /// Restore env `index` from a snapshot of an env of the same configuration; an ended
+    /// episode is reset on the env's next step, as after any episode end.
+    ///
+    /// # Errors
+    /// [`EnvError::EnvIndex`], or [`Env::restore`]'s errors.
+    pub fn restore(&mut self, index: usize, snapshot: &EnvSnapshot) -> Result<(), EnvError> {
+        let num_envs = self.envs.len();
+        self.envs.get_mut(index).ok_or(EnvError::EnvIndex { index, num_envs })?.restore(snapshot)
+    }
+
+    /// Env `index` (read-only).
+    ///
+    /// # Errors
+    /// [`EnvError::EnvIndex`].
+    pub fn env(&self, index: usize) -> Result<&Env, EnvError> {
+        self.envs.get(index).ok_or(EnvError::EnvIndex { index, num_envs: self.envs.len() })
     }
 
     /// Step every env with its row of `actions` (`N * 12`), in parallel.
@@ -161,8 +204,6 @@ impl BatchEnv {
         let results: Vec<Result<(), EnvError>> = self.pool.install(|| {
             self.envs
                 .par_iter_mut()
-                .zip(self.next_seeds.par_iter_mut())
-                .zip(self.needs_reset.par_iter_mut())
                 .zip(actions.par_chunks(12))
                 .zip(out.obs.par_chunks_mut(ol))
                 .zip(out.rewards.par_iter_mut())
@@ -170,10 +211,9 @@ impl BatchEnv {
                 .zip(out.truncated.par_iter_mut())
                 .zip(out.infos.par_iter_mut())
                 .zip(self.terminal.par_chunks_mut(ol))
-                .map(|(((((((((env, seeds), needs_reset), action), obs), reward), term), trunc), info), terminal)| {
-                    if *needs_reset {
-                        env.reset(seeds.random(), &ResetOptions::default())?;
-                        *needs_reset = false;
+                .map(|(((((((env, action), obs), reward), term), trunc), info), terminal)| {
+                    if env.is_done() {
+                        env.reset_seeded(None, &ResetOptions::default())?;
                         *reward = 0.0;
                         *term = false;
                         *trunc = false;
@@ -187,13 +227,9 @@ impl BatchEnv {
                     *term = tr.terminated;
                     *trunc = tr.truncated;
                     *info = Some(tr.info);
-                    if tr.terminated || tr.truncated {
-                        if same_step {
-                            env.write_observation(terminal)?;
-                            env.reset(seeds.random(), &ResetOptions::default())?;
-                        } else {
-                            *needs_reset = true;
-                        }
+                    if (tr.terminated || tr.truncated) && same_step {
+                        env.write_observation(terminal)?;
+                        env.reset_seeded(None, &ResetOptions::default())?;
                     }
                     Ok(env.write_observation(obs)?)
                 })
@@ -204,12 +240,6 @@ impl BatchEnv {
         }
         Ok(())
     }
-}
-
-fn seed_stream(seed: u64) -> ChaCha8Rng {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    rng.set_stream(STREAM_RANDOMISATION + 1);
-    rng
 }
 
 fn check_len(what: &'static str, got: usize, expected: usize) -> Result<(), EnvError> {

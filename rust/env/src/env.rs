@@ -15,6 +15,15 @@
 //!   from `scenarios`, mass, inertia, `k_f` and `k_m` scaled independently by `U(1 - p, 1 + p)` with
 //!   `p = perturbation` (the paper tests up to 0.25), the disturbance intensity scaled by
 //!   `U(wind_scale[0], wind_scale[1])`. [`ResetOptions`] can pin any of them.
+//! * **Seeding** (one rule for the single env, the vector env and the SB3 adapter): an env
+//!   seeded `s` owns an *episode stream*, `ChaCha8(s)` on its own stream id; each episode's core
+//!   seed is the stream's next draw ([`Env::reset_seeded`] with `Some(s)` restarts the stream,
+//!   `None` continues it). Env `i` of a batch seeded `s` is seeded `s + i` (wrapping), so it flies
+//!   exactly like a single env seeded `s + i`, episode after episode, auto-resets included.
+//! * **Snapshots** ([`EnvSnapshot`]) carry a format version ([`EnvSnapshot::VERSION`]) and the
+//!   fingerprint of the [`EnvConfig`] they were taken under ([`EnvConfig::fingerprint`]);
+//!   restoring into an env of another configuration, of another version, with unknown keys or
+//!   with a step counter beyond the episode is refused ([`SnapshotError`]).
 use quadgain_control::features::FEATURES_PER_STEP;
 use quadgain_control::flight::{ControllerKind, FlightConfig, FlightLoop, FlightSnapshot, FlightStatus, StepInfo};
 use quadgain_control::ControlError;
@@ -24,10 +33,12 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::cache;
-use crate::error::EnvError;
+use crate::error::{EnvError, SnapshotError};
 
 /// Stream id of the env's randomisation generator (the flight itself uses the world's streams).
 pub(crate) const STREAM_RANDOMISATION: u64 = 0x5eed_0001;
+/// Stream id of the episode stream (the core seed of each episode; see the module docs).
+pub(crate) const STREAM_EPISODES: u64 = STREAM_RANDOMISATION + 1;
 
 /// Reward weights and scales (see the module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -181,6 +192,17 @@ impl EnvConfig {
         self.reward.validate()
     }
 
+    /// A stable 64-bit fingerprint of the configuration: FNV-1a over its JSON serialisation
+    /// (fields in declaration order, floats in shortest round-trip form), so the same
+    /// configuration gives the same fingerprint on every machine and in every process.
+    #[must_use]
+    pub fn fingerprint(&self) -> u64 {
+        // Serialising these plain structs cannot fail; should it ever, the error text is hashed,
+        // which is still deterministic (and differs from every real configuration's).
+        let text = serde_json::to_vec(self).unwrap_or_else(|e| e.to_string().into_bytes());
+        fnv1a64(&text)
+    }
+
     /// The loop configuration (the same builder as the CLI's flights: [`quadgain_control::config_with`]).
     fn flight_config(&self) -> FlightConfig {
         quadgain_control::config_with(self.controller, self.window, self.outer_hz)
@@ -222,31 +244,115 @@ pub struct Transition {
     pub info: StepInfo,
 }
 
-/// Everything that evolves in an env (serialised by [`Env::snapshot`]).
+/// Everything that evolves in an env (serialised by [`Env::snapshot`]), stamped with the format
+/// version and the fingerprint of the configuration it belongs to.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct EnvSnapshot {
+    version: u32,
+    config_fingerprint: u64,
     scenario: Scenario,
     flight: FlightSnapshot,
     rng: ChaCha8Rng,
+    episodes: ChaCha8Rng,
+    episode_seed: u64,
     steps: u64,
     done: bool,
+}
+
+impl EnvSnapshot {
+    /// The snapshot format this build writes and reads.
+    pub const VERSION: u32 = 1;
+
+    /// Serialise to JSON bytes (what the Python `snapshot()` returns).
+    ///
+    /// # Errors
+    /// [`SnapshotError::Malformed`] if the state cannot be written as JSON.
+    pub fn to_json(&self) -> Result<Vec<u8>, EnvError> {
+        serde_json::to_vec(self).map_err(|source| SnapshotError::Malformed { at: String::new(), source }.into())
+    }
+
+    /// Parse JSON bytes: the format version is checked first, then every key (an unknown key
+    /// or a wrong type is named). Whether it fits an env is checked by [`Env::restore`].
+    ///
+    /// # Errors
+    /// [`SnapshotError::Version`] or [`SnapshotError::Malformed`].
+    pub fn from_json(bytes: &[u8]) -> Result<Self, EnvError> {
+        let value: serde_json::Value =
+            serde_json::from_slice(bytes).map_err(|source| SnapshotError::Malformed { at: String::new(), source })?;
+        let version = value.get("version");
+        if version.and_then(serde_json::Value::as_u64) != Some(u64::from(Self::VERSION)) {
+            let found = version.map_or_else(|| "none".to_owned(), ToString::to_string);
+            return Err(SnapshotError::Version { found, expected: Self::VERSION }.into());
+        }
+        serde_json::from_value(value.clone()).map_err(|source| {
+            let at = Self::field_at_fault(&value).map_or_else(String::new, |f| format!(" (field `{f}`)"));
+            SnapshotError::Malformed { at, source }.into()
+        })
+    }
+
+    /// The first top-level field whose value does not parse as its type (serde's own message
+    /// for a value error names no field).
+    fn field_at_fault(value: &serde_json::Value) -> Option<&'static str> {
+        fn bad<T: serde::de::DeserializeOwned>(v: Option<&serde_json::Value>) -> bool {
+            v.is_some_and(|v| serde_json::from_value::<T>(v.clone()).is_err())
+        }
+        let v = |k| value.get(k);
+        [
+            ("config_fingerprint", bad::<u64>(v("config_fingerprint"))),
+            ("scenario", bad::<Scenario>(v("scenario"))),
+            ("flight", bad::<FlightSnapshot>(v("flight"))),
+            ("rng", bad::<ChaCha8Rng>(v("rng"))),
+            ("episodes", bad::<ChaCha8Rng>(v("episodes"))),
+            ("episode_seed", bad::<u64>(v("episode_seed"))),
+            ("steps", bad::<u64>(v("steps"))),
+            ("done", bad::<bool>(v("done"))),
+        ]
+        .into_iter()
+        .find_map(|(name, is_bad)| is_bad.then_some(name))
+    }
+
+    /// The fingerprint of the configuration the snapshot was taken under.
+    #[must_use]
+    pub fn config_fingerprint(&self) -> u64 {
+        self.config_fingerprint
+    }
+
+    /// Steps taken in the snapshot's episode.
+    #[must_use]
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// Whether the snapshot's episode had ended.
+    #[must_use]
+    pub fn is_done(&self) -> bool {
+        self.done
+    }
 }
 
 /// One environment: a flight loop plus randomisation, reward and episode bookkeeping.
 pub struct Env {
     config: EnvConfig,
+    /// [`EnvConfig::fingerprint`] of `config`, stamped on snapshots
+    fingerprint: u64,
     /// the scenarios drawn from at reset, parsed once (before randomisation)
     bases: Vec<Scenario>,
     flight_config: FlightConfig,
     scenario: Scenario,
     flight: FlightLoop,
     rng: ChaCha8Rng,
+    /// the episode stream: each episode's core seed is its next draw
+    episodes: ChaCha8Rng,
+    /// the core seed of the current episode
+    episode_seed: u64,
     steps: u64,
     done: bool,
 }
 
 impl Env {
-    /// Build the env and reset it with `seed`.
+    /// Build the env seeded `seed` (the module's seeding rule: its episode stream starts from
+    /// `seed`) and start its first episode with the stream's first draw.
     ///
     /// # Errors
     /// A bad configuration ([`EnvError`] naming the field), or a scenario whose path
@@ -262,50 +368,74 @@ impl Env {
                 .map(|n| Scenario::builtin(n))
                 .collect::<Result<Vec<_>, _>>()?,
         };
+        let field = if config.scenario_json.is_some() { "scenario_json.plant.dt" } else { "plant.dt" };
+        for base in &bases {
+            check_plant_dt(base, &flight_config, field)?;
+        }
         let scenario = bases[0].clone();
         let path = cache::path(&scenario)?;
         let flight =
             FlightLoop::with_shared_mpc(&scenario, path, config.controller, flight_config.clone(), seed, &cache::mpc)?;
+        let fingerprint = config.fingerprint();
         let mut env = Self {
             config,
+            fingerprint,
             bases,
             flight_config,
             scenario,
             flight,
             rng: randomisation_rng(seed),
+            episodes: episode_stream(seed),
+            episode_seed: seed,
             steps: 0,
             done: false,
         };
-        env.reset(seed, &ResetOptions::default())?;
+        env.reset_seeded(Some(seed), &ResetOptions::default())?;
         Ok(env)
     }
 
-    /// Start a new episode: draw the scenario, perturbation and wind scale from the stream
-    /// seeded by `seed` (unless `options` pins them) and fly from the path's start.
+    /// Start a new episode under the seeding rule: `Some(s)` restarts the episode stream from
+    /// `s`, `None` continues it; the episode's core seed is the stream's next draw (returned).
+    /// On error the stream is left as it was.
+    ///
+    /// # Errors
+    /// As [`reset`](Self::reset).
+    pub fn reset_seeded(&mut self, seed: Option<u64>, options: &ResetOptions) -> Result<u64, EnvError> {
+        let mut episodes = seed.map_or_else(|| self.episodes.clone(), episode_stream);
+        let core_seed = episodes.random();
+        self.reset(core_seed, options)?;
+        self.episodes = episodes;
+        Ok(core_seed)
+    }
+
+    /// Start a new episode with the core seed `seed`: draw the scenario, perturbation and wind
+    /// scale from the randomisation stream seeded by `seed` (unless `options` pins them) and
+    /// fly from the path's start. (The seeding rule's entry point is
+    /// [`reset_seeded`](Self::reset_seeded).)
     ///
     /// # Errors
     /// An unknown scenario name in `options`, or invalid pinned values.
     pub fn reset(&mut self, seed: u64, options: &ResetOptions) -> Result<(), EnvError> {
-        self.rng = randomisation_rng(seed);
+        let mut rng = randomisation_rng(seed);
         let mut scenario = if let Some(name) = &options.scenario {
             match self.bases.iter().find(|s| &s.name == name) {
                 Some(s) => s.clone(),
                 None => Scenario::builtin(name)?,
             }
         } else {
-            let i = if self.bases.len() > 1 { self.rng.random_range(0..self.bases.len()) } else { 0 };
+            let i = if self.bases.len() > 1 { rng.random_range(0..self.bases.len()) } else { 0 };
             self.bases[i].clone()
         };
         let p = self.config.perturbation;
         let draw = |rng: &mut ChaCha8Rng| if p > 0.0 { rng.random_range(1.0 - p..=1.0 + p) } else { 1.0 };
         let drawn = Perturbation {
-            mass_scale: draw(&mut self.rng),
-            inertia_scale: draw(&mut self.rng),
-            kf_scale: draw(&mut self.rng),
-            km_scale: draw(&mut self.rng),
+            mass_scale: draw(&mut rng),
+            inertia_scale: draw(&mut rng),
+            kf_scale: draw(&mut rng),
+            km_scale: draw(&mut rng),
         };
         let [lo, hi] = self.config.wind_scale;
-        let wind = if hi > lo { self.rng.random_range(lo..=hi) } else { lo };
+        let wind = if hi > lo { rng.random_range(lo..=hi) } else { lo };
         let perturbation = options.perturbation.unwrap_or(drawn);
         perturbation.validate().map_err(EnvError::Perturbation)?;
         let wind = options.wind_scale.unwrap_or(wind);
@@ -328,6 +458,8 @@ impl Env {
             )?;
             self.scenario = scenario;
         }
+        self.rng = rng;
+        self.episode_seed = seed;
         self.steps = 0;
         self.done = false;
         Ok(())
@@ -400,13 +532,30 @@ impl Env {
         self.steps
     }
 
+    /// The core seed of the current episode (the `seed` of the Python reset info).
+    #[must_use]
+    pub fn episode_seed(&self) -> u64 {
+        self.episode_seed
+    }
+
+    /// The episode's step limit: the scenario's periods, or `max_episode_steps` if fewer.
+    #[must_use]
+    pub fn step_limit(&self) -> u64 {
+        let periods = self.flight.periods();
+        self.config.max_episode_steps.map_or(periods, |m| m.min(periods))
+    }
+
     /// Capture the evolving state; [`restore`](Self::restore) continues bit-identically.
     #[must_use]
     pub fn snapshot(&self) -> EnvSnapshot {
         EnvSnapshot {
+            version: EnvSnapshot::VERSION,
+            config_fingerprint: self.fingerprint,
             scenario: self.scenario.clone(),
             flight: self.flight.snapshot(),
             rng: self.rng.clone(),
+            episodes: self.episodes.clone(),
+            episode_seed: self.episode_seed,
             steps: self.steps,
             done: self.done,
         }
@@ -414,28 +563,88 @@ impl Env {
 
     /// Continue from a snapshot of an env with the same configuration.
     ///
+    /// The version, the configuration fingerprint and the step counter (at most the episode's
+    /// limit) are checked before anything changes. Should the flight state itself then not
+    /// fit (its period count disagreeing with `steps`), the env is left finished: `step` is
+    /// refused until `reset`.
+    ///
     /// # Errors
-    /// A snapshot that does not fit (other window or controller), or whose scenario cannot be
-    /// built.
+    /// [`SnapshotError`] (version, configuration, step counter), a flight state that does not
+    /// fit (other window or controller), or a scenario whose path cannot be built.
     pub fn restore(&mut self, snapshot: &EnvSnapshot) -> Result<(), EnvError> {
-        if snapshot.scenario != self.scenario {
+        if snapshot.version != EnvSnapshot::VERSION {
+            return Err(SnapshotError::Version { found: snapshot.version.to_string(), expected: EnvSnapshot::VERSION }.into());
+        }
+        if snapshot.config_fingerprint != self.fingerprint {
+            return Err(SnapshotError::ConfigMismatch { found: snapshot.config_fingerprint, expected: self.fingerprint }.into());
+        }
+        let rebuilt = if snapshot.scenario == self.scenario {
+            None
+        } else {
+            check_plant_dt(&snapshot.scenario, &self.flight_config, "snapshot scenario.plant.dt")?;
             let path = cache::path(&snapshot.scenario)?;
-            self.flight = FlightLoop::with_shared_mpc(
+            Some(FlightLoop::with_shared_mpc(
                 &snapshot.scenario,
                 path,
                 self.config.controller,
                 self.flight_config.clone(),
                 0,
                 &cache::mpc,
-            )?;
+            )?)
+        };
+        let periods = rebuilt.as_ref().unwrap_or(&self.flight).periods();
+        let limit = self.config.max_episode_steps.map_or(periods, |m| m.min(periods));
+        if snapshot.steps > limit {
+            return Err(SnapshotError::Steps {
+                steps: snapshot.steps,
+                reason: format!("is beyond the episode's limit of {limit} steps"),
+            }
+            .into());
+        }
+        if let Some(flight) = rebuilt {
+            self.flight = flight;
             self.scenario = snapshot.scenario.clone();
         }
         self.flight.restore(&snapshot.flight)?;
         self.rng = snapshot.rng.clone();
+        self.episodes = snapshot.episodes.clone();
+        self.episode_seed = snapshot.episode_seed;
         self.steps = snapshot.steps;
         self.done = snapshot.done;
+        if self.flight.period() != snapshot.steps {
+            self.done = true;
+            return Err(SnapshotError::Steps {
+                steps: snapshot.steps,
+                reason: format!("disagrees with the flight's {} periods (the env is left finished; reset it)", self.flight.period()),
+            }
+            .into());
+        }
         Ok(())
     }
+}
+
+/// A scenario's physics step must be the loop's (`1 / physics_hz`); `field` names where it is.
+fn check_plant_dt(scenario: &Scenario, config: &FlightConfig, field: &str) -> Result<(), EnvError> {
+    let hz = config.physics_hz;
+    let expected = 1.0 / f64::from(hz);
+    let dt = scenario.plant.dt;
+    if (dt * f64::from(hz) - 1.0).abs() > 1e-9 {
+        return Err(EnvError::PlantDt { field: format!("{field} (scenario `{}`)", scenario.name), value: dt, expected, physics_hz: hz });
+    }
+    Ok(())
+}
+
+/// 64-bit FNV-1a (Fowler, Noll, Vo): a tiny, stable, non-cryptographic hash.
+fn fnv1a64(bytes: &[u8]) -> u64 {
+    const OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
+    const PRIME: u64 = 0x0100_0000_01b3;
+    bytes.iter().fold(OFFSET, |h, &b| (h ^ u64::from(b)).wrapping_mul(PRIME))
+}
+
+pub(crate) fn episode_stream(seed: u64) -> ChaCha8Rng {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(STREAM_EPISODES);
+    rng
 }
 
 pub(crate) fn randomisation_rng(seed: u64) -> ChaCha8Rng {

@@ -52,4 +52,80 @@ pub enum EnvError {
     /// The hybrid flies hybrid-fixed's base gains: tuning it separately is refused.
     #[error("hybrid flies hybrid-fixed's base gains (its regulator adapts them); tune hybrid-fixed")]
     TuneHybrid,
+    /// A snapshot is malformed or does not belong to this env.
+    #[error("snapshot: {0}")]
+    Snapshot(#[from] SnapshotError),
+    /// A size is beyond its documented limit (checked before anything is built).
+    #[error("{name} = {value} is beyond the limit of {limit}")]
+    Limit {
+        /// the argument (`num_envs`, `num_threads`)
+        name: &'static str,
+        /// the value given
+        value: usize,
+        /// the largest value accepted
+        limit: usize,
+    },
+    /// An env index outside the batch.
+    #[error("env index {index} is out of range for a batch of {num_envs} envs")]
+    EnvIndex {
+        /// the index given
+        index: usize,
+        /// the batch's size
+        num_envs: usize,
+    },
+    /// A scenario's physics step disagrees with the loop's physics rate.
+    #[error("{field} = {value} s: must be 1 / physics_hz = {expected} s (the loop's physics runs at {physics_hz} Hz)")]
+    PlantDt {
+        /// where the value is (`plant.dt` of the scenario named)
+        field: String,
+        /// the scenario's physics step, s
+        value: f64,
+        /// the step the loop needs, s
+        expected: f64,
+        /// the loop's physics rate, Hz
+        physics_hz: u32,
+    },
+}
+
+/// Why a snapshot cannot be restored.
+#[derive(Debug, Error)]
+#[non_exhaustive]
+pub enum SnapshotError {
+    /// Not a snapshot document: serde's message, with the top-level field at fault if known.
+    #[error("malformed snapshot{at}: {source}")]
+    Malformed {
+        /// `` (field `steps`)`` where one field is at fault, else empty
+        at: String,
+        /// serde's error
+        #[source]
+        source: serde_json::Error,
+    },
+    /// A snapshot of another format version (or none).
+    #[error("format version {found} is not supported (this build reads version {expected})")]
+    Version {
+        /// the version in the snapshot (`none` when absent)
+        found: String,
+        /// the version this build writes and reads
+        expected: u32,
+    },
+    /// A snapshot taken from an env of another configuration.
+    #[error(
+        "it belongs to another env configuration (config fingerprint {found:016x}, this env's is {expected:016x}); \
+         restore it only into an env built with the same scenarios, controller, window, outer_hz, \
+         max_episode_steps, perturbation, wind_scale and reward"
+    )]
+    ConfigMismatch {
+        /// the snapshot's fingerprint
+        found: u64,
+        /// this env's fingerprint
+        expected: u64,
+    },
+    /// A step counter beyond the episode's limit, or disagreeing with the flight's.
+    #[error("steps = {steps} {reason}")]
+    Steps {
+        /// the snapshot's step counter
+        steps: u64,
+        /// what is wrong with it
+        reason: String,
+    },
 }
