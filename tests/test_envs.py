@@ -88,17 +88,16 @@ def test_same_seed_same_rollout_vector():
 
 
 def test_vector_matches_single_env():
-    """Env i of a batch seeded s + i flies exactly like a single env whose core has that seed."""
+    """Env i of a vector env seeded s flies exactly like a single env seeded s + i."""
     envs = QuadgainVectorEnv(num_envs=2)
     obs_v, _ = envs.reset(seed=11)
     single = quadgain.env.QuadgainEnv()
-    single.reset(seed=0)
-    obs_s = single._core.reset(12, None)
+    obs_s, _ = single.reset(seed=12)
     assert np.array_equal(obs_v[1], obs_s)
     act = np.full((2, 12), 0.3)
     for _ in range(20):
         ov, rv, *_ = envs.step(act)
-        os_, rs, *_ = single._core.step(act[1])
+        os_, rs, *_ = single.step(act[1])
         assert np.array_equal(ov[1], os_) and rv[1] == rs
 
 

@@ -11,22 +11,29 @@ __version__: Final[str]
 FEATURE_NAMES: Final[list[str]]
 FEATURE_CLIP: Final[float]
 SCENARIOS: Final[list[str]]
+MAX_NUM_ENVS: Final[int]
+MAX_NUM_THREADS: Final[int]
+SNAPSHOT_VERSION: Final[int]
 
 @final
 class Env:
     """One environment built from a JSON ``EnvConfig`` (see ``quadgain.env.build_config``)."""
 
-    def __init__(self, config_json: str, seed: int) -> None: ...
+    def __init__(self, config_json: str, seed: int) -> None:
+        """Build, seeded ``seed`` (its first episode started with the stream's first draw)."""
     def reset(self, seed: int, options_json: str | None = None) -> npt.NDArray[np.float32]:
-        """Start an episode; returns the first ``(W, 20)`` observation."""
+        """Start an episode with the core seed ``seed`` itself (the CLI's ``--seed``)."""
+    def reset_seeded(self, seed: int | None = None, options_json: str | None = None) -> npt.NDArray[np.float32]:
+        """Start an episode under the seeding rule (``seed`` restarts the episode stream,
+        None continues it); returns the first ``(W, 20)`` observation."""
     def step(
         self, action: npt.NDArray[np.float64]
     ) -> tuple[npt.NDArray[np.float32], float, bool, bool, dict[str, object]]:
         """One control period: ``(obs, reward, terminated, truncated, info)``."""
     def snapshot(self) -> bytes:
-        """The evolving state as bytes (JSON)."""
+        """The evolving state as bytes (JSON, with format version and config fingerprint)."""
     def restore(self, data: bytes) -> None:
-        """Continue bit-identically from ``snapshot()`` bytes."""
+        """Continue bit-identically from ``snapshot()`` bytes of an env of the same config."""
     def render_state(self) -> tuple[list[float], list[float], list[float], float]:
         """``(position m, euler rad, reference position m, t s)`` of the true state."""
     def path_points(self, n: int) -> npt.NDArray[np.float64]:
@@ -39,14 +46,25 @@ class Env:
     def scenario_name(self) -> str: ...
     @property
     def episode_periods(self) -> int: ...
+    @property
+    def episode_seed(self) -> int: ...
+    @property
+    def elapsed_steps(self) -> int: ...
+    @property
+    def config_fingerprint(self) -> int: ...
 
 @final
 class BatchEnv:
     """``num_envs`` envs stepped in one call, in parallel, with the GIL released."""
 
     def __init__(self, config_json: str, num_envs: int, num_threads: int, seed: int) -> None: ...
-    def reset(self, seeds: list[int] | None = None, options_json: str | None = None) -> npt.NDArray[np.float32]:
-        """Reset every env; returns ``(N, W, 20)``."""
+    def reset(
+        self,
+        seeds: list[int | None] | None = None,
+        mask: list[bool] | None = None,
+        options_json: str | None = None,
+    ) -> tuple[npt.NDArray[np.float32], dict[str, object]]:
+        """Reset the envs of ``mask`` (all without one); returns ``((N, W, 20), info)``."""
     def step(
         self, actions: npt.NDArray[np.float64], same_step: bool = False
     ) -> tuple[
@@ -59,6 +77,12 @@ class BatchEnv:
         """Step every env with ``(N, 12)`` actions."""
     def terminal_observations(self) -> npt.NDArray[np.float32]:
         """Final observations of the episodes that ended in the last same-step step."""
+    def snapshot(self, index: int) -> bytes:
+        """Env ``index``'s state as bytes (as ``Env.snapshot``)."""
+    def restore(self, index: int, data: bytes) -> None:
+        """Continue env ``index`` from snapshot bytes of an env of the same config."""
+    def env_state(self, index: int) -> dict[str, object]:
+        """``scenario_name``, ``episode_seed``, ``elapsed_steps``, ``episode_periods``, ``done``."""
     @property
     def num_envs(self) -> int: ...
     @property

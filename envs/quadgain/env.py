@@ -4,6 +4,8 @@ whose action is the PID's 12 gain-adjustment factors."""
 from __future__ import annotations
 
 import json
+import warnings
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import gymnasium as gym
@@ -11,47 +13,98 @@ import numpy as np
 from gymnasium import spaces
 
 from quadgain import _core
-from quadgain.exceptions import ConfigError
+from quadgain._checks import (
+    U64,
+    check_action,
+    check_float,
+    check_int,
+    check_seed,
+    has_display,
+    options_json,
+    plain,
+)
+from quadgain.exceptions import ConfigError, ResetNeededError
 
 FEATURES = 20
 CONTROLLERS = ("hybrid", "hybrid-no-smdob", "hybrid-no-hinf")
+DEFAULT_SCENARIO = "V1_02_medium"
+
+
+def _scenario_names(scenario: Any, scenarios: Any) -> list[str]:
+    """The built-in scenario names the env draws from (``scenarios`` wins; a str is one name)."""
+    if scenarios is None:
+        names = [DEFAULT_SCENARIO if scenario is None else scenario]
+    else:
+        if isinstance(scenarios, str):
+            scenarios = [scenarios]
+        if not isinstance(scenarios, Sequence):
+            raise ConfigError(f"scenarios must be a list of names, got {type(scenarios).__name__}")
+        names = list(scenarios)
+        if not names:
+            raise ConfigError(f"scenarios is empty: name at least one of {', '.join(_core.SCENARIOS)}")
+        if scenario is not None and scenario not in names:
+            raise ConfigError(f"scenario {scenario!r} is not among scenarios={names!r}")
+    for i, n in enumerate(names):
+        if not isinstance(n, str):
+            raise ConfigError(f"scenarios[{i}] must be a scenario name (str), got {type(n).__name__} {n!r}")
+        if n not in _core.SCENARIOS:
+            raise ConfigError(f"unknown scenario {n!r}; valid: {', '.join(_core.SCENARIOS)}")
+    return names
 
 
 def build_config(
     scenario: str | None,
-    scenarios: list[str] | tuple[str, ...] | None,
+    scenarios: list[str] | tuple[str, ...] | str | None,
     scenario_json: dict | None,
     controller: str,
     window: int,
     perturbation: float,
-    wind_scale: tuple[float, float],
+    wind_scale: float | tuple[float, float],
     reward: dict | None,
     max_episode_steps: int | None = None,
 ) -> str:
-    """The JSON ``EnvConfig`` the Rust core is built from (validated there, errors name fields)."""
-    if scenarios is not None and scenario is not None and scenario not in scenarios:
-        raise ConfigError(f"scenario {scenario!r} is not among scenarios={list(scenarios)!r}")
-    names = list(scenarios) if scenarios is not None else ([scenario] if scenario is not None else [])
-    unknown = [n for n in names if n not in _core.SCENARIOS]
-    if unknown:
-        raise ConfigError(f"unknown scenario {unknown[0]!r}; valid: {', '.join(_core.SCENARIOS)}")
-    if controller not in CONTROLLERS:
+    """The JSON ``EnvConfig`` the Rust core is built from.
+
+    Types, finiteness and the combination of arguments are checked here, naming the argument
+    (and the key path inside ``reward`` / ``scenario_json``); ranges are checked by the core,
+    which names the field too.
+    """
+    if scenario_json is not None:
+        if scenario is not None or scenarios is not None:
+            given = "scenario" if scenario is not None else "scenarios"
+            raise ConfigError(
+                f"{given} and scenario_json are both given; pass one of them "
+                "(the gym.make ids set scenario: add scenario=None to fly scenario_json)"
+            )
+        if not isinstance(scenario_json, Mapping):
+            raise ConfigError(f"scenario_json must be a dict (a scenario document), got {type(scenario_json).__name__}")
+        names: list[str] = []
+    else:
+        names = _scenario_names(scenario, scenarios)
+    if not isinstance(controller, str) or controller not in CONTROLLERS:
         raise ConfigError(f"unknown controller {controller!r}; the action adapts the PID of: {', '.join(CONTROLLERS)}")
+    if isinstance(wind_scale, (str, bytes)) or not isinstance(wind_scale, Sequence | np.ndarray):
+        lo = hi = check_float("wind_scale", wind_scale)
+    else:
+        if len(wind_scale) != 2:
+            raise ConfigError(f"wind_scale must be a number or a pair (lo, hi), got {len(wind_scale)} values")
+        lo, hi = check_float("wind_scale[0]", wind_scale[0]), check_float("wind_scale[1]", wind_scale[1])
     cfg: dict[str, Any] = {
         "scenarios": names,
         "controller": controller,
-        "window": int(window),
-        "perturbation": float(perturbation),
-        "wind_scale": [float(wind_scale[0]), float(wind_scale[1])],
+        "window": check_int("window", window, minimum=1),
+        "perturbation": check_float("perturbation", perturbation),
+        "wind_scale": [lo, hi],
     }
     if scenario_json is not None:
-        cfg["scenario_json"] = scenario_json
-        cfg["scenarios"] = []
+        cfg["scenario_json"] = plain("scenario_json", scenario_json)
     if reward is not None:
-        cfg["reward"] = dict(reward)
+        if not isinstance(reward, Mapping):
+            raise ConfigError(f"reward must be a dict of weights and scales, got {type(reward).__name__}")
+        cfg["reward"] = {k: check_float(f"reward.{k}", v) for k, v in plain("reward", reward).items()}
     if max_episode_steps is not None:
-        cfg["max_episode_steps"] = int(max_episode_steps)
-    return json.dumps(cfg)
+        cfg["max_episode_steps"] = check_int("max_episode_steps", max_episode_steps, minimum=1, maximum=U64 - 1)
+    return json.dumps(cfg, allow_nan=False)
 
 
 class QuadgainEnv(gym.Env):
@@ -72,7 +125,9 @@ class QuadgainEnv(gym.Env):
 
     ``Box(-1, 1, (12,), float32)``. Entries outside ``[-1, 1]`` are **clipped**; NaN or
     infinity raises :class:`~quadgain.exceptions.InvalidActionError` (a ``ValueError``) naming
-    the index.
+    the index. The action must have exactly the shape ``(12,)`` (``(1, 12)`` or ``(12, 1)`` are
+    refused, not reshaped) and a float or integer dtype (bool and str are refused); the error
+    names the expected and the received shape or dtype.
 
     | Num  | Action                           | Min | Max |
     |------|----------------------------------|-----|-----|
@@ -132,19 +187,31 @@ class QuadgainEnv(gym.Env):
 
     | Parameter     | Type              | Default          | Description |
     |---------------|-------------------|------------------|-------------|
-    | scenario      | str               | ``"V1_02_medium"`` | built-in scenario (``quadgain.SCENARIOS``) |
-    | scenarios     | list[str] or None | None             | draw one per reset (overrides ``scenario``) |
-    | scenario_json | dict or None      | None             | a full scenario document instead of a name |
+    | scenario      | str or None       | None (``"V1_02_medium"``) | built-in scenario (``quadgain.SCENARIOS``); the ids set it |
+    | scenarios     | list[str], str or None | None        | draw one per reset (``scenario``, if given, must be among them); a str is one name |
+    | scenario_json | dict or None      | None             | a full scenario document instead of a name (refused together with ``scenario``/``scenarios``: ``gym.make(id, scenario=None, scenario_json=doc)``) |
     | controller    | str               | ``"hybrid"``     | ``hybrid``, ``hybrid-no-smdob`` or ``hybrid-no-hinf`` |
-    | window        | int               | 16               | observation window W |
+    | window        | int               | 16               | observation window W (an int: ``2.7`` or ``"16"`` are refused) |
     | perturbation  | float             | 0.0              | half-width of the parameter perturbation (paper: 0.25) |
-    | wind_scale    | (float, float)    | (1.0, 1.0)       | range of the disturbance intensity factor |
+    | wind_scale    | float or (float, float) | (1.0, 1.0) | range of the disturbance intensity factor; a number ``x`` means ``(x, x)`` |
     | reward        | dict or None      | None             | override reward weights (``error_scale_m``, ...) |
     | report_timing | bool              | False            | add the MPC's wall time ``mpc_solve_time_us`` to ``info`` (off by default: it is the one non-deterministic value) |
-    | render_mode   | str or None       | None             | ``"rgb_array"`` or ``"human"`` |
+    | render_mode   | str or None       | None             | ``"rgb_array"`` or ``"human"`` (with no display, ``"human"`` warns once and draws nothing) |
 
-    Unknown keyword arguments raise ``TypeError`` naming them; bad values raise
-    :class:`~quadgain.exceptions.ConfigError` naming the field.
+    Unknown keyword arguments raise ``TypeError`` naming them; bad values (wrong type, NaN or
+    infinity anywhere, out of range) raise :class:`~quadgain.exceptions.ConfigError` naming the
+    field, e.g. ``reward.error_scale_m`` or ``scenario_json.plant.dt``.
+
+    ## Seeding
+
+    One rule for the single env, the vector env and the SB3 adapter: an env seeded ``s`` owns
+    an *episode stream* (in Rust, from ``s`` modulo 2**64); every episode, explicit reset or
+    auto-reset, is flown with the stream's next core seed (``info["seed"]``).
+    ``reset(seed=s)`` restarts the stream (and seeds ``np_random`` as Gymnasium does);
+    ``reset()`` continues it. Env ``i`` of a vector env seeded ``s`` is seeded ``s + i``, so it
+    flies exactly the trajectories of a single env seeded ``s + i``. An env never seeded draws
+    its seed from OS entropy at its first reset (Gymnasium's ``np_random_seed``), so unseeded
+    runs differ across processes.
 
     ## Vectorized environment
 
@@ -156,7 +223,13 @@ class QuadgainEnv(gym.Env):
     ## Snapshots
 
     ``env.unwrapped.snapshot()`` returns bytes (picklable) capturing the whole simulation;
-    ``env.unwrapped.restore(s)`` continues bit-identically.
+    ``env.unwrapped.restore(s)`` continues bit-identically. A snapshot carries its format
+    version (``quadgain._core.SNAPSHOT_VERSION``) and the fingerprint of the env's
+    configuration; restoring it into an env built with other arguments (scenarios, controller,
+    window, perturbation, wind_scale, reward, ...), from another version, with unknown keys or
+    with a step counter beyond the episode raises :class:`~quadgain.exceptions.SnapshotError`.
+    ``pickle``, ``copy.deepcopy`` and ``cloudpickle`` of the env go through the snapshot: the
+    copy continues bit-identically.
 
     ## Version History
 
@@ -175,13 +248,13 @@ class QuadgainEnv(gym.Env):
 
     def __init__(
         self,
-        scenario: str | None = "V1_02_medium",
-        scenarios: list[str] | tuple[str, ...] | None = None,
+        scenario: str | None = None,
+        scenarios: list[str] | tuple[str, ...] | str | None = None,
         scenario_json: dict | None = None,
         controller: str = "hybrid",
         window: int = 16,
         perturbation: float = 0.0,
-        wind_scale: tuple[float, float] = (1.0, 1.0),
+        wind_scale: float | tuple[float, float] = (1.0, 1.0),
         reward: dict | None = None,
         report_timing: bool = False,
         render_mode: str | None = None,
@@ -199,29 +272,64 @@ class QuadgainEnv(gym.Env):
         self.action_space = spaces.Box(-1.0, 1.0, shape=(12,), dtype=np.float32)
         self.observation_space = spaces.Box(-_core.FEATURE_CLIP, _core.FEATURE_CLIP, shape=(self.window, FEATURES), dtype=np.float32)
         self._renderer = None
+        self._needs_reset = True
+        self._stream_seeded = False
+        self._draw_human = render_mode == "human" and has_display()
+        if render_mode == "human" and not self._draw_human:
+            warnings.warn(
+                'render_mode="human" but no display is available (no DISPLAY / WAYLAND_DISPLAY, or a '
+                'non-interactive MPLBACKEND): nothing will be drawn; use render_mode="rgb_array" for frames',
+                UserWarning,
+                stacklevel=2,
+            )
 
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
-        """Start an episode; the simulation's seed is drawn from ``self.np_random``."""
+        """Start an episode: ``seed`` restarts the env's episode stream, ``None`` continues it
+        (see "Seeding"); ``options`` pins the randomisation."""
+        seed = check_seed("seed", seed)
         super().reset(seed=seed)
-        core_seed = int(self.np_random.integers(0, 2**63 - 1))
-        opts = None if options is None else json.dumps(options)
-        obs = self._core.reset(core_seed, opts)
-        info = {"scenario": self._core.scenario_name, "seed": core_seed}
-        if self.render_mode == "human":
+        opts = options_json(options)
+        if seed is not None:
+            stream: int | None = seed % U64
+        elif not self._stream_seeded:
+            # never seeded: Gymnasium's entropy seed, drawn on first use of np_random
+            entropy = self.np_random_seed
+            stream = (entropy if entropy >= 0 else int(self.np_random.integers(0, 2**63))) % U64
+        else:
+            stream = None
+        obs = self._core.reset_seeded(stream, opts)
+        self._stream_seeded = True
+        self._needs_reset = False
+        info = {"scenario": self._core.scenario_name, "seed": self._core.episode_seed}
+        if self._draw_human:
             self.render()
         return obs, info
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
-        """Fly one 50 ms period with gain factors ``action`` (clipped to [-1, 1])."""
-        a = np.asarray(action, dtype=np.float64).reshape(-1)
-        if a.shape != (12,):
-            raise ConfigError(f"action has shape {np.shape(action)}, expected (12,)")
-        obs, reward, terminated, truncated, info = self._core.step(np.ascontiguousarray(a))
+        """Fly one 50 ms period with gain factors ``action`` (shape ``(12,)``, clipped to [-1, 1])."""
+        if self._needs_reset:
+            raise ResetNeededError("Cannot call env.step() before calling env.reset()")
+        a = check_action(action, (12,))
+        obs, reward, terminated, truncated, info = self._core.step(a)
         if not self.report_timing:
             del info["mpc_solve_time_us"]
-        if self.render_mode == "human":
+        if self._draw_human:
             self.render()
         return obs, float(reward), bool(terminated), bool(truncated), info
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Pickle through the snapshot (the Rust core itself is not picklable)."""
+        state = self.__dict__.copy()
+        state["_core"] = self._core.snapshot()
+        state["_renderer"] = None
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        """Rebuild the core from the configuration and continue from the snapshot."""
+        snapshot = state.pop("_core")
+        self.__dict__.update(state)
+        self._core = _core.Env(self._config_json, 0)
+        self._core.restore(snapshot)
 
     def snapshot(self) -> bytes:
         """The whole simulation state as bytes (picklable); see :meth:`restore`."""
@@ -233,6 +341,8 @@ class QuadgainEnv(gym.Env):
 
     def render(self) -> np.ndarray | None:
         """A 3D view of the path, the reference point and the vehicle."""
+        if self.render_mode == "human" and not self._draw_human:
+            return None
         if self.render_mode is None:
             gym.logger.warn(
                 "You are calling render method without specifying any render mode. "

@@ -7,12 +7,16 @@ argument, a scenario file, an action, a snapshot) also derive from :class:`Value
 
 from __future__ import annotations
 
+from gymnasium import error as _gym_error
+
 __all__ = [
     "ConfigError",
     "EpisodeFinishedError",
     "InvalidActionError",
+    "NoAsyncCallError",
     "QuadgainError",
     "RegulatorError",
+    "ResetNeededError",
     "ScenarioError",
     "SnapshotError",
 ]
@@ -31,11 +35,13 @@ class ScenarioError(ConfigError):
 
 
 class InvalidActionError(ConfigError):
-    """An action holds NaN or infinity (the message names the index)."""
+    """An action has the wrong shape or dtype, or holds NaN or infinity (the message names the
+    expected and received shape / dtype, or the index)."""
 
 
 class SnapshotError(QuadgainError, ValueError):
-    """A snapshot is malformed or does not fit the environment it is restored into."""
+    """A snapshot is malformed, of another format version, has unknown keys or absurd counters,
+    or belongs to an env of another configuration (the message says which)."""
 
 
 class RegulatorError(QuadgainError, ValueError):
@@ -44,3 +50,11 @@ class RegulatorError(QuadgainError, ValueError):
 
 class EpisodeFinishedError(QuadgainError, RuntimeError):
     """``step`` was called on an episode that has ended; call ``reset`` first."""
+
+
+class ResetNeededError(QuadgainError, _gym_error.ResetNeeded):
+    """``step`` was called before the first ``reset`` (Gymnasium's ``ResetNeeded``)."""
+
+
+class NoAsyncCallError(QuadgainError, _gym_error.NoAsyncCallError):
+    """``step_wait`` was called without a pending ``step_async`` (Gymnasium's ``NoAsyncCallError``)."""

@@ -218,7 +218,7 @@ impl BatchEnv {
                         *term = false;
                         *trunc = false;
                         *info = None;
-                        return Ok(env.write_observation(obs)?);
+                        return env.write_observation(obs);
                     }
                     let mut a = [0.0; 12];
                     a.copy_from_slice(action);
@@ -231,7 +231,7 @@ impl BatchEnv {
                         env.write_observation(terminal)?;
                         env.reset_seeded(None, &ResetOptions::default())?;
                     }
-                    Ok(env.write_observation(obs)?)
+                    env.write_observation(obs)
                 })
                 .collect()
         });

@@ -1,7 +1,7 @@
 //! `Env` and `BatchEnv`: thin wrappers over `quadgain_env` (env and batch).
 use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
-use pyo3::types::{PyBytes, PyDict};
+use pyo3::types::{PyBytes, PyDict, PyList};
 use quadgain_control::flight::{FlightStatus, StepInfo};
 use quadgain_env::{AutoReset, BatchEnv, BatchOutput, Env, EnvConfig, EnvSnapshot, ResetOptions};
 use quadgain_control::FEATURES_PER_STEP;
@@ -70,7 +70,7 @@ impl PyEnv {
 #[allow(clippy::needless_pass_by_value)]
 #[pymethods]
 impl PyEnv {
-    /// Build from a JSON `EnvConfig` and reset with `seed`.
+    /// Build from a JSON `EnvConfig`, seeded `seed` (its first episode already started).
     #[new]
     fn new(py: Python<'_>, config_json: &str, seed: u64) -> PyResult<Self> {
         let config = EnvConfig::from_json(config_json).py_err(py)?;
@@ -79,11 +79,21 @@ impl PyEnv {
         Ok(Self { inner, obs })
     }
 
-    /// Start an episode; returns the first observation `(W, 20)` float32.
+    /// Start an episode with the core seed `seed` itself (as the CLI's `--seed`); returns the
+    /// first observation `(W, 20)` float32.
     #[pyo3(signature = (seed, options_json=None))]
     fn reset<'py>(&mut self, py: Python<'py>, seed: u64, options_json: Option<&str>) -> PyResult<Bound<'py, PyArray2<f32>>> {
         let opts = options(py, options_json)?;
         self.inner.reset(seed, &opts).py_err(py)?;
+        self.observation(py)
+    }
+
+    /// Start an episode under the seeding rule (`seed` restarts the episode stream, `None`
+    /// continues it); returns the first observation `(W, 20)` float32.
+    #[pyo3(signature = (seed=None, options_json=None))]
+    fn reset_seeded<'py>(&mut self, py: Python<'py>, seed: Option<u64>, options_json: Option<&str>) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        let opts = options(py, options_json)?;
+        self.inner.reset_seeded(seed, &opts).py_err(py)?;
         self.observation(py)
     }
 
@@ -100,22 +110,21 @@ impl PyEnv {
         }
         let mut arr = [0.0; 12];
         arr.copy_from_slice(a);
-        let tr = self.inner.step(&arr).py_err(py)?;
+        let inner = &mut self.inner;
+        let tr = py.allow_threads(|| inner.step(&arr)).py_err(py)?;
         let info = info_dict(py, &tr.info)?;
         Ok((self.observation(py)?, tr.reward, tr.terminated, tr.truncated, info))
     }
 
     /// The env's state as bytes (JSON); `restore` continues bit-identically.
     fn snapshot<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyBytes>> {
-        let bytes = serde_json::to_vec(&self.inner.snapshot())
-            .map_err(|e| raise(py, "SnapshotError", format!("cannot serialise the snapshot: {e}")))?;
+        let bytes = self.inner.snapshot().to_json().py_err(py)?;
         Ok(PyBytes::new(py, &bytes))
     }
 
-    /// Continue from `snapshot()` bytes.
+    /// Continue from `snapshot()` bytes of an env of the same configuration.
     fn restore(&mut self, py: Python<'_>, data: &[u8]) -> PyResult<()> {
-        let snap: EnvSnapshot =
-            serde_json::from_slice(data).map_err(|e| raise(py, "SnapshotError", format!("malformed snapshot: {e}")))?;
+        let snap = EnvSnapshot::from_json(data).py_err(py)?;
         self.inner.restore(&snap).py_err(py)
     }
 
@@ -165,6 +174,24 @@ impl PyEnv {
     fn episode_periods(&self) -> u64 {
         self.inner.flight().periods()
     }
+
+    /// The core seed of the current episode.
+    #[getter]
+    fn episode_seed(&self) -> u64 {
+        self.inner.episode_seed()
+    }
+
+    /// Steps taken in the current episode.
+    #[getter]
+    fn elapsed_steps(&self) -> u64 {
+        self.inner.steps()
+    }
+
+    /// Fingerprint of the env's configuration (stamped on its snapshots).
+    #[getter]
+    fn config_fingerprint(&self) -> u64 {
+        self.inner.config().fingerprint()
+    }
 }
 
 /// `N` environments stepped in one call, in parallel, with the GIL released.
@@ -208,18 +235,33 @@ impl PyBatchEnv {
         })
     }
 
-    /// Reset every env (with `seeds[i]`, or each env's next seed); returns `(N, W, 20)`.
-    #[pyo3(signature = (seeds=None, options_json=None))]
+    /// Reset the envs of `mask` (all without one), env `i` reseeded with `seeds[i]` unless it
+    /// is `None` (then its episode stream continues). Returns `(obs (N, W, 20), info)` with the
+    /// info of the reset envs: `scenario` (list), `seed` (u64 array), both masked by `_scenario`
+    /// / `_seed`.
+    #[pyo3(signature = (seeds=None, mask=None, options_json=None))]
     fn reset<'py>(
         &mut self,
         py: Python<'py>,
-        seeds: Option<Vec<u64>>,
+        seeds: Option<Vec<Option<u64>>>,
+        mask: Option<Vec<bool>>,
         options_json: Option<&str>,
-    ) -> PyResult<Bound<'py, PyArray3<f32>>> {
+    ) -> PyResult<(Bound<'py, PyArray3<f32>>, Bound<'py, PyDict>)> {
         let opts = options(py, options_json)?;
         let (inner, obs) = (&mut self.inner, &mut self.obs);
-        py.allow_threads(|| inner.reset(seeds.as_deref(), &opts, obs)).py_err(py)?;
-        self.obs_array(py, &self.obs)
+        py.allow_threads(|| inner.reset(seeds.as_deref(), mask.as_deref(), &opts, obs)).py_err(py)?;
+        let n = self.inner.len();
+        let mask = mask.unwrap_or_else(|| vec![true; n]);
+        let envs = self.inner.envs();
+        let info = PyDict::new(py);
+        let names: Vec<Option<String>> =
+            envs.iter().zip(&mask).map(|(e, &m)| m.then(|| e.scenario().name.clone())).collect();
+        let seeds: Vec<u64> = envs.iter().zip(&mask).map(|(e, &m)| if m { e.episode_seed() } else { 0 }).collect();
+        info.set_item("scenario", PyList::new(py, names)?)?;
+        info.set_item("_scenario", PyArray1::from_slice(py, &mask))?;
+        info.set_item("seed", PyArray1::from_vec(py, seeds))?;
+        info.set_item("_seed", PyArray1::from_slice(py, &mask))?;
+        Ok((self.obs_array(py, &self.obs)?, info))
     }
 
     /// Step all envs with `actions` `(N, 12)`; `same_step` selects the SB3 autoreset
@@ -264,12 +306,24 @@ impl PyBatchEnv {
             info.set_item(key, PyArray1::from_vec(py, values))?;
             info.set_item(format!("_{key}"), PyArray1::from_slice(py, &mask))?;
         }
+        let rows = |f: &dyn Fn(&StepInfo) -> Vec<f64>, width: usize| -> PyResult<Bound<'py, PyArray2<f64>>> {
+            let v: Vec<f64> = self.infos.iter().flat_map(|i| i.as_ref().map_or_else(|| vec![0.0; width], f)).collect();
+            PyArray1::from_vec(py, v).reshape([n, width])
+        };
+        info.set_item("position", rows(&|i| i.p.to_vec(), 3)?)?;
+        info.set_item("position_ref", rows(&|i| i.p_ref.to_vec(), 3)?)?;
+        info.set_item("alpha", rows(&|i| i.alpha.to_vec(), 12)?)?;
         let fallback: Vec<bool> = self.infos.iter().map(|i| i.as_ref().is_some_and(|i| i.mpc_fallback)).collect();
         info.set_item("mpc_fallback", PyArray1::from_vec(py, fallback))?;
-        info.set_item("_mpc_fallback", PyArray1::from_slice(py, &mask))?;
         let crashed: Vec<bool> = self.infos.iter().map(|i| i.as_ref().is_some_and(|i| crash_reason(i).is_some())).collect();
         info.set_item("crashed", PyArray1::from_vec(py, crashed))?;
-        info.set_item("_crashed", PyArray1::from_slice(py, &mask))?;
+        let status: Vec<Option<&str>> = self.infos.iter().map(|i| i.as_ref().map(status_name)).collect();
+        info.set_item("mpc_status", PyList::new(py, status)?)?;
+        let reasons: Vec<Option<&str>> = self.infos.iter().map(|i| i.as_ref().and_then(crash_reason)).collect();
+        info.set_item("crash_reason", PyList::new(py, reasons)?)?;
+        for key in ["position", "position_ref", "alpha", "mpc_fallback", "crashed", "mpc_status", "crash_reason"] {
+            info.set_item(format!("_{key}"), PyArray1::from_slice(py, &mask))?;
+        }
         Ok((
             self.obs_array(py, &self.obs)?,
             PyArray1::from_slice(py, &self.rewards),
@@ -294,5 +348,31 @@ impl PyBatchEnv {
     #[getter]
     fn num_threads(&self) -> usize {
         self.inner.num_threads()
+    }
+
+    /// The state of env `index` as bytes (JSON), as `Env.snapshot`.
+    fn snapshot<'py>(&self, py: Python<'py>, index: usize) -> PyResult<Bound<'py, PyBytes>> {
+        let bytes = self.inner.snapshot(index).and_then(|s| s.to_json()).py_err(py)?;
+        Ok(PyBytes::new(py, &bytes))
+    }
+
+    /// Continue env `index` from snapshot bytes of an env of the same configuration (an ended
+    /// episode is reset on the env's next step).
+    fn restore(&mut self, py: Python<'_>, index: usize, data: &[u8]) -> PyResult<()> {
+        let snap = EnvSnapshot::from_json(data).py_err(py)?;
+        self.inner.restore(index, &snap).py_err(py)
+    }
+
+    /// Per-env state of env `index`: `scenario_name`, `episode_seed`, `elapsed_steps`,
+    /// `episode_periods`, `done`.
+    fn env_state<'py>(&self, py: Python<'py>, index: usize) -> PyResult<Bound<'py, PyDict>> {
+        let e = self.inner.env(index).py_err(py)?;
+        let d = PyDict::new(py);
+        d.set_item("scenario_name", &e.scenario().name)?;
+        d.set_item("episode_seed", e.episode_seed())?;
+        d.set_item("elapsed_steps", e.steps())?;
+        d.set_item("episode_periods", e.flight().periods())?;
+        d.set_item("done", e.is_done())?;
+        Ok(d)
     }
 }

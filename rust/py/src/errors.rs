@@ -3,7 +3,7 @@
 //! The exception classes live in `quadgain.exceptions` (Python), because configuration errors
 //! must subclass both the package's base error and `ValueError`, which needs multiple
 //! inheritance. Each core error variant maps to one class here.
-use pyo3::exceptions::PyRuntimeError;
+use pyo3::exceptions::{PyIndexError, PyRuntimeError};
 use pyo3::prelude::*;
 use pyo3::sync::GILOnceCell;
 use pyo3::types::PyType;
@@ -46,7 +46,9 @@ pub fn control(py: Python<'_>, e: &ControlError) -> PyErr {
 pub fn env(py: Python<'_>, e: &EnvError) -> PyErr {
     let name = match e {
         EnvError::Control(c) => return control(py, c),
-        EnvError::Scenario(_) | EnvError::Path(_) => "ScenarioError",
+        EnvError::EnvIndex { .. } => return PyIndexError::new_err(e.to_string()),
+        EnvError::Scenario(_) | EnvError::Path(_) | EnvError::PlantDt { .. } => "ScenarioError",
+        EnvError::Snapshot(_) => "SnapshotError",
         _ => "ConfigError",
     };
     raise(py, name, e.to_string())

@@ -18,5 +18,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("FEATURE_NAMES", quadgain_control::FEATURE_NAMES.to_vec())?;
     m.add("FEATURE_CLIP", f64::from(quadgain_control::features::FEATURE_CLIP))?;
     m.add("SCENARIOS", quadgain_sim::Scenario::builtin_names().to_vec())?;
+    m.add("MAX_NUM_ENVS", quadgain_env::MAX_NUM_ENVS)?;
+    m.add("MAX_NUM_THREADS", quadgain_env::MAX_NUM_THREADS)?;
+    m.add("SNAPSHOT_VERSION", quadgain_env::EnvSnapshot::VERSION)?;
     Ok(())
 }
