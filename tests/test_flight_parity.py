@@ -67,6 +67,7 @@ def python_flight() -> tuple[np.ndarray, np.ndarray, bool]:
     torch.set_num_threads(1)
     model = load(FIXTURES, "model")
     env = QuadgainEnv(scenario=SCENARIO, controller="hybrid")
+    env.reset(seed=0)  # Gymnasium's order (step before reset is refused); then pin the CLI's seed
     obs = env._core.reset(SEED, None)
     times, positions = [], []
     terminated = truncated = False
