@@ -391,6 +391,7 @@ def test_human_render_without_display_warns_once(monkeypatch):
         ({"num_threads": 10_000}, "num_threads must be at most 256"),
         ({"num_threads": -1}, "num_threads must be at least 1"),
         ({"num_threads": True}, "num_threads must be an int"),
+        ({"num_envs": 4096, "window": 4096}, r"num_envs \* window \* 20 \(observation floats\) = 335544320 is beyond the limit"),
     ],
 )
 def test_size_guards_are_named(kwargs, match):

@@ -23,8 +23,8 @@ class QuadgainVectorEnv(BatchOwner, VectorEnv):
     Same arguments as :class:`quadgain.env.QuadgainEnv` plus ``num_envs`` (at most
     ``quadgain._core.MAX_NUM_ENVS`` = 4096), ``num_threads`` (default: the number of CPUs, at
     most ``num_envs``; at most ``quadgain._core.MAX_NUM_THREADS`` = 256) and
-    ``max_episode_steps`` (truncation, counted per env). Both sizes are checked before anything
-    is built. Finished envs are reset on their **next** step (Gymnasium's
+    ``max_episode_steps`` (truncation, counted per env). Both sizes, and
+    ``num_envs * window * 20 <= 2**26`` observation floats, are checked before anything is built. Finished envs are reset on their **next** step (Gymnasium's
     ``AutoresetMode.NEXT_STEP``): that step ignores the env's action and returns its first
     observation with reward 0 and both flags false.
 

@@ -5,6 +5,7 @@
 //! Seeding follows the env's one rule (see [`crate::env`]): env `i` of a batch seeded `s` is
 //! an env seeded `s + i`, and every reset, explicit or automatic, takes the next core seed of
 //! that env's own episode stream.
+use quadgain_control::features::FEATURES_PER_STEP;
 use quadgain_control::flight::StepInfo;
 use quadgain_control::ControlError;
 use rayon::prelude::*;
@@ -18,6 +19,9 @@ use crate::error::EnvError;
 pub const MAX_NUM_ENVS: usize = 4096;
 /// The most threads one batch's pool runs.
 pub const MAX_NUM_THREADS: usize = 256;
+/// The most observation floats one batch holds per buffer (`num_envs * window * 20`; 2^26 f32
+/// are 256 MiB, and the batch keeps two such buffers plus each env's window).
+pub const MAX_BATCH_OBS_FLOATS: usize = 1 << 26;
 
 /// How a batch restarts finished envs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -76,6 +80,10 @@ impl BatchEnv {
             return Err(EnvError::Limit { name: "num_threads", value: num_threads, limit: MAX_NUM_THREADS });
         }
         config.validate()?;
+        let floats = num_envs.saturating_mul(config.window).saturating_mul(FEATURES_PER_STEP);
+        if floats > MAX_BATCH_OBS_FLOATS {
+            return Err(EnvError::Limit { name: "num_envs * window * 20 (observation floats)", value: floats, limit: MAX_BATCH_OBS_FLOATS });
+        }
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(num_threads)
             .build()?;

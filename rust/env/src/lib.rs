@@ -14,7 +14,7 @@ pub mod error;
 pub mod eval;
 pub mod tune;
 
-pub use batch::{AutoReset, BatchEnv, BatchOutput, MAX_NUM_ENVS, MAX_NUM_THREADS};
+pub use batch::{AutoReset, BatchEnv, BatchOutput, MAX_BATCH_OBS_FLOATS, MAX_NUM_ENVS, MAX_NUM_THREADS};
 pub use env::{Env, EnvConfig, EnvSnapshot, ResetOptions, RewardConfig, Transition};
 pub use error::{EnvError, SnapshotError};
 pub use eval::{EvalRow, RegulatorFactory};

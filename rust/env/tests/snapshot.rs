@@ -149,6 +149,9 @@ fn batch_limits_are_checked_before_building() {
     assert!(matches!(err, EnvError::Limit { name: "num_envs", limit: 4096, .. }), "{err}");
     let err = BatchEnv::new(&step_config(), 1, 10_000, 0).err().unwrap();
     assert!(matches!(err, EnvError::Limit { name: "num_threads", limit: 256, .. }), "{err}");
+    let wide = EnvConfig { window: 4096, ..step_config() };
+    let err = BatchEnv::new(&wide, 4096, 1, 0).err().unwrap();
+    assert!(err.to_string().contains("observation floats"), "{err}");
 }
 
 #[test]
