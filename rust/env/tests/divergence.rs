@@ -44,9 +44,9 @@ fn the_batch_ends_diverging_episodes_without_raising() {
     let mut batch = BatchEnv::new(&EnvConfig::default(), 2, 1, 5).unwrap();
     let n = batch.observation_len();
     let mut obs = vec![0.0f32; 2 * n];
-    batch.reset(None, &ResetOptions::default(), &mut obs).unwrap();
+    batch.reset(None, None, &ResetOptions::default(), &mut obs).unwrap();
     // every env flies the blow-up: no error escapes, each crashes and is auto-reset
-    batch.reset(Some(&[1, 2]), &blow_up(), &mut obs).unwrap();
+    batch.reset(Some(&[Some(1), Some(2)]), None, &blow_up(), &mut obs).unwrap();
     let (mut r, mut te, mut tr) = (vec![0.0; 2], vec![false; 2], vec![false; 2]);
     let mut infos = vec![None; 2];
     let mut ended = [false; 2];
