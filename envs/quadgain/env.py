@@ -62,6 +62,7 @@ def build_config(
     wind_scale: float | tuple[float, float],
     reward: dict | None,
     max_episode_steps: int | None = None,
+    mpc_time_budget_us: float | None = None,
 ) -> str:
     """The JSON ``EnvConfig`` the Rust core is built from.
 
@@ -104,6 +105,8 @@ def build_config(
         cfg["reward"] = {k: check_float(f"reward.{k}", v) for k, v in plain("reward", reward).items()}
     if max_episode_steps is not None:
         cfg["max_episode_steps"] = check_int("max_episode_steps", max_episode_steps, minimum=1, maximum=U64 - 1)
+    if mpc_time_budget_us is not None:
+        cfg["mpc_time_budget_us"] = check_float("mpc_time_budget_us", mpc_time_budget_us)
     return json.dumps(cfg, allow_nan=False)
 
 
@@ -171,9 +174,10 @@ class QuadgainEnv(gym.Env):
     ## Info
 
     ``reset``: ``scenario``, ``seed`` (the core's seed). ``step``: ``t`` (s), ``position`` and
-    ``position_ref`` (m), ``position_error_m``, ``mpc_status`` (``fast_path``, ``solved``,
-    ``almost_solved``, ``infeasible``, ``max_iterations``, ``numerical_error``),
-    ``mpc_fallback``, ``chattering``, ``control_increment``, ``alpha`` (as applied, clipped),
+    ``position_ref`` (m), ``position_error_m``, ``mpc_status`` (``fast_path``, ``active_set``,
+    ``solved``, ``almost_solved``, ``budget_exceeded``, ``infeasible``, ``max_iterations``,
+    ``numerical_error``), ``mpc_fallback`` (this period's command came from the fallback),
+    ``mpc_fallbacks`` (fallbacks so far in the episode), ``chattering``, ``control_increment``, ``alpha`` (as applied, clipped),
     ``crash_reason`` (None while flying) and, with ``report_timing``, ``mpc_solve_time_us``.
 
     ## Episode End
@@ -196,6 +200,7 @@ class QuadgainEnv(gym.Env):
     | wind_scale    | float or (float, float) | (1.0, 1.0) | range of the disturbance intensity factor; a number ``x`` means ``(x, x)`` |
     | reward        | dict or None      | None             | override reward weights (``error_scale_m``, ...) |
     | report_timing | bool              | False            | add the MPC's wall time ``mpc_solve_time_us`` to ``info`` (off by default: it is the one non-deterministic value) |
+    | mpc_time_budget_us | float or None | None          | the MPC's hard time budget per solve, us: a solve that would exceed it flies the shifted previous plan (``mpc_status`` ``budget_exceeded``). None (default) keeps seeded episodes bit-identical whatever the machine's load; 500 is the real-time setting |
     | render_mode   | str or None       | None             | ``"rgb_array"`` or ``"human"`` (with no display, ``"human"`` warns once and draws nothing) |
 
     Unknown keyword arguments raise ``TypeError`` naming them; bad values (wrong type, NaN or
@@ -258,12 +263,21 @@ class QuadgainEnv(gym.Env):
         reward: dict | None = None,
         report_timing: bool = False,
         render_mode: str | None = None,
+        mpc_time_budget_us: float | None = None,
     ) -> None:
         """Build the environment (see the class docstring for the arguments)."""
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ConfigError(f"render_mode {render_mode!r} is not one of {self.metadata['render_modes']}")
         self._config_json = build_config(
-            scenario, scenarios, scenario_json, controller, window, perturbation, wind_scale, reward
+            scenario,
+            scenarios,
+            scenario_json,
+            controller,
+            window,
+            perturbation,
+            wind_scale,
+            reward,
+            mpc_time_budget_us=mpc_time_budget_us,
         )
         self._core = _core.Env(self._config_json, 0)
         self.window = int(window)

@@ -84,7 +84,9 @@ def load_regulator(path: str | os.PathLike[str]) -> RustRegulator:
     """Load an export of ``training/export.py`` for pure-Rust inference (no torch needed).
 
     Args:
-        path: The export's ``.json`` manifest or ``.safetensors`` weights, or their stem.
+        path: The export: the folder ``training/export.py --out DIR`` writes, its ``.json``
+            manifest, its ``.safetensors`` weights, or their stem. The weights file read is the
+            one the manifest's ``weights_file`` names.
 
     Returns:
         A callable mapping ``(W, 20)`` float32 windows to ``(12,)`` float64 ``alpha``

@@ -23,6 +23,7 @@ INFO_KEYS = (
     "position_error_m",
     "mpc_status",
     "mpc_fallback",
+    "mpc_fallbacks",
     "chattering",
     "control_increment",
     "alpha",
@@ -69,6 +70,7 @@ class QuadgainVecEnv(BatchOwner, VecEnv):
         num_threads: int | None = None,
         seed: int | None = None,
         report_timing: bool = False,
+        mpc_time_budget_us: float | None = None,
     ) -> None:
         """Build the batch (seeded as :meth:`seed` ``(seed)`` when given)."""
         s = check_seed("seed", seed)
@@ -76,7 +78,7 @@ class QuadgainVecEnv(BatchOwner, VecEnv):
             num_envs,
             num_threads,
             None if s is None else s % U64,
-            (scenario, scenarios, scenario_json, controller, window, perturbation, wind_scale, reward, max_episode_steps),
+            (scenario, scenarios, scenario_json, controller, window, perturbation, wind_scale, reward, max_episode_steps, mpc_time_budget_us),
         )
         self._actions: np.ndarray | None = None
         self._needs_reset = True

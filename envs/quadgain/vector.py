@@ -34,7 +34,7 @@ class QuadgainVectorEnv(BatchOwner, VectorEnv):
     Info, in Gymnasium's vector convention (per-env arrays, each with a ``_key`` mask that is
     false where the env was auto-reset instead of stepped): the single env's keys, ``t``,
     ``position`` and ``position_ref`` ``(N, 3)``, ``position_error_m``, ``mpc_status`` and
-    ``crash_reason`` (object arrays), ``mpc_fallback``, ``chattering``, ``control_increment``,
+    ``crash_reason`` (object arrays), ``mpc_fallback``, ``mpc_fallbacks``, ``chattering``, ``control_increment``,
     ``alpha`` ``(N, 12)``, plus ``crashed``, and with ``report_timing`` the wall-clock
     ``mpc_solve_time_us``. ``reset`` info: ``scenario`` (object array) and ``seed``, masked to
     the envs reset.
@@ -71,6 +71,7 @@ class QuadgainVectorEnv(BatchOwner, VectorEnv):
         max_episode_steps: int | None = None,
         num_threads: int | None = None,
         report_timing: bool = False,
+        mpc_time_budget_us: float | None = None,
         render_mode: str | None = None,
     ) -> None:
         """Build ``num_envs`` envs of one configuration."""
@@ -80,7 +81,7 @@ class QuadgainVectorEnv(BatchOwner, VectorEnv):
             num_envs,
             num_threads,
             None,
-            (scenario, scenarios, scenario_json, controller, window, perturbation, wind_scale, reward, max_episode_steps),
+            (scenario, scenarios, scenario_json, controller, window, perturbation, wind_scale, reward, max_episode_steps, mpc_time_budget_us),
         )
         self.window = int(window)
         self.report_timing = bool(report_timing)

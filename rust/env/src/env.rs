@@ -128,6 +128,11 @@ pub struct EnvConfig {
     pub wind_scale: [f64; 2],
     /// reward weights
     pub reward: RewardConfig,
+    /// the MPC's hard time budget per solve, us (`None`: none, the default, so that a seeded
+    /// episode is bit-identical whatever the machine's load; `MpcConfig::REAL_TIME_BUDGET_US`
+    /// = 500 for real-time use). A solve that would exceed it flies the shifted previous plan
+    /// (`mpc_status` `budget_exceeded`).
+    pub mpc_time_budget_us: Option<f64>,
 }
 
 impl Default for EnvConfig {
@@ -142,6 +147,7 @@ impl Default for EnvConfig {
             perturbation: 0.0,
             wind_scale: [1.0, 1.0],
             reward: RewardConfig::default(),
+            mpc_time_budget_us: None,
         }
     }
 }
@@ -205,7 +211,9 @@ impl EnvConfig {
 
     /// The loop configuration (the same builder as the CLI's flights: [`quadgain_control::config_with`]).
     fn flight_config(&self) -> FlightConfig {
-        quadgain_control::config_with(self.controller, self.window, self.outer_hz)
+        let mut c = quadgain_control::config_with(self.controller, self.window, self.outer_hz);
+        c.mpc.time_budget_us = self.mpc_time_budget_us;
+        c
     }
 }
 

@@ -237,6 +237,15 @@ impl Transformer {
     /// [`NnError::NotAnExport`] for a folder without exactly one manifest or a weights file
     /// the manifest does not name; otherwise as [`Transformer::load`].
     pub fn load_export(path: &Path) -> Result<Self, NnError> {
+        Ok(Self::load_export_with_paths(path)?.0)
+    }
+
+    /// As [`load_export`](Self::load_export), also returning the `(weights, manifest)` files
+    /// that were read.
+    ///
+    /// # Errors
+    /// As [`load_export`](Self::load_export).
+    pub fn load_export_with_paths(path: &Path) -> Result<(Self, std::path::PathBuf, std::path::PathBuf), NnError> {
         let (given_weights, manifest) = if path.is_dir() {
             (None, manifest_in_dir(path)?)
         } else {
@@ -268,7 +277,8 @@ impl Transformer {
             }
         }
         let bytes = read(&weights, MAX_WEIGHTS_BYTES, "weights files")?;
-        Self::from_parts(&bytes, parsed).map_err(in_file(&weights))
+        let model = Self::from_parts(&bytes, parsed).map_err(in_file(&weights))?;
+        Ok((model, weights, manifest))
     }
 
     /// Build a model from in-memory weights and manifest (e.g. `include_bytes!` /

@@ -38,6 +38,7 @@ fn info_dict<'py>(py: Python<'py>, info: &StepInfo) -> PyResult<Bound<'py, PyDic
     d.set_item("mpc_status", status_name(info))?;
     d.set_item("mpc_solve_time_us", info.mpc_solve_time_us)?;
     d.set_item("mpc_fallback", info.mpc_fallback)?;
+    d.set_item("mpc_fallbacks", info.mpc_fallbacks)?;
     d.set_item("chattering", info.chattering)?;
     d.set_item("control_increment", info.control_increment)?;
     d.set_item("alpha", info.alpha.to_vec())?;
@@ -295,6 +296,7 @@ impl PyBatchEnv {
             ("mpc_solve_time_us", col(&|i| i.mpc_solve_time_us)),
             ("chattering", col(&|i| i.chattering)),
             ("control_increment", col(&|i| i.control_increment)),
+            ("mpc_fallbacks", col(&|i| i.mpc_fallbacks as f64)),
         ] {
             info.set_item(key, PyArray1::from_vec(py, values))?;
             info.set_item(format!("_{key}"), PyArray1::from_slice(py, &mask))?;

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use numpy::{PyArray1, PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::prelude::*;
-use quadgain_nn::{export_paths, BatchWorkspace, Transformer, Workspace, OUTPUTS};
+use quadgain_nn::{BatchWorkspace, Transformer, Workspace, OUTPUTS};
 
 use crate::errors::{raise, IntoPy};
 
@@ -34,11 +34,12 @@ fn shape_str(shape: &[usize]) -> String {
 #[allow(clippy::needless_pass_by_value)]
 #[pymethods]
 impl PyRegulator {
-    /// Load the export named by `path` (its `.json` manifest or `.safetensors` weights).
+    /// Load the export named by `path`: the folder `training/export.py --out DIR` writes, its
+    /// `.json` manifest, its `.safetensors` weights or their stem (the weights file is the one
+    /// the manifest's `weights_file` names).
     #[new]
     fn new(py: Python<'_>, path: PathBuf) -> PyResult<Self> {
-        let (weights, manifest) = export_paths(&path);
-        let net = py.allow_threads(|| Transformer::load(&weights, &manifest)).py_err(py)?;
+        let (net, weights, manifest) = py.allow_threads(|| Transformer::load_export_with_paths(&path)).py_err(py)?;
         let ws = Workspace::new(&net);
         let batch_ws = BatchWorkspace::new(&net, BATCH_CAPACITY);
         Ok(Self { ws, batch_ws, input: Vec::new(), out: Vec::new(), weights, manifest, net })

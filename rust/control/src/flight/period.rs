@@ -87,6 +87,10 @@ impl FlightLoop {
             mpc_status,
             mpc_solve_time_us: solve_us,
             mpc_fallback: fallback,
+            mpc_fallbacks: self.mpc.as_ref().map_or(0, |m| {
+                let c = m.counters();
+                c.budget_fallbacks + c.failure_fallbacks
+            }),
             alpha: self.s.alpha,
             chattering: chatter / self.inner_per_outer as f64,
             control_increment: increment,

@@ -62,6 +62,9 @@ pub struct StepInfo {
     pub mpc_solve_time_us: f64,
     /// whether the MPC's command came from its fallback
     pub mpc_fallback: bool,
+    /// MPC fallbacks so far in this run (budget exceeded, infeasible, iteration limit,
+    /// numerical error); 0 for the cascade
+    pub mpc_fallbacks: u64,
     /// the `alpha` applied this period
     pub alpha: [f64; 12],
     /// mean absolute change of the normalised PID outputs between inner steps (chattering)
