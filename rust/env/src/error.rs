@@ -52,4 +52,21 @@ pub enum EnvError {
     /// The hybrid flies hybrid-fixed's base gains: tuning it separately is refused.
     #[error("hybrid flies hybrid-fixed's base gains (its regulator adapts them); tune hybrid-fixed")]
     TuneHybrid,
+    /// The training distribution spec is inconsistent (names the field).
+    #[error("distribution spec: {0}")]
+    Distribution(String),
+    /// A split name other than `train`, `validation`, `test` (or `nominal` where allowed).
+    #[error("unknown split `{0}`: use train, validation, test or nominal")]
+    UnknownSplit(String),
+    /// An episode index past its split's seed range.
+    #[error("episode index {index} is past the split's {available} episodes")]
+    EpisodeIndex {
+        /// the index asked for
+        index: u64,
+        /// episodes in the split
+        available: u64,
+    },
+    /// The oracle's settings are inconsistent (names the field).
+    #[error("oracle settings: {0}")]
+    OracleSettings(String),
 }

@@ -9,12 +9,16 @@
 
 pub mod batch;
 pub mod cache;
+pub mod distribution;
 pub mod env;
 pub mod error;
 pub mod eval;
+pub mod oracle;
 pub mod tune;
 
 pub use batch::{AutoReset, BatchEnv, BatchOutput};
 pub use env::{Env, EnvConfig, EnvSnapshot, ResetOptions, RewardConfig, Transition};
 pub use error::EnvError;
+pub use distribution::{DistributionSpec, Episode, Split};
 pub use eval::{EvalRow, RegulatorFactory};
+pub use oracle::{Behaviour, OracleSettings};

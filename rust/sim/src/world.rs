@@ -83,6 +83,16 @@ impl World {
         self.last_wind = WindSample::default();
     }
 
+    /// Replace the sensor-noise and disturbance random streams by those of master `seed`,
+    /// keeping every state (plant, time, filters, active gusts, fault onsets): a fork of a
+    /// snapshot reseeded this way flies the same present into a different noise future. Used by
+    /// the non-clairvoyant oracle (`quadgain-env`'s `oracle`); deterministic in `seed`.
+    pub fn reseed_streams(&mut self, seed: u64) {
+        let t = self.plant.time();
+        self.disturbances.reseed(seed, t);
+        self.sensors.reset(seed);
+    }
+
     /// One physics step with rotor speed commands `rotor_cmd` (rad/s, saturated to
     /// `[0, omega_max]`). Allocation-free.
     pub fn step(&mut self, rotor_cmd: &Vector4<f64>) {

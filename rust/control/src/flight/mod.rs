@@ -478,6 +478,13 @@ impl FlightLoop {
         Ok(())
     }
 
+    /// Replace the world's sensor-noise and disturbance random streams by those of `seed`
+    /// (every state kept, [`World::reseed_streams`]): a restored or forked loop reseeded this
+    /// way continues from the same present into another noise future. Deterministic in `seed`.
+    pub fn reseed_streams(&mut self, seed: u64) {
+        self.s.world.reseed_streams(seed);
+    }
+
     /// One log record of the current instant (true state, references, commands).
     #[must_use]
     pub fn record(&self, info: &StepInfo) -> FlightRecord {

@@ -195,6 +195,11 @@ pub struct Dryden {
 }
 
 impl Dryden {
+    /// Replace the random stream (the filter states are kept): later draws come from `rng`.
+    pub fn reseed(&mut self, rng: ChaCha8Rng) {
+        self.rng = rng;
+    }
+
     /// Filters for `config` at step `dt` (s), states drawn from the stationary distribution.
     ///
     /// # Errors
@@ -268,6 +273,11 @@ pub struct TorqueNoise {
 }
 
 impl TorqueNoise {
+    /// Replace the random stream (the filter states are kept): later draws come from `rng`.
+    pub fn reseed(&mut self, rng: ChaCha8Rng) {
+        self.rng = rng;
+    }
+
     /// Processes for `config` at step `dt` (s), started stationary.
     ///
     /// # Errors

@@ -145,6 +145,16 @@ pub struct Gusts {
 }
 
 impl Gusts {
+    /// Replace the random stream at time `t` (s): active gusts are kept, the next random
+    /// onset is redrawn from `t` (the exponential inter-arrival time is memoryless, so the
+    /// process keeps its law) and later gusts come from `rng`.
+    pub fn reseed(&mut self, mut rng: ChaCha8Rng, t: f64) {
+        if let Some(r) = self.config.random {
+            self.next_onset = t.max(r.start_s) + exponential(&mut rng, r.rate_hz);
+        }
+        self.rng = rng;
+    }
+
     /// Gusts for `config`, random onsets from `rng`.
     ///
     /// # Errors
@@ -371,6 +381,14 @@ pub struct Fan {
 }
 
 impl Fan {
+    /// Replace the random stream at time `t` (s): the switch state and spool level are kept,
+    /// the next switching time is redrawn from `t` (memoryless) and later ones come from `rng`.
+    pub fn reseed(&mut self, mut rng: ChaCha8Rng, t: f64) {
+        let mean = if self.on { self.config.mean_on_s } else { self.config.mean_off_s };
+        self.next_toggle = t + exponential(&mut rng, 1.0 / mean);
+        self.rng = rng;
+    }
+
     /// A fan for `config` at step `dt` (s); switching times from `rng`.
     ///
     /// # Errors

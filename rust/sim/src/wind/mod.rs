@@ -239,6 +239,28 @@ impl Disturbances {
         self.last = WindSample::default();
     }
 
+    /// Replace the random streams of every stochastic component at time `t` (s) by those of
+    /// master `seed`, keeping their states (filters, active gusts, fan switch): the future
+    /// draws change, the present does not. Deterministic fields (thermal phases, shear,
+    /// vortices) are unaffected.
+    pub fn reseed(&mut self, seed: u64, t: f64) {
+        for (i, c) in self.components.iter_mut().enumerate() {
+            let rng = rng::disturbance_stream(seed, i);
+            match c {
+                Component::Dryden(d) => d.reseed(rng),
+                Component::TorqueNoise(n) => n.reseed(rng),
+                Component::Gusts(g) => g.reseed(rng, t),
+                Component::Fan(f) => f.reseed(rng, t),
+                Component::Constant(_)
+                | Component::Shear(_)
+                | Component::Vortex(_)
+                | Component::Thermals(_)
+                | Component::DraftFronts(_)
+                | Component::Canyon(_) => {}
+            }
+        }
+    }
+
     /// The configuration.
     #[must_use]
     pub fn config(&self) -> &DisturbanceConfig {
