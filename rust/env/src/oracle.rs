@@ -23,7 +23,10 @@
 //! * **CEM**: `mu_0 = alpha_prev`, `sigma_0`; each iteration draws `population` candidates
 //!   `clamp(mu + sigma z, -1, 1)` from the search stream (the first candidate of the first
 //!   iteration is `alpha_prev` itself), refits `mu, sigma` to the `elite` best (sigma floored
-//!   at `sigma_min`); the best candidate ever scored, `alpha = 0` included, is the label.
+//!   at `sigma_min`); the best candidate ever scored, `alpha = 0` included, is kept.
+//! * **Pruning**: the kept candidate with each channel's `(Kp, Ki, Kd)` factors zeroed in turn
+//!   (roll, pitch, yaw, thrust; 4 more scores) replaces it when the cost does not rise, so a
+//!   channel the lookahead cannot see carries exactly 0 rather than the CEM's last draw.
 //!
 //! The flight itself is flown by a [`Behaviour`]: the oracle's own `alpha*` (held for K
 //! periods; the receding-horizon expert), fixed gains, or a learner regulator (`DAgger`: the
@@ -92,8 +95,8 @@ impl Default for OracleSettings {
             sigma0: 0.5,
             sigma_min: 0.05,
             futures: 3,
-            lambda_du: 2e-4,
-            lambda_a: 2e-4,
+            lambda_du: 5e-5,
+            lambda_a: 5e-5,
             crash_cost_m2: 1.0,
             seed: 0,
             controller: ControllerKind::Hybrid,
@@ -348,6 +351,23 @@ fn decide(
             let v = elite.iter().map(|(_, a)| (a[i] - m).powi(2)).sum::<f64>() / elite.len() as f64;
             mu[i] = m;
             sigma[i] = v.sqrt().max(settings.sigma_min);
+        }
+    }
+    // prune: zero each channel's (Kp, Ki, Kd) factors in turn and keep the change when the
+    // cost does not rise; a channel the lookahead cannot see (yaw) then carries exactly 0
+    // instead of whatever the CEM's last draw left in it
+    for c in 0..4 {
+        let mut cand = best.1;
+        if [c, c + 4, c + 8].iter().all(|&i| cand[i] == 0.0) {
+            continue;
+        }
+        for i in [c, c + 4, c + 8] {
+            cand[i] = 0.0;
+        }
+        let mse = lookahead_mse(work, &snap, &cand, futures, settings)?;
+        let cost = mse + penalty(&cand);
+        if cost <= best.0 {
+            best = (cost, cand, mse);
         }
     }
     Ok(Label {
