@@ -21,6 +21,8 @@ def stub_names() -> dict[str, set[str]]:
             names[""].add(node.name)
         elif isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
             names[""].add(node.target.id)
+        elif isinstance(node, ast.FunctionDef):
+            names[""].add(node.name)
     return names
 
 

@@ -12,6 +12,29 @@ FEATURE_NAMES: Final[list[str]]
 FEATURE_CLIP: Final[float]
 SCENARIOS: Final[list[str]]
 
+def default_distribution() -> str:
+    """The default training distribution spec (``quadgain_env::distribution``), as JSON."""
+def default_oracle_settings() -> str:
+    """The default oracle settings (``quadgain_env::oracle``), as JSON."""
+def oracle_episodes(
+    distribution_json: str,
+    split: str,
+    indices: list[int],
+    settings_json: str,
+    num_threads: int,
+    behaviour: str = "oracle",
+    regulator: str | os.PathLike[str] | None = None,
+    label: bool = True,
+) -> dict[str, object]:
+    """Fly episodes of a split (``train``/``validation``/``test``/``nominal``) and label them.
+
+    Returns numpy arrays: per label ``windows (N, W, 20) f32``, ``alpha_star``, ``alpha_prev``
+    ``(N, 12)``, ``cost_star``, ``cost_zero``, ``mse_star``, ``mse_zero``, ``episode``
+    (position in ``indices``), ``period``; per episode ``ep_index``, ``ep_seed``,
+    ``ep_scenario_id``, ``ep_scenario`` (names), ``ep_scenario_json`` (the scenarios flown), ``ep_perturbation (E, 4)``,
+    ``ep_wind_scale``, ``ep_fault_efficiency``, ``ep_rmse_m``, ``ep_crashed``, ``ep_periods``.
+    """
+
 @final
 class Env:
     """One environment built from a JSON ``EnvConfig`` (see ``quadgain.env.build_config``)."""

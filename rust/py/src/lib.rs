@@ -4,6 +4,7 @@
 //! (`PyO3`'s `PanicException`), never as an abort.
 mod env;
 mod errors;
+mod oracle;
 mod regulator;
 
 use pyo3::prelude::*;
@@ -15,6 +16,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<env::PyEnv>()?;
     m.add_class::<env::PyBatchEnv>()?;
     m.add_class::<regulator::PyRegulator>()?;
+    m.add_function(wrap_pyfunction!(oracle::oracle_episodes, m)?)?;
+    m.add_function(wrap_pyfunction!(oracle::default_distribution, m)?)?;
+    m.add_function(wrap_pyfunction!(oracle::default_oracle_settings, m)?)?;
     m.add("FEATURE_NAMES", quadgain_control::FEATURE_NAMES.to_vec())?;
     m.add("FEATURE_CLIP", f64::from(quadgain_control::features::FEATURE_CLIP))?;
     m.add("SCENARIOS", quadgain_sim::Scenario::builtin_names().to_vec())?;
