@@ -1,0 +1,91 @@
+"""RMSE of the oracle and of learned regulators against fixed gains (alpha = 0), in Rust.
+
+Every behaviour flies the *same* episodes (same scenario, perturbation, wind, fault and seed)
+of a split of the training distribution; the figure is the RMSE ratio against alpha = 0 of
+the same episode (mean of the per-episode ratios, and ratio of the mean RMSEs)::
+
+    python training/evaluate.py --split test --episodes 0:12 \
+        --regulator imitation=runs/imit/round0 --regulator dagger=runs/imit
+    python training/evaluate.py --split nominal --episodes 0:5 --regulator dagger=runs/imit
+
+``oracle`` is the receding-horizon expert of ``label.py`` (the ceiling); ``share`` is the
+fraction of the oracle's RMSE reduction a regulator captures, ``(1 - r) / (1 - r_oracle)``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import sys
+
+import numpy as np
+
+if __package__ in (None, ""):
+    sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent.parent))
+
+from quadgain import _core  # noqa: E402
+from training.label import parse_range, regulator_manifest  # noqa: E402
+
+
+def fly(split, episodes, behaviour, regulator, settings, spec, threads) -> dict:
+    """Per-episode RMSE and crash flags of one behaviour (no labels kept)."""
+    r = _core.oracle_episodes(json.dumps(spec), split, episodes, json.dumps(settings), threads, behaviour,
+                              None if regulator is None else regulator_manifest(regulator), False)
+    return {"rmse": np.asarray(r["ep_rmse_m"]), "crashed": np.asarray(r["ep_crashed"]),
+            "scenario": list(r["ep_scenario"])}
+
+
+def evaluate(split: str, episodes: list[int], regulators: dict[str, str], *, threads: int = 2,
+             settings: dict | None = None, spec: dict | None = None, oracle: bool = True) -> dict:
+    """Fly zero, the oracle (optional) and each regulator on the episodes; ratios against zero."""
+    full = json.loads(_core.default_oracle_settings())
+    full.update(settings or {})
+    spec = spec if spec is not None else json.loads(_core.default_distribution())
+    zero = fly(split, episodes, "zero", None, full, spec, threads)
+    runs = {}
+    if oracle:
+        runs["oracle"] = fly(split, episodes, "oracle", None, full, spec, threads)
+    for name, path in regulators.items():
+        runs[name] = fly(split, episodes, "learner", path, full, spec, threads)
+    out = {"split": split, "episodes": episodes, "zero_rmse_m": float(zero["rmse"].mean()),
+           "zero_crashes": int(zero["crashed"].sum()), "behaviours": {}}
+    r_oracle = None
+    for name, r in runs.items():
+        ratios = r["rmse"] / zero["rmse"]
+        entry = {
+            "mean_ratio": float(ratios.mean()),
+            "ratio_of_means": float(r["rmse"].mean() / zero["rmse"].mean()),
+            "worst_ratio": float(ratios.max()),
+            "crashes": int(r["crashed"].sum()),
+            "per_episode": {f"{s}#{e}": round(float(x), 4) for s, e, x in zip(zero["scenario"], episodes, ratios)},
+        }
+        if name == "oracle":
+            r_oracle = entry["mean_ratio"]
+        elif r_oracle is not None and r_oracle < 1:
+            entry["share_of_oracle_reduction"] = float((1 - entry["mean_ratio"]) / (1 - r_oracle))
+        out["behaviours"][name] = entry
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command-line entry point."""
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--split", default="test", help="train, validation, test or nominal")
+    p.add_argument("--episodes", type=parse_range, default=parse_range("0:8"))
+    p.add_argument("--regulator", action="append", default=[], metavar="NAME=DIR", help="a learned regulator")
+    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--no-oracle", dest="oracle", action="store_false", help="skip the (costly) oracle")
+    p.add_argument("--out", help="also write the JSON here")
+    args = p.parse_args(argv)
+    regs = dict(r.split("=", 1) for r in args.regulator)
+    result = evaluate(args.split, args.episodes, regs, threads=args.threads, oracle=args.oracle)
+    text = json.dumps(result, indent=2)
+    if args.out:
+        pathlib.Path(args.out).write_text(text + "\n")
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,291 @@
+"""Supervised imitation of the oracle labels, with DAgger rounds (DESIGN.md section 8, Eq. 16).
+
+The Table-2 network (``training/model.py``, Xavier-uniform init) is fitted by Adam to the MSE
+between its output and ``alpha*`` (Eq. 16), on windows normalised by per-feature statistics
+fitted on the **training** dataset only (exported as the manifest's ``normalization``).
+After round 0 (the expert's labels), each DAgger round exports the current network, flies it
+in Rust on fresh training episodes (``label.generate(behaviour="learner")``: the learner flies,
+the oracle labels the states it visits), aggregates those labels and trains on, for
+``--epochs`` more epochs. The validation loss is reported every epoch; the final network is
+exported with ``training/export.py`` so the Rust binary flies it::
+
+    python training/imitate.py --train data/train.npz --val data/val.npz --out runs/imit \
+        --epochs 20 --dagger-rounds 1 --dagger-episodes 16
+    quadgain fly --controller hybrid --regulator runs/imit   # or quadgain.load_regulator(...)
+
+Reproducibility: ``torch.set_num_threads(1)``; the initialisation is seeded by ``--seed``
+and the data order of epoch ``e`` of round ``r`` by ``(seed, r, e)``; a checkpoint
+(``OUT/checkpoint.pt``, written atomically after every epoch and after every DAgger
+collection) holds the model, the optimiser, the RNG states, the loss history and the
+fingerprints of the datasets, so ``--resume`` continues with exactly the losses an
+uninterrupted run gives. ``OUT/log.csv`` is rewritten from the history on every save.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import io
+import json
+import os
+import pathlib
+import sys
+import tempfile
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+if __package__ in (None, ""):
+    sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent.parent))
+
+from training import export as export_mod  # noqa: E402
+from training import label  # noqa: E402
+from training.model import GainTransformer, ModelConfig, build_model  # noqa: E402
+
+CHECKPOINT_FORMAT = "quadgain-imitation-checkpoint"
+CHECKPOINT_VERSION = 1
+#: arguments that must match for ``--resume`` (the rest, e.g. threads or progress, may differ)
+RUN_KEYS = ("train", "val", "epochs", "batch_size", "lr", "seed", "dagger_rounds", "dagger_episodes",
+            "dagger_start", "std_floor")
+
+
+class CheckpointError(ValueError):
+    """A checkpoint is unreadable, of another format, or lacks a field."""
+
+    def __init__(self, path: str | os.PathLike[str], field: str, message: str) -> None:
+        """Name the file and the field at fault."""
+        self.path = str(path)
+        self.field = field
+        super().__init__(f"{path}: {field}: {message}")
+
+
+class CheckpointMismatchError(CheckpointError):
+    """``--resume`` with other run arguments or datasets than the checkpoint was made with."""
+
+
+def fit_normalisation(windows: np.ndarray, floor: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per-feature mean and std over every token of the training windows (std floored)."""
+    flat = windows.reshape(-1, windows.shape[-1]).astype(np.float64)
+    return flat.mean(0).astype(np.float32), np.maximum(flat.std(0), floor).astype(np.float32)
+
+
+def atomic_bytes(path: pathlib.Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` through a temporary file in the same folder and a rename."""
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        pathlib.Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def save_checkpoint(path: pathlib.Path, state: dict) -> None:
+    """Serialise ``state`` with ``torch.save`` and write it atomically."""
+    buf = io.BytesIO()
+    torch.save(state, buf)
+    atomic_bytes(path, buf.getvalue())
+
+
+def load_checkpoint(path: pathlib.Path) -> dict:
+    """Read a checkpoint.
+
+    Raises:
+        CheckpointError: Unreadable, another format or version, or a missing field.
+    """
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as e:  # noqa: BLE001 - torch raises many types for a damaged file
+        raise CheckpointError(path, "file", f"not a readable checkpoint ({type(e).__name__}: {e})") from None
+    if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
+        raise CheckpointError(path, "format", f"expected {CHECKPOINT_FORMAT!r}")
+    if state.get("format_version") != CHECKPOINT_VERSION:
+        raise CheckpointError(path, "format_version", f"is {state.get('format_version')!r}, expected {CHECKPOINT_VERSION}")
+    for key in ("run", "model", "optimizer", "round", "epoch", "history", "datasets", "mean", "std", "rng"):
+        if key not in state:
+            raise CheckpointError(path, key, "missing")
+    return state
+
+
+def write_log(path: pathlib.Path, history: list[dict]) -> None:
+    """Rewrite the CSV log from the loss history (atomically)."""
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=["round", "epoch", "train_loss", "val_loss", "labels"])
+    w.writeheader()
+    w.writerows(history)
+    atomic_bytes(path, buf.getvalue().encode())
+
+
+def epoch_order(seed: int, rnd: int, epoch: int, n: int) -> np.ndarray:
+    """The permutation of the ``n`` training windows for epoch ``epoch`` of round ``rnd``."""
+    return np.random.default_rng([seed, rnd, epoch]).permutation(n)
+
+
+def evaluate_loss(model: GainTransformer, x: torch.Tensor, y: torch.Tensor, batch: int = 1024) -> float:
+    """Mean squared error over a dataset (no gradient)."""
+    model.eval()
+    total = 0.0
+    with torch.no_grad():
+        for lo in range(0, len(x), batch):
+            total += float(((model(x[lo : lo + batch]) - y[lo : lo + batch]) ** 2).sum())
+    model.train()
+    return total / max(len(x) * y.shape[1], 1)
+
+
+def train_epoch(model, opt, x, y, order, batch_size, progress) -> float:
+    """One pass of Adam over ``order``; returns the mean training loss."""
+    model.train()
+    total, count = 0.0, 0
+    for lo in tqdm(range(0, len(order), batch_size), desc="batches", leave=False, disable=not progress):
+        idx = torch.from_numpy(order[lo : lo + batch_size])
+        opt.zero_grad()
+        loss = torch.mean((model(x[idx]) - y[idx]) ** 2)
+        loss.backward()
+        opt.step()
+        total += float(loss.detach()) * len(idx)
+        count += len(idx)
+    return total / max(count, 1)
+
+
+def run(args: argparse.Namespace) -> dict:
+    """Train (or resume) as the module docs describe; returns a summary."""
+    torch.set_num_threads(1)
+    out = pathlib.Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    ckpt_path = out / "checkpoint.pt"
+    run_args = {k: getattr(args, k) for k in RUN_KEYS}
+    run_args["train"] = str(args.train)
+    run_args["val"] = None if args.val is None else str(args.val)
+
+    train = label.load(args.train)
+    val = label.load(args.val) if args.val else None
+    if val is not None:
+        label.check_compatible(train, val, args.val)
+    cfg = ModelConfig(window=label.metadata(train)["window"])
+    datasets = [{"path": str(args.train), "sha256": label.fingerprint(args.train)}]
+
+    state = None
+    if args.resume:
+        if not ckpt_path.exists():
+            raise CheckpointError(ckpt_path, "file", "no checkpoint to resume from")
+        state = load_checkpoint(ckpt_path)
+        if state["run"] != run_args:
+            diff = sorted(k for k in run_args if state["run"].get(k) != run_args[k])
+            raise CheckpointMismatchError(ckpt_path, "run", f"other arguments than the checkpoint's: {', '.join(diff)}")
+        if state["datasets"][0] != datasets[0]:
+            raise CheckpointMismatchError(ckpt_path, "datasets", f"{args.train} changed since the checkpoint")
+        datasets = state["datasets"]
+        for d in datasets[1:]:
+            if label.fingerprint(d["path"]) != d["sha256"]:
+                raise CheckpointMismatchError(ckpt_path, "datasets", f"{d['path']} changed since the checkpoint")
+        mean, std = state["mean"], state["std"]
+    elif ckpt_path.exists() and not args.overwrite:
+        raise FileExistsError(f"{ckpt_path} exists: pass --resume or --overwrite")
+    else:
+        mean, std = fit_normalisation(train["windows"], args.std_floor)
+
+    parts = [train] + [label.load(d["path"]) for d in datasets[1:]]
+    for p, d in zip(parts[1:], datasets[1:]):
+        label.check_compatible(train, p, d["path"])
+    model = build_model(cfg, seed=args.seed, mean=torch.from_numpy(mean), std=torch.from_numpy(std))
+    opt = torch.optim.Adam(model.parameters(), lr=args.lr)
+    history: list[dict] = []
+    rnd, epoch = 0, 0
+    if state is not None:
+        model.load_state_dict(state["model"])
+        opt.load_state_dict(state["optimizer"])
+        torch.set_rng_state(state["rng"]["torch"])
+        history, rnd, epoch = state["history"], state["round"], state["epoch"]
+
+    def tensors(ds_list):
+        merged = label.merge(ds_list) if len(ds_list) > 1 else ds_list[0]
+        return torch.from_numpy(merged["windows"]), torch.from_numpy(merged["alpha_star"].astype(np.float32))
+
+    x, y = tensors(parts)
+    xv, yv = tensors([val]) if val is not None else (None, None)
+
+    def checkpoint() -> None:
+        save_checkpoint(ckpt_path, {
+            "format": CHECKPOINT_FORMAT, "format_version": CHECKPOINT_VERSION, "run": run_args,
+            "model": model.state_dict(), "optimizer": opt.state_dict(), "round": rnd, "epoch": epoch,
+            "history": history, "datasets": datasets, "mean": mean, "std": std,
+            "rng": {"torch": torch.get_rng_state()},
+        })
+        write_log(out / "log.csv", history)
+
+    spec = label.metadata(train)["distribution"]
+    settings = label.metadata(train)["oracle"]
+    while rnd <= args.dagger_rounds:
+        if epoch == 0 and rnd > 0 and len(datasets) < rnd + 1:
+            # DAgger collection for round rnd: fly the current learner, label what it visits
+            round_dir = out / f"round{rnd - 1}"
+            round_dir.mkdir(exist_ok=True)
+            export_mod.export(model.eval(), round_dir)
+            model.train()
+            lo = args.dagger_start + (rnd - 1) * args.dagger_episodes
+            new = label.generate("train", list(range(lo, lo + args.dagger_episodes)), distribution=spec,
+                                 settings=settings, threads=args.threads, behaviour="learner",
+                                 regulator=round_dir, progress=args.progress)
+            path = out / f"dagger{rnd}.npz"
+            label.save(path, new)
+            datasets.append({"path": str(path), "sha256": label.fingerprint(path)})
+            parts.append(label.load(path))
+            x, y = tensors(parts)
+            checkpoint()
+        if epoch >= args.epochs:
+            rnd, epoch = rnd + 1, 0
+            continue
+        order = epoch_order(args.seed, rnd, epoch, len(x))
+        tl = train_epoch(model, opt, x, y, order, args.batch_size, args.progress)
+        vl = evaluate_loss(model, xv, yv) if xv is not None else float("nan")
+        epoch += 1
+        history.append({"round": rnd, "epoch": epoch, "train_loss": tl, "val_loss": vl, "labels": len(x)})
+        if args.progress:
+            tqdm.write(f"round {rnd} epoch {epoch}: train {tl:.5f} val {vl:.5f} ({len(x)} labels)")
+        checkpoint()
+        if args.stop_after is not None and len(history) >= args.stop_after:
+            return {"history": history, "stopped": True}
+    model.eval()
+    export_mod.export(model, out)
+    (out / "imitation.json").write_text(json.dumps({"run": run_args, "datasets": datasets,
+                                                     "model": dataclasses.asdict(cfg)}, indent=2) + "\n")
+    return {"history": history, "stopped": False}
+
+
+def parser() -> argparse.ArgumentParser:
+    """The command-line interface."""
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--train", required=True, help="training dataset (.npz of label.py)")
+    p.add_argument("--val", help="validation dataset")
+    p.add_argument("--out", required=True, help="run folder: checkpoint, log.csv, export")
+    p.add_argument("--epochs", type=int, default=20, help="epochs per round")
+    p.add_argument("--batch-size", type=int, default=256)
+    p.add_argument("--lr", type=float, default=1e-3)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--std-floor", type=float, default=1e-3, help="floor of the feature std")
+    p.add_argument("--dagger-rounds", type=int, default=0, help="DAgger rounds after round 0")
+    p.add_argument("--dagger-episodes", type=int, default=8, help="training episodes flown per round")
+    p.add_argument("--dagger-start", type=int, default=100_000, help="first training-episode index for DAgger")
+    p.add_argument("--threads", type=int, default=2, help="Rust threads for DAgger labelling")
+    p.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt")
+    p.add_argument("--overwrite", action="store_true", help="start afresh over an existing run")
+    p.add_argument("--stop-after", type=int, help="stop after this many epochs in all (tests of --resume)")
+    p.add_argument("--no-progress", dest="progress", action="store_false")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command-line entry point."""
+    summary = run(parser().parse_args(argv))
+    last = summary["history"][-1] if summary["history"] else {}
+    print(json.dumps({"epochs": len(summary["history"]), "last": last, "stopped": summary["stopped"]}))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
