@@ -28,10 +28,8 @@ import csv
 import dataclasses
 import io
 import json
-import os
 import pathlib
 import sys
-import tempfile
 
 import numpy as np
 import torch
@@ -42,6 +40,7 @@ if __package__ in (None, ""):
 
 from training import export as export_mod  # noqa: E402
 from training import label  # noqa: E402
+from training.files import FileFieldError, atomic_write  # noqa: E402
 from training.model import GainTransformer, ModelConfig, build_model  # noqa: E402
 
 CHECKPOINT_FORMAT = "quadgain-imitation-checkpoint"
@@ -51,14 +50,8 @@ RUN_KEYS = ("train", "val", "epochs", "batch_size", "lr", "seed", "dagger_rounds
             "dagger_start", "std_floor")
 
 
-class CheckpointError(ValueError):
+class CheckpointError(FileFieldError):
     """A checkpoint is unreadable, of another format, or lacks a field."""
-
-    def __init__(self, path: str | os.PathLike[str], field: str, message: str) -> None:
-        """Name the file and the field at fault."""
-        self.path = str(path)
-        self.field = field
-        super().__init__(f"{path}: {field}: {message}")
 
 
 class CheckpointMismatchError(CheckpointError):
@@ -72,17 +65,8 @@ def fit_normalisation(windows: np.ndarray, floor: float) -> tuple[np.ndarray, np
 
 
 def atomic_bytes(path: pathlib.Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file in the same folder and a rename."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        pathlib.Path(tmp).unlink(missing_ok=True)
-        raise
+    """Write ``data`` to ``path`` atomically."""
+    atomic_write(path, lambda f: f.write(data))
 
 
 def save_checkpoint(path: pathlib.Path, state: dict) -> None:

@@ -12,6 +12,10 @@ Commands::
     python training/label.py --report data/train.npz --heldout data/val.npz \
         --consistency data/train_seed1.npz            # consistency + ridge-probe R^2, JSON
 
+The report's ``ridge_probe_heldout_episodes`` fits on the first three quarters of the
+dataset's episodes and scores the last quarter (same paths, unseen seeds); ``ridge_probe``
+scores ``--heldout`` (the validation split: unseen paths and seeds).
+
 Dataset (``format = "quadgain-oracle-labels"``, ``format_version = 1``); per label ``i``:
 
 | key | shape, dtype | meaning |
@@ -37,13 +41,17 @@ import json
 import os
 import pathlib
 import sys
-import tempfile
 import zipfile
 
 import numpy as np
 from tqdm import tqdm
 
 from quadgain import _core
+
+if __package__ in (None, ""):
+    sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent.parent))
+
+from training.files import FileFieldError, atomic_write  # noqa: E402
 
 FORMAT_NAME = "quadgain-oracle-labels"
 FORMAT_VERSION = 1
@@ -74,14 +82,8 @@ EPISODE_ARRAYS = (
 )
 
 
-class DatasetError(ValueError):
+class DatasetError(FileFieldError):
     """A dataset file is unreadable, of another format, or has a missing / malformed field."""
-
-    def __init__(self, path: str | os.PathLike[str], field: str, message: str) -> None:
-        """Name the file and the field at fault."""
-        self.path = str(path)
-        self.field = field
-        super().__init__(f"{path}: {field}: {message}")
 
 
 class DatasetMismatchError(DatasetError):
@@ -193,19 +195,7 @@ def _concat(parts: list[dict]) -> dict[str, np.ndarray]:
 
 def save(path: str | os.PathLike[str], arrays: dict[str, np.ndarray]) -> pathlib.Path:
     """Write ``arrays`` to ``path`` atomically (temporary file in the same folder, then rename)."""
-    path = pathlib.Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez(f, **arrays)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        pathlib.Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    return atomic_write(path, lambda f: np.savez(f, **arrays))
 
 
 def load(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
@@ -374,6 +364,13 @@ def report(train: dict, heldout: dict | None = None, other: dict | None = None) 
         "zero_labels_fraction": float(np.mean(np.all(a == 0, axis=1))),
         "expert_rmse_m_mean": float(train["ep_rmse_m"].mean()),
     }
+    n_ep = len(train["ep_seed"])
+    if n_ep >= 4:
+        # held-out *episodes* of the same dataset (same paths, unseen seeds): the last quarter
+        cut = n_ep - n_ep // 4
+        first = train["episode"] < cut
+        pick = lambda mask: {k: v[mask] for k, v in train.items() if k in LABEL_ARRAYS}  # noqa: E731
+        out["ridge_probe_heldout_episodes"] = ridge_r2(pick(first), pick(~first))
     if heldout is not None:
         out["ridge_probe"] = ridge_r2(train, heldout)
     if other is not None:
