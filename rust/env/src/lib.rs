@@ -9,12 +9,16 @@
 
 pub mod batch;
 pub mod cache;
+pub mod distribution;
 pub mod env;
 pub mod error;
 pub mod eval;
+pub mod oracle;
 pub mod tune;
 
 pub use batch::{AutoReset, BatchEnv, BatchOutput, MAX_BATCH_OBS_FLOATS, MAX_NUM_ENVS, MAX_NUM_THREADS};
 pub use env::{Env, EnvConfig, EnvSnapshot, ResetOptions, RewardConfig, Transition};
+pub use distribution::{DistributionSpec, Episode, Split};
 pub use error::{EnvError, SnapshotError};
 pub use eval::{EvalRow, RegulatorFactory};
+pub use oracle::{Behaviour, OracleSettings};
