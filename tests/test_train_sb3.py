@@ -1,0 +1,212 @@
+"""PPO with the Table-2 GainTransformer as actor: policy structure, YAML, a tiny end-to-end run.
+
+The run (a few hundred PPO steps on the perturbed/windy training distribution) is trained once
+per module; its export is reloaded in the Rust forward pass (``quadgain.load_regulator``),
+compared with the PyTorch policy's deterministic action, and flown in the env and the CLI.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pathlib
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+from gymnasium import spaces
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from training.export import export, load  # noqa: E402
+from training.model import GainTransformer, ModelConfig  # noqa: E402
+from training.train_sb3 import (  # noqa: E402
+    DEFAULT_HYPERPARAMS,
+    GainTransformerPolicy,
+    env_kwargs_for,
+    load_hyperparams,
+    make_ppo,
+    parse_override,
+    ppo_kwargs,
+    train,
+)
+
+ENV_ID = "quadgain/Track-v0"
+BINARY = ROOT / "target" / "release" / "quadgain"
+#: The documented PyTorch-vs-Rust parity bound on alpha (training/README.md).
+PARITY_TOL = 1e-5
+#: A tiny budget: 2 envs x 64 steps per rollout, 256 steps, episodes of 48 steps (2.4 s).
+TINY = [
+    "n_envs:2", "n_timesteps:256", "n_steps:64", "batch_size:64", "n_epochs:1",
+    "eval_freq:128", "n_eval_episodes:2", "checkpoint_freq:128",
+    "env_kwargs:{scenarios: [V1_02_medium, V2_03_difficult], max_episode_steps: 48}",
+]
+
+
+def _spaces(window: int = 16) -> tuple[spaces.Box, spaces.Box]:
+    return (spaces.Box(-5.0, 5.0, (window, 20), np.float32), spaces.Box(-1.0, 1.0, (12,), np.float32))
+
+
+def test_yaml_parses_into_valid_kwargs() -> None:
+    """The shipped YAML gives PPO kwargs, policy kwargs and env kwargs that construct."""
+    from stable_baselines3 import PPO
+
+    from quadgain.sb3 import QuadgainVecEnv
+
+    hp = load_hyperparams(DEFAULT_HYPERPARAMS, ENV_ID)
+    assert hp["policy"] == "GainTransformerPolicy"
+    assert int(float(hp["n_timesteps"])) > 0 and int(hp["n_envs"]) > 0
+    env_kw = env_kwargs_for(ENV_ID, hp)
+    assert env_kw["perturbation"] == 0.25 and env_kw["wind_scale"] == (0.5, 4.0)
+    assert "scenario" not in env_kw and len(env_kw["scenarios"]) >= 2
+    kw = ppo_kwargs(hp)
+    venv = QuadgainVecEnv(num_envs=2, seed=0, num_threads=1, **env_kw)
+    model = PPO(GainTransformerPolicy, venv, device="cpu", seed=0, **kw)
+    assert model.n_steps == hp["n_steps"] and model.batch_size == hp["batch_size"]
+    assert isinstance(model.policy.gain_transformer, GainTransformer)
+
+
+def test_yaml_errors_are_named(tmp_path: pathlib.Path) -> None:
+    """Unknown keys, a missing id and malformed overrides raise ValueError naming them."""
+    with pytest.raises(ValueError, match="no entry for env id"):
+        load_hyperparams(DEFAULT_HYPERPARAMS, "quadgain/Nope-v0")
+    with pytest.raises(ValueError, match="unknown keys.*'n_stepz'"):
+        load_hyperparams(DEFAULT_HYPERPARAMS, ENV_ID, {"n_stepz": 3})
+    with pytest.raises(ValueError, match="key:value"):
+        parse_override(["n_steps=3"])
+    assert parse_override(["learning_rate:lin_3e-4", "n_envs:4"]) == {"learning_rate": "lin_3e-4", "n_envs": 4}
+
+
+def test_actor_is_the_gain_transformer() -> None:
+    """The policy's deterministic action is GainTransformer(obs), from the same module."""
+    torch.set_num_threads(1)
+    obs_space, act_space = _spaces()
+    policy = GainTransformerPolicy(obs_space, act_space, lambda _: 1e-4)
+    gt = policy.gain_transformer
+    assert isinstance(gt, GainTransformer) and gt.cfg == ModelConfig()
+    assert policy.mlp_extractor.policy_net is gt
+    assert isinstance(policy.action_net, torch.nn.Identity)
+    # every actor parameter is trained by the policy's optimizer, and nothing else is in it twice
+    opt_ids = {id(p) for g in policy.optimizer.param_groups for p in g["params"]}
+    assert {id(p) for p in gt.parameters()} <= opt_ids
+    assert opt_ids == {id(p) for p in policy.parameters()}
+    x = torch.randn(7, 16, 20) * 2.0
+    with torch.no_grad():
+        mean = policy.get_distribution(x).distribution.mean
+        assert torch.equal(mean, gt(x))
+        assert torch.equal(policy._predict(x, deterministic=True), gt(x))
+    # the critic never reads the transformer
+    assert not any(p is q for p in policy.mlp_extractor.value_net.parameters() for q in gt.parameters())
+
+
+def test_policy_refuses_a_mismatched_window() -> None:
+    obs_space, act_space = _spaces(window=8)
+    with pytest.raises(ValueError, match="window=16"):
+        GainTransformerPolicy(obs_space, act_space, lambda _: 1e-4)
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[pathlib.Path, dict]:
+    """Train PPO for 256 steps from scratch; returns (run folder, summary)."""
+    out = tmp_path_factory.mktemp("ppo")
+    hp = load_hyperparams(DEFAULT_HYPERPARAMS, ENV_ID, parse_override(TINY))
+    summary = train(out, ENV_ID, hp, seed=0, eval_seed=1000, progress=False)
+    return out, summary
+
+
+def test_tiny_run_writes_everything(tiny_run: tuple[pathlib.Path, dict]) -> None:
+    out, summary = tiny_run
+    assert summary["steps"] >= 256
+    for rel in ("regulator/model.json", "regulator/model.safetensors", "best/regulator/model.json",
+                "learning_curve.png", "evaluations.npz", "logs/progress.csv", "heldout.json",
+                "config.json", "ppo_final.zip"):
+        assert (out / rel).is_file(), rel
+    assert list((out / "checkpoints").glob("ppo_*_steps.zip"))
+    assert (out / "learning_curve.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    evals = np.load(out / "evaluations.npz")
+    assert evals["results"].shape == (2, 2), "two evaluations of the two held-out episodes"
+    assert np.all(np.isfinite(evals["results"]))
+    cfg = json.loads((out / "config.json").read_text())
+    assert cfg["train_seeds"] == [0, 2] and cfg["eval_seeds"] == [1000, 1002]
+    held = json.loads((out / "heldout.json").read_text())
+    assert np.isfinite(held["rmse_ratio"]) and held["rmse_alpha0_m"] > 0
+
+
+def test_export_matches_policy_in_rust(tiny_run: tuple[pathlib.Path, dict]) -> None:
+    """The Rust forward pass of the export equals the PyTorch policy's deterministic action."""
+    from stable_baselines3 import PPO
+
+    from quadgain import load_regulator
+    from quadgain.sb3 import QuadgainVecEnv
+
+    out, _ = tiny_run
+    model = PPO.load(out / "ppo_final", device="cpu")
+    regulator = load_regulator(out / "regulator" / "model.json")
+    hp = load_hyperparams(DEFAULT_HYPERPARAMS, ENV_ID, parse_override(TINY))
+    venv = QuadgainVecEnv(num_envs=4, seed=77, num_threads=1, **env_kwargs_for(ENV_ID, hp))
+    obs = venv.reset()
+    windows = []
+    for _ in range(20):  # closed-loop windows (non-zero rows), flown by the policy itself
+        action, _ = model.predict(obs, deterministic=True)
+        venv.step_async(action)
+        obs, *_ = venv.step_wait()
+        windows.append(obs.copy())
+    batch = np.concatenate(windows)
+    torch_alpha, _ = model.predict(batch, deterministic=True)
+    with torch.no_grad():
+        gt_alpha = model.policy.gain_transformer(torch.from_numpy(batch)).numpy()
+    assert np.array_equal(torch_alpha, gt_alpha)
+    rust_alpha = regulator(batch)
+    assert rust_alpha.shape == (len(batch), 12)
+    assert np.max(np.abs(rust_alpha - torch_alpha)) <= PARITY_TOL
+    # the export round-trips into PyTorch bit-exactly as well
+    reloaded = load(out / "regulator")
+    with torch.no_grad():
+        assert torch.equal(reloaded(torch.from_numpy(batch)), torch.from_numpy(gt_alpha))
+
+
+def test_export_flies_in_env_and_cli(tiny_run: tuple[pathlib.Path, dict], tmp_path: pathlib.Path) -> None:
+    """The Rust regulator flies a short episode in the env and through ``quadgain fly``."""
+    from quadgain import load_regulator
+    from quadgain.env import QuadgainEnv
+
+    out, _ = tiny_run
+    regulator = load_regulator(out / "regulator" / "model.json")
+    env = QuadgainEnv(scenario="V1_02_medium", perturbation=0.25, wind_scale=2.0)
+    obs, _ = env.reset(seed=5)
+    for _ in range(60):  # 3 s of flight
+        obs, reward, terminated, truncated, info = env.step(regulator(obs))
+        assert np.isfinite(reward) and np.all(np.abs(info["alpha"]) < 1)
+        assert not (terminated or truncated), info["crash_reason"]
+    env.close()
+    if not BINARY.exists():
+        pytest.skip("target/release/quadgain is not built (make build-bin)")
+    res = subprocess.run(
+        [str(BINARY), "fly", "--controller", "hybrid", "--regulator", str(out / "regulator"),
+         "--scenario", "V1_02_medium", "--seed", "5", "--duration", "3", "--json"],
+        cwd=ROOT, check=True, capture_output=True, text=True, env={**os.environ, "NO_COLOR": "1"},
+    )
+    row = json.loads(res.stdout)
+    assert row["success"] is True, row
+
+
+def test_init_from_export(tmp_path: pathlib.Path) -> None:
+    """``--init`` starts the actor from an export's weights and normalisation."""
+    from quadgain.sb3 import QuadgainVecEnv
+    from training.model import build_model
+
+    src = build_model(seed=9, mean=torch.full((20,), 0.1), std=torch.full((20,), 2.0))
+    export(src, tmp_path / "init")
+    hp = load_hyperparams(DEFAULT_HYPERPARAMS, ENV_ID, parse_override(TINY))
+    kw = ppo_kwargs(hp)
+    venv = QuadgainVecEnv(num_envs=2, seed=0, num_threads=1, **env_kwargs_for(ENV_ID, hp))
+    model = make_ppo(venv, kw, seed=0, init_model=load(tmp_path / "init"))
+    x = torch.randn(3, 16, 20)
+    with torch.no_grad():
+        assert torch.equal(model.policy._predict(x, deterministic=True), src(x))
+    small = build_model(ModelConfig(d_model=32, heads=2))
+    with pytest.raises(ValueError, match="architecture"):
+        make_ppo(venv, kw, seed=0, init_model=small)
