@@ -40,21 +40,29 @@ BINARY = ROOT / "target" / "release" / "quadgain"
 PARITY_TOL = 1e-5
 #: A tiny budget: 2 envs x 64 steps per rollout, 256 steps, episodes of 48 steps (2.4 s).
 TINY = [
-    "n_envs:2", "n_timesteps:256", "n_steps:64", "batch_size:64", "n_epochs:1",
-    "eval_freq:128", "n_eval_episodes:2", "checkpoint_freq:128",
+    "n_envs:2",
+    "n_timesteps:256",
+    "n_steps:64",
+    "batch_size:64",
+    "n_epochs:1",
+    "eval_freq:128",
+    "n_eval_episodes:2",
+    "checkpoint_freq:128",
     "env_kwargs:{scenarios: [V1_02_medium, V2_03_difficult], max_episode_steps: 48}",
 ]
 
 
 def _spaces(window: int = 16) -> tuple[spaces.Box, spaces.Box]:
-    return (spaces.Box(-5.0, 5.0, (window, 20), np.float32), spaces.Box(-1.0, 1.0, (12,), np.float32))
+    return (
+        spaces.Box(-5.0, 5.0, (window, 20), np.float32),
+        spaces.Box(-1.0, 1.0, (12,), np.float32),
+    )
 
 
 def test_yaml_parses_into_valid_kwargs() -> None:
     """The shipped YAML gives PPO kwargs, policy kwargs and env kwargs that construct."""
-    from stable_baselines3 import PPO
-
     from quadgain.sb3 import QuadgainVecEnv
+    from stable_baselines3 import PPO
 
     hp = load_hyperparams(DEFAULT_HYPERPARAMS, ENV_ID)
     assert hp["policy"] == "GainTransformerPolicy"
@@ -77,7 +85,10 @@ def test_yaml_errors_are_named(tmp_path: pathlib.Path) -> None:
         load_hyperparams(DEFAULT_HYPERPARAMS, ENV_ID, {"n_stepz": 3})
     with pytest.raises(ValueError, match="key:value"):
         parse_override(["n_steps=3"])
-    assert parse_override(["learning_rate:lin_3e-4", "n_envs:4"]) == {"learning_rate": "lin_3e-4", "n_envs": 4}
+    assert parse_override(["learning_rate:lin_3e-4", "n_envs:4"]) == {
+        "learning_rate": "lin_3e-4",
+        "n_envs": 4,
+    }
 
 
 def test_actor_is_the_gain_transformer() -> None:
@@ -99,10 +110,13 @@ def test_actor_is_the_gain_transformer() -> None:
         assert torch.equal(mean, gt(x))
         assert torch.equal(policy._predict(x, deterministic=True), gt(x))
     # the critic never reads the transformer
-    assert not any(p is q for p in policy.mlp_extractor.value_net.parameters() for q in gt.parameters())
+    assert not any(
+        p is q for p in policy.mlp_extractor.value_net.parameters() for q in gt.parameters()
+    )
 
 
 def test_policy_refuses_a_mismatched_window() -> None:
+    """An observation window other than the model's is refused, naming both."""
     obs_space, act_space = _spaces(window=8)
     with pytest.raises(ValueError, match="window=16"):
         GainTransformerPolicy(obs_space, act_space, lambda _: 1e-4)
@@ -118,11 +132,20 @@ def tiny_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[pathlib.Path, di
 
 
 def test_tiny_run_writes_everything(tiny_run: tuple[pathlib.Path, dict]) -> None:
+    """The run folder holds the exports, checkpoints, logs, curve and held-out summary."""
     out, summary = tiny_run
     assert summary["steps"] >= 256
-    for rel in ("regulator/model.json", "regulator/model.safetensors", "best/regulator/model.json",
-                "learning_curve.png", "evaluations.npz", "logs/progress.csv", "heldout.json",
-                "config.json", "ppo_final.zip"):
+    for rel in (
+        "regulator/model.json",
+        "regulator/model.safetensors",
+        "best/regulator/model.json",
+        "learning_curve.png",
+        "evaluations.npz",
+        "logs/progress.csv",
+        "heldout.json",
+        "config.json",
+        "ppo_final.zip",
+    ):
         assert (out / rel).is_file(), rel
     assert list((out / "checkpoints").glob("ppo_*_steps.zip"))
     assert (out / "learning_curve.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -137,10 +160,9 @@ def test_tiny_run_writes_everything(tiny_run: tuple[pathlib.Path, dict]) -> None
 
 def test_export_matches_policy_in_rust(tiny_run: tuple[pathlib.Path, dict]) -> None:
     """The Rust forward pass of the export equals the PyTorch policy's deterministic action."""
-    from stable_baselines3 import PPO
-
     from quadgain import load_regulator
     from quadgain.sb3 import QuadgainVecEnv
+    from stable_baselines3 import PPO
 
     out, _ = tiny_run
     model = PPO.load(out / "ppo_final", device="cpu")
@@ -168,7 +190,9 @@ def test_export_matches_policy_in_rust(tiny_run: tuple[pathlib.Path, dict]) -> N
         assert torch.equal(reloaded(torch.from_numpy(batch)), torch.from_numpy(gt_alpha))
 
 
-def test_export_flies_in_env_and_cli(tiny_run: tuple[pathlib.Path, dict], tmp_path: pathlib.Path) -> None:
+def test_export_flies_in_env_and_cli(
+    tiny_run: tuple[pathlib.Path, dict], tmp_path: pathlib.Path
+) -> None:
     """The Rust regulator flies a short episode in the env and through ``quadgain fly``."""
     from quadgain import load_regulator
     from quadgain.env import QuadgainEnv
@@ -185,9 +209,26 @@ def test_export_flies_in_env_and_cli(tiny_run: tuple[pathlib.Path, dict], tmp_pa
     if not BINARY.exists():
         pytest.skip("target/release/quadgain is not built (make build-bin)")
     res = subprocess.run(
-        [str(BINARY), "fly", "--controller", "hybrid", "--regulator", str(out / "regulator"),
-         "--scenario", "V1_02_medium", "--seed", "5", "--duration", "3", "--json"],
-        cwd=ROOT, check=True, capture_output=True, text=True, env={**os.environ, "NO_COLOR": "1"},
+        [
+            str(BINARY),
+            "fly",
+            "--controller",
+            "hybrid",
+            "--regulator",
+            str(out / "regulator"),
+            "--scenario",
+            "V1_02_medium",
+            "--seed",
+            "5",
+            "--duration",
+            "3",
+            "--json",
+        ],
+        cwd=ROOT,
+        check=True,
+        capture_output=True,
+        text=True,
+        env={**os.environ, "NO_COLOR": "1"},
     )
     row = json.loads(res.stdout)
     assert row["success"] is True, row
@@ -196,6 +237,7 @@ def test_export_flies_in_env_and_cli(tiny_run: tuple[pathlib.Path, dict], tmp_pa
 def test_init_from_export(tmp_path: pathlib.Path) -> None:
     """``--init`` starts the actor from an export's weights and normalisation."""
     from quadgain.sb3 import QuadgainVecEnv
+
     from training.model import build_model
 
     src = build_model(seed=9, mean=torch.full((20,), 0.1), std=torch.full((20,), 2.0))

@@ -68,12 +68,33 @@ from training.model import GainTransformer, ModelConfig, build_model  # noqa: E4
 #: Default hyper-parameter file (RL-Zoo layout: ``{env_id: {n_envs, n_timesteps, ...}}``).
 DEFAULT_HYPERPARAMS = pathlib.Path(__file__).resolve().parent / "hyperparams" / "ppo.yml"
 #: Keys of a YAML entry that are not PPO constructor arguments.
-_RUN_KEYS = ("n_envs", "n_timesteps", "policy", "policy_kwargs", "env_kwargs", "eval_freq",
-             "n_eval_episodes", "checkpoint_freq")
+_RUN_KEYS = (
+    "n_envs",
+    "n_timesteps",
+    "policy",
+    "policy_kwargs",
+    "env_kwargs",
+    "eval_freq",
+    "n_eval_episodes",
+    "n_heldout_episodes",
+    "checkpoint_freq",
+)
 #: PPO constructor arguments accepted from the YAML.
-_PPO_KEYS = ("learning_rate", "n_steps", "batch_size", "n_epochs", "gamma", "gae_lambda",
-             "clip_range", "clip_range_vf", "normalize_advantage", "ent_coef", "vf_coef",
-             "max_grad_norm", "target_kl")
+_PPO_KEYS = (
+    "learning_rate",
+    "n_steps",
+    "batch_size",
+    "n_epochs",
+    "gamma",
+    "gae_lambda",
+    "clip_range",
+    "clip_range_vf",
+    "normalize_advantage",
+    "ent_coef",
+    "vf_coef",
+    "max_grad_norm",
+    "target_kl",
+)
 
 
 # --------------------------------------------------------------------------------------------
@@ -109,8 +130,12 @@ class TransformerActorMlpCritic(nn.Module):
     policy uses directly as the Gaussian mean (its ``action_net`` is the identity).
     """
 
-    def __init__(self, gain_transformer: GainTransformer, critic_arch: Sequence[int],
-                 activation_fn: type[nn.Module]) -> None:
+    def __init__(
+        self,
+        gain_transformer: GainTransformer,
+        critic_arch: Sequence[int],
+        activation_fn: type[nn.Module],
+    ) -> None:
         """Build the critic MLP beside the given transformer.
 
         Args:
@@ -155,33 +180,50 @@ class GainTransformerPolicy(ActorCriticPolicy):
 
     Extra keyword arguments (all optional; everything else is ``ActorCriticPolicy``'s):
 
-    | Parameter        | Type        | Default  | Description |
-    |------------------|-------------|----------|-------------|
-    | model            | dict        | Table 2  | ``ModelConfig`` fields (``window`` must match the env) |
-    | model_seed       | int         | 0        | seed of ``build_model`` (Xavier init) |
-    | head_init_scale  | float       | 0.01     | scale of the Xavier head weights, so alpha starts near 0 (the tuned fixed gains) |
-    | critic_arch      | list[int]   | [64, 64] | hidden sizes of the critic MLP |
+    | Parameter       | Type      | Default  | Description                                  |
+    |-----------------|-----------|----------|----------------------------------------------|
+    | model           | dict      | Table 2  | ``ModelConfig`` fields (window = the env's)  |
+    | model_seed      | int       | 0        | seed of ``build_model`` (Xavier init)        |
+    | head_init_scale | float     | 0.01     | head weight scale: alpha starts near 0       |
+    | critic_arch     | list[int] | [64, 64] | hidden sizes of the critic MLP               |
 
     ``ortho_init`` is forced off: SB3's orthogonal init would overwrite the Table-2 (Xavier)
     initialisation of the actor. ``action_net`` is the identity, so the exported regulator is
     the whole actor. The regulator is :attr:`gain_transformer`.
     """
 
-    def __init__(self, observation_space: spaces.Space, action_space: spaces.Space,
-                 lr_schedule: Callable[[float], float], *args: Any,
-                 model: dict[str, Any] | None = None, model_seed: int = 0,
-                 head_init_scale: float = 0.01, critic_arch: Sequence[int] = (64, 64),
-                 **kwargs: Any) -> None:
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        action_space: spaces.Space,
+        lr_schedule: Callable[[float], float],
+        *args: Any,
+        model: dict[str, Any] | None = None,
+        model_seed: int = 0,
+        head_init_scale: float = 0.01,
+        critic_arch: Sequence[int] = (64, 64),
+        **kwargs: Any,
+    ) -> None:
         """Build the policy (see the class docstring for the extra arguments)."""
         cfg = ModelConfig(**(model or {}))
         if not isinstance(observation_space, spaces.Box) or tuple(observation_space.shape) != (
-            cfg.window, cfg.features
+            cfg.window,
+            cfg.features,
         ):
-            raise ValueError(f"observation space {observation_space} does not match the model's "
-                             f"(window={cfg.window}, features={cfg.features}) input")
+            raise ValueError(
+                f"observation space {observation_space} does not match the model's "
+                f"(window={cfg.window}, features={cfg.features}) input"
+            )
         if not isinstance(action_space, spaces.Box) or tuple(action_space.shape) != (cfg.outputs,):
-            raise ValueError(f"action space {action_space} does not match the model's {cfg.outputs} outputs")
-        self._gt_spec = (cfg, int(model_seed), float(head_init_scale), tuple(int(w) for w in critic_arch))
+            raise ValueError(
+                f"action space {action_space} does not match the model's {cfg.outputs} outputs"
+            )
+        self._gt_spec = (
+            cfg,
+            int(model_seed),
+            float(head_init_scale),
+            tuple(int(w) for w in critic_arch),
+        )
         kwargs["ortho_init"] = False
         kwargs.setdefault("features_extractor_class", WindowExtractor)
         super().__init__(observation_space, action_space, lr_schedule, *args, **kwargs)
@@ -192,13 +234,17 @@ class GainTransformerPolicy(ActorCriticPolicy):
         gt = build_model(cfg, seed=seed).train()
         with torch.no_grad():
             gt.head.weight.mul_(head_scale)
-        self.mlp_extractor = TransformerActorMlpCritic(gt, critic_arch, self.activation_fn).to(self.device)
+        self.mlp_extractor = TransformerActorMlpCritic(gt, critic_arch, self.activation_fn).to(
+            self.device
+        )
 
     def _build(self, lr_schedule: Callable[[float], float]) -> None:
         """SB3's build, then make ``action_net`` the identity and rebuild the optimizer."""
         super()._build(lr_schedule)
         self.action_net = nn.Identity()
-        self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)
+        self.optimizer = self.optimizer_class(
+            self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs
+        )
 
     @property
     def gain_transformer(self) -> GainTransformer:
@@ -230,8 +276,9 @@ def parse_override(items: Sequence[str]) -> dict[str, Any]:
     return out
 
 
-def load_hyperparams(path: str | os.PathLike[str], env_id: str,
-                     overrides: dict[str, Any] | None = None) -> dict[str, Any]:
+def load_hyperparams(
+    path: str | os.PathLike[str], env_id: str, overrides: dict[str, Any] | None = None
+) -> dict[str, Any]:
     """Read the entry for ``env_id`` of an RL-Zoo-style YAML and apply overrides.
 
     ``env_kwargs`` and ``policy_kwargs`` overrides are merged into the file's dicts.
@@ -300,7 +347,6 @@ def env_kwargs_for(env_id: str, hp: dict[str, Any]) -> dict[str, Any]:
         Keyword arguments (without ``num_envs`` / ``seed``).
     """
     import gymnasium as gym
-
     import quadgain  # noqa: F401  (registers the ids)
 
     spec = gym.spec(env_id)
@@ -332,7 +378,9 @@ def make_venv(env_kw: dict[str, Any], n: int, seed: int, monitor: str | None = N
     """
     from quadgain.sb3 import QuadgainVecEnv
 
-    return VecMonitor(QuadgainVecEnv(num_envs=n, seed=seed, num_threads=1, **env_kw), filename=monitor)
+    return VecMonitor(
+        QuadgainVecEnv(num_envs=n, seed=seed, num_threads=1, **env_kw), filename=monitor
+    )
 
 
 class HeldOutEvalCallback(EvalCallback):
@@ -384,8 +432,9 @@ class TqdmCallback(BaseCallback):
         self.bar.close()
 
 
-def heldout_flights(act: Callable[[np.ndarray], np.ndarray], env_kw: dict[str, Any],
-                    seeds: Sequence[int]) -> dict[str, list[float]]:
+def heldout_flights(
+    act: Callable[[np.ndarray], np.ndarray], env_kw: dict[str, Any], seeds: Sequence[int]
+) -> dict[str, list[float]]:
     """Fly the first episode of each master seed with ``act`` and report per-episode metrics.
 
     Args:
@@ -395,7 +444,8 @@ def heldout_flights(act: Callable[[np.ndarray], np.ndarray], env_kw: dict[str, A
 
     Returns:
         ``rmse_m`` (position RMSE over the flown steps), ``return`` (sum of rewards),
-        ``steps`` and ``crashed`` (0/1), one entry per seed.
+        ``steps``, ``crashed`` (0/1) and ``mean_abs_alpha`` (mean |alpha| as applied), one
+        entry per seed.
     """
     from quadgain.sb3 import QuadgainVecEnv
 
@@ -409,6 +459,7 @@ def heldout_flights(act: Callable[[np.ndarray], np.ndarray], env_kw: dict[str, A
     ret = np.zeros(n)
     steps = np.zeros(n, dtype=int)
     crashed = np.zeros(n)
+    abs_alpha = np.zeros(n)
     live = np.ones(n, dtype=bool)
     while live.any():
         venv.step_async(np.asarray(act(obs), dtype=np.float32))
@@ -417,15 +468,25 @@ def heldout_flights(act: Callable[[np.ndarray], np.ndarray], env_kw: dict[str, A
             sq[i] += infos[i]["position_error_m"] ** 2
             ret[i] += float(rew[i])
             steps[i] += 1
+            abs_alpha[i] += float(np.mean(np.abs(infos[i]["alpha"])))
             if dones[i]:
                 live[i] = False
                 crashed[i] = float(bool(infos[i]["crashed"]))
-    return {"rmse_m": np.sqrt(sq / np.maximum(steps, 1)).tolist(), "return": ret.tolist(),
-            "steps": steps.tolist(), "crashed": crashed.tolist()}
+    return {
+        "rmse_m": np.sqrt(sq / np.maximum(steps, 1)).tolist(),
+        "return": ret.tolist(),
+        "steps": steps.tolist(),
+        "crashed": crashed.tolist(),
+        "mean_abs_alpha": (abs_alpha / np.maximum(steps, 1)).tolist(),
+    }
 
 
 def rmse_summary(policy: dict[str, list[float]], zero: dict[str, list[float]]) -> dict[str, Any]:
     """Mean RMSE of both and their ratio (policy / alpha = 0), plus per-seed ratios.
+
+    A crashed episode's RMSE covers only the steps flown before the crash, so the ratio is
+    also given over the seeds where neither crashed (``rmse_ratio_no_crash``), and the crashes
+    are counted.
 
     Args:
         policy: :func:`heldout_flights` of the learned regulator.
@@ -435,12 +496,19 @@ def rmse_summary(policy: dict[str, list[float]], zero: dict[str, list[float]]) -
         A JSON-able summary.
     """
     p, z = np.array(policy["rmse_m"]), np.array(zero["rmse_m"])
+    ok = (np.array(policy["crashed"]) == 0) & (np.array(zero["crashed"]) == 0)
     return {
-        "rmse_policy_m": float(p.mean()), "rmse_alpha0_m": float(z.mean()),
+        "rmse_policy_m": float(p.mean()),
+        "rmse_alpha0_m": float(z.mean()),
         "rmse_ratio": float(p.mean() / z.mean()),
+        "rmse_ratio_no_crash": float(p[ok].mean() / z[ok].mean()) if ok.any() else float("nan"),
+        "median_per_seed_ratio": float(np.median(p / z)),
         "per_seed_ratio": (p / z).tolist(),
-        "return_policy": float(np.mean(policy["return"])), "return_alpha0": float(np.mean(zero["return"])),
-        "crashes_policy": int(sum(policy["crashed"])), "crashes_alpha0": int(sum(zero["crashed"])),
+        "mean_abs_alpha_policy": float(np.mean(policy["mean_abs_alpha"])),
+        "return_policy": float(np.mean(policy["return"])),
+        "return_alpha0": float(np.mean(zero["return"])),
+        "crashes_policy": int(sum(policy["crashed"])),
+        "crashes_alpha0": int(sum(zero["crashed"])),
     }
 
 
@@ -468,17 +536,25 @@ def plot_learning_curve(out: pathlib.Path, alpha0_return: float | None) -> pathl
             lengths = data[:, 1]
             # episodes end in wall-clock order; their cumulative length approximates the step count
             x = np.cumsum(lengths)
-            ax.plot(x, data[:, 0], ".", alpha=0.25, ms=3, color="tab:gray", label="training episodes")
+            ax.plot(
+                x, data[:, 0], ".", alpha=0.25, ms=3, color="tab:gray", label="training episodes"
+            )
     ev = out / "evaluations.npz"
     if ev.exists():
         d = np.load(ev)
         t, r = d["timesteps"], d["results"]
         if len(t):
             m, s = r.mean(axis=1), r.std(axis=1)
-            ax.plot(t, m, "o-", color="tab:blue", label=f"held-out eval (mean of {r.shape[1]} episodes)")
-            ax.fill_between(t, m - s, m + s, color="tab:blue", alpha=0.2, label="held-out eval +- 1 std")
+            ax.plot(
+                t, m, "o-", color="tab:blue", label=f"held-out eval (mean of {r.shape[1]} episodes)"
+            )
+            ax.fill_between(
+                t, m - s, m + s, color="tab:blue", alpha=0.2, label="held-out eval +- 1 std"
+            )
     if alpha0_return is not None:
-        ax.axhline(alpha0_return, color="tab:red", ls="--", label="alpha = 0 (fixed gains), held-out")
+        ax.axhline(
+            alpha0_return, color="tab:red", ls="--", label="alpha = 0 (fixed gains), held-out"
+        )
     ax.set_xlabel("environment steps (1 step = 50 ms of flight)")
     ax.set_ylabel("episode return (sum of per-step rewards, <= 1 each)")
     ax.set_title("PPO with the Table-2 GainTransformer as actor")
@@ -494,8 +570,13 @@ def plot_learning_curve(out: pathlib.Path, alpha0_return: float | None) -> pathl
 # --------------------------------------------------------------------------------------------
 # Training
 # --------------------------------------------------------------------------------------------
-def make_ppo(venv: Any, kw: dict[str, Any], seed: int, init_model: GainTransformer | None = None,
-             verbose: int = 0) -> PPO:
+def make_ppo(
+    venv: Any,
+    kw: dict[str, Any],
+    seed: int,
+    init_model: GainTransformer | None = None,
+    verbose: int = 0,
+) -> PPO:
     """``PPO(GainTransformerPolicy, venv, ...)``, the actor optionally started from a model.
 
     Args:
@@ -514,15 +595,24 @@ def make_ppo(venv: Any, kw: dict[str, Any], seed: int, init_model: GainTransform
     model = PPO(GainTransformerPolicy, venv, seed=seed, device="cpu", verbose=verbose, **kw)
     if init_model is not None:
         if init_model.cfg != model.policy.gain_transformer.cfg:
-            raise ValueError(f"--init architecture {init_model.cfg} differs from the policy's "
-                             f"{model.policy.gain_transformer.cfg}")
+            raise ValueError(
+                f"--init architecture {init_model.cfg} differs from the policy's "
+                f"{model.policy.gain_transformer.cfg}"
+            )
         model.policy.gain_transformer.load_state_dict(init_model.state_dict())
     return model
 
 
-def train(out: pathlib.Path, env_id: str, hp: dict[str, Any], seed: int = 0,
-          eval_seed: int = 1_000_000, init: str | None = None, progress: bool = True,
-          verbose: int = 0) -> dict[str, Any]:
+def train(
+    out: pathlib.Path,
+    env_id: str,
+    hp: dict[str, Any],
+    seed: int = 0,
+    eval_seed: int = 1_000_000,
+    init: str | None = None,
+    progress: bool = True,
+    verbose: int = 0,
+) -> dict[str, Any]:
     """Train PPO, evaluate on held-out seeds, export, plot; returns the run summary.
 
     Args:
@@ -546,9 +636,12 @@ def train(out: pathlib.Path, env_id: str, hp: dict[str, Any], seed: int = 0,
     n_envs = int(hp.get("n_envs", 8))
     n_timesteps = int(float(hp["n_timesteps"]))
     n_eval = int(hp.get("n_eval_episodes", 8))
-    if not (seed + n_envs <= eval_seed or eval_seed + n_eval <= seed):
-        raise ValueError(f"training seeds [{seed}, {seed + n_envs}) overlap held-out seeds "
-                         f"[{eval_seed}, {eval_seed + n_eval})")
+    n_heldout = max(int(hp.get("n_heldout_episodes", 32)), n_eval)
+    if not (seed + n_envs <= eval_seed or eval_seed + n_heldout <= seed):
+        raise ValueError(
+            f"training seeds [{seed}, {seed + n_envs}) overlap held-out seeds "
+            f"[{eval_seed}, {eval_seed + n_heldout})"
+        )
     env_kw = env_kwargs_for(env_id, hp)
     kw = ppo_kwargs(hp)
     init_model = None if init is None else load(init)
@@ -572,17 +665,35 @@ def train(out: pathlib.Path, env_id: str, hp: dict[str, Any], seed: int = 0,
     ckpt_freq = max(int(hp.get("checkpoint_freq", eval_freq * n_envs)) // n_envs, 1)
     (out / "best").mkdir(exist_ok=True)
     callbacks: list[BaseCallback] = [
-        HeldOutEvalCallback(eval_env, eval_seed, n_eval_episodes=n_eval, eval_freq=eval_freq,
-                            log_path=str(out), best_model_save_path=str(out / "best"),
-                            deterministic=True, verbose=verbose,
-                            callback_on_new_best=ExportBestCallback(out / "best")),
-        CheckpointCallback(save_freq=ckpt_freq, save_path=str(out / "checkpoints"), name_prefix="ppo"),
+        HeldOutEvalCallback(
+            eval_env,
+            eval_seed,
+            n_eval_episodes=n_eval,
+            eval_freq=eval_freq,
+            log_path=str(out),
+            best_model_save_path=str(out / "best"),
+            deterministic=True,
+            verbose=verbose,
+            callback_on_new_best=ExportBestCallback(out / "best"),
+        ),
+        CheckpointCallback(
+            save_freq=ckpt_freq, save_path=str(out / "checkpoints"), name_prefix="ppo"
+        ),
     ]
     if progress:
         callbacks.append(TqdmCallback(n_timesteps))
-    config = {"env_id": env_id, "env_kwargs": env_kw, "hyperparams": hp, "seed": seed,
-              "train_seeds": [seed, seed + n_envs], "eval_seeds": [eval_seed, eval_seed + n_eval],
-              "init": init, "torch": torch.__version__, "argv": sys.argv}
+    config = {
+        "env_id": env_id,
+        "env_kwargs": env_kw,
+        "hyperparams": hp,
+        "seed": seed,
+        "train_seeds": [seed, seed + n_envs],
+        "eval_seeds": [eval_seed, eval_seed + n_eval],
+        "heldout_seeds": [eval_seed, eval_seed + n_heldout],
+        "init": init,
+        "torch": torch.__version__,
+        "argv": sys.argv,
+    }
     (out / "config.json").write_text(json.dumps(config, indent=2, default=str) + "\n")
 
     t0 = time.perf_counter()
@@ -596,17 +707,54 @@ def train(out: pathlib.Path, env_id: str, hp: dict[str, Any], seed: int = 0,
     model.save(out / "ppo_final")
     export(model.policy.gain_transformer, out / "regulator")
 
-    # held-out flights: the exported regulator in the Rust forward pass vs alpha = 0
+    summary = {
+        "steps": model.num_timesteps,
+        "wall_s": wall,
+        "steps_per_s": model.num_timesteps / wall,
+    }
+    return heldout_report(out, env_kw, eval_seed, n_eval, n_heldout, summary)
+
+
+def heldout_report(
+    out: pathlib.Path,
+    env_kw: dict[str, Any],
+    eval_seed: int,
+    n_eval: int,
+    n_heldout: int,
+    extra: dict[str, Any] | None = None,
+) -> dict[str, Any]:
+    """Fly ``out/regulator`` (Rust forward pass) and alpha = 0 on the held-out seeds; plot.
+
+    Writes ``out/heldout.json`` and ``out/learning_curve.png``.
+
+    Args:
+        out: The run folder.
+        env_kw: Env keyword arguments of the run.
+        eval_seed: First held-out master seed.
+        n_eval: Episodes per ``EvalCallback`` evaluation (seeds ``eval_seed + j``,
+            ``j < n_eval``); the curve's alpha = 0 reference line is their mean return.
+        n_heldout: Held-out episodes flown here (seeds ``eval_seed + j``, ``j < n_heldout``).
+        extra: Entries put first in the summary (steps, wall time).
+
+    Returns:
+        The summary.
+    """
     from quadgain import load_regulator
 
     regulator = load_regulator(out / "regulator" / "model.json")
-    seeds = list(range(eval_seed, eval_seed + n_eval))
+    seeds = list(range(eval_seed, eval_seed + n_heldout))
     flights = heldout_flights(regulator, env_kw, seeds)
     zero = heldout_flights(lambda o: np.zeros((o.shape[0], 12), dtype=np.float32), env_kw, seeds)
-    summary = {"steps": model.num_timesteps, "wall_s": wall, "steps_per_s": model.num_timesteps / wall,
-               "eval_seeds": seeds, **rmse_summary(flights, zero)}
+    summary = {
+        **(extra or {}),
+        "heldout_seeds": [seeds[0], seeds[-1] + 1],
+        **rmse_summary(flights, zero),
+        "return_alpha0_eval_seeds": float(np.mean(zero["return"][:n_eval])),
+        "flights_policy": flights,
+        "flights_alpha0": zero,
+    }
     (out / "heldout.json").write_text(json.dumps(summary, indent=2) + "\n")
-    plot_learning_curve(out, summary["return_alpha0"])
+    plot_learning_curve(out, summary["return_alpha0_eval_seeds"])
     return summary
 
 
@@ -619,24 +767,80 @@ def main(argv: list[str] | None = None) -> int:
     Returns:
         Process exit code.
     """
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--out", required=True, metavar="DIR", help="run folder")
     parser.add_argument("--env", default="quadgain/Track-v0", help="env id = YAML entry")
-    parser.add_argument("--hyperparams-file", "-f", default=str(DEFAULT_HYPERPARAMS), help="RL-Zoo-style YAML")
-    parser.add_argument("--hyperparams", "-params", nargs="*", default=[], metavar="KEY:VALUE",
-                        help="override YAML entries, values parsed as YAML (e.g. n_timesteps:20000)")
+    parser.add_argument(
+        "--hyperparams-file", "-f", default=str(DEFAULT_HYPERPARAMS), help="RL-Zoo-style YAML"
+    )
+    parser.add_argument(
+        "--hyperparams",
+        "-params",
+        nargs="*",
+        default=[],
+        metavar="KEY:VALUE",
+        help="override YAML entries, values parsed as YAML (e.g. n_timesteps:20000)",
+    )
     parser.add_argument("--seed", type=int, default=0, help="training seed (env i = seed + i)")
-    parser.add_argument("--eval-seed", type=int, default=1_000_000, help="held-out master seed of eval env 0")
-    parser.add_argument("--init", metavar="DIR", help="start the actor from an export (training/export.py)")
+    parser.add_argument(
+        "--eval-seed", type=int, default=1_000_000, help="held-out master seed of eval env 0"
+    )
+    parser.add_argument(
+        "--init", metavar="DIR", help="start the actor from an export (training/export.py)"
+    )
+    parser.add_argument(
+        "--heldout-only",
+        action="store_true",
+        help="do not train: re-fly --out's regulator/ and alpha = 0 on its held-out seeds "
+        "(from its config.json), rewrite heldout.json and learning_curve.png",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no tqdm bar")
     parser.add_argument("--verbose", type=int, default=0, help="SB3 verbosity")
     args = parser.parse_args(argv)
-    hp = load_hyperparams(args.hyperparams_file, args.env, parse_override(args.hyperparams))
-    summary = train(pathlib.Path(args.out), args.env, hp, seed=args.seed, eval_seed=args.eval_seed,
-                    init=args.init, progress=not args.no_progress, verbose=args.verbose)
-    keys = ("steps", "wall_s", "steps_per_s", "rmse_policy_m", "rmse_alpha0_m", "rmse_ratio",
-            "crashes_policy", "crashes_alpha0")
-    print(json.dumps({k: summary[k] for k in keys}, indent=2))
+    if args.heldout_only:
+        out = pathlib.Path(args.out)
+        cfg = json.loads((out / "config.json").read_text())
+        env_kw = dict(cfg["env_kwargs"])
+        if isinstance(env_kw.get("wind_scale"), list):
+            env_kw["wind_scale"] = tuple(env_kw["wind_scale"])
+        old = (
+            json.loads((out / "heldout.json").read_text())
+            if (out / "heldout.json").exists()
+            else {}
+        )
+        extra = {k: old[k] for k in ("steps", "wall_s", "steps_per_s") if k in old}
+        lo, hi = cfg["eval_seeds"]
+        n_heldout = max(int(cfg["hyperparams"].get("n_heldout_episodes", 32)), hi - lo)
+        summary = heldout_report(out, env_kw, lo, hi - lo, n_heldout, extra)
+    else:
+        hp = load_hyperparams(args.hyperparams_file, args.env, parse_override(args.hyperparams))
+        summary = train(
+            pathlib.Path(args.out),
+            args.env,
+            hp,
+            seed=args.seed,
+            eval_seed=args.eval_seed,
+            init=args.init,
+            progress=not args.no_progress,
+            verbose=args.verbose,
+        )
+    keys = (
+        "steps",
+        "wall_s",
+        "steps_per_s",
+        "heldout_seeds",
+        "rmse_policy_m",
+        "rmse_alpha0_m",
+        "rmse_ratio",
+        "rmse_ratio_no_crash",
+        "median_per_seed_ratio",
+        "mean_abs_alpha_policy",
+        "crashes_policy",
+        "crashes_alpha0",
+    )
+    print(json.dumps({k: summary[k] for k in keys if k in summary}, indent=2))
     return 0 if all(math.isfinite(summary[k]) for k in ("rmse_policy_m", "rmse_alpha0_m")) else 1
 
 
