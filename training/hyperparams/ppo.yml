@@ -13,7 +13,7 @@
 quadgain/Track-v0:
   policy: GainTransformerPolicy
   n_envs: 8
-  n_timesteps: !!float 5e4
+  n_timesteps: 122880        # 60 updates; the measured run of benchmarks/RESULTS.md
   # the training distribution where adaptation has headroom (issue 12's probe: RMSE ratio of a
   # CEM oracle 0.68-0.72 under perturbation 0.25 and wind 4x, 0.89-0.92 nominal)
   env_kwargs:
@@ -26,7 +26,7 @@ quadgain/Track-v0:
   n_epochs: 5
   gamma: 0.98
   gae_lambda: 0.95
-  learning_rate: !!float 1e-4
+  learning_rate: !!float 3e-4 # 1e-4 barely moved alpha in 41k steps (RESULTS.md)
   clip_range: 0.2
   ent_coef: 0.0
   vf_coef: 0.5
