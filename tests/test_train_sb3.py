@@ -252,3 +252,34 @@ def test_init_from_export(tmp_path: pathlib.Path) -> None:
     small = build_model(ModelConfig(d_model=32, heads=2))
     with pytest.raises(ValueError, match="architecture"):
         make_ppo(venv, kw, seed=0, init_model=small)
+
+
+def test_eval_callback_reseeds_the_held_out_env() -> None:
+    """Two evaluations of an unchanged policy fly the same held-out episodes.
+
+    SB3's plain ``EvalCallback`` continues the seed streams and flies other episodes.
+    """
+    from stable_baselines3.common.callbacks import EvalCallback
+    from stable_baselines3.common.logger import Logger
+
+    from training.train_sb3 import HeldOutEvalCallback, make_venv
+
+    hp = load_hyperparams(DEFAULT_HYPERPARAMS, ENV_ID, parse_override(TINY))
+    env_kw = {**env_kwargs_for(ENV_ID, hp), "max_episode_steps": 16}
+    model = make_ppo(make_venv(env_kw, 2, seed=0), ppo_kwargs(hp), seed=0)
+    model.set_logger(Logger(folder=None, output_formats=[]))
+
+    def two_evals(callback: EvalCallback) -> tuple[float, float]:
+        callback.init_callback(model)
+        callback.on_step()
+        first = callback.last_mean_reward
+        callback.on_step()
+        return first, callback.last_mean_reward
+
+    held = HeldOutEvalCallback(make_venv(env_kw, 2, seed=500), 500, n_eval_episodes=2, eval_freq=1)
+    first, second = two_evals(held)
+    assert first == second
+    plain = EvalCallback(make_venv(env_kw, 2, seed=500), n_eval_episodes=2, eval_freq=1)
+    first_plain, second_plain = two_evals(plain)
+    assert first_plain == first, "the first evaluation flies seeds 500, 501 either way"
+    assert second_plain != first_plain
