@@ -1,8 +1,15 @@
-"""Shared fixtures: one thread for torch, registered ids."""
+"""Shared fixtures: one thread for torch, registered ids, the release binary."""
 
 from __future__ import annotations
 
+import pathlib
+import shutil
+import subprocess
+
 import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+BINARY = ROOT / "target" / "release" / "quadgain"
 
 IDS = ["quadgain/Track-v0", "quadgain/Step-v0", "quadgain/UrbanCanyon-v0"]
 
@@ -15,3 +22,17 @@ def _torch_threads():
         torch.set_num_threads(1)
     except ImportError:
         pass
+
+
+@pytest.fixture(scope="session")
+def quadgain_binary() -> pathlib.Path:
+    """The release ``quadgain`` binary, built (or brought up to date) with cargo.
+
+    Skips only where cargo is not installed and no binary has been built (a Python-only
+    install); ``make test`` always has both, so the tests that use it run in CI.
+    """
+    if shutil.which("cargo") is not None:
+        subprocess.run(["cargo", "build", "--release", "--quiet", "-p", "quadgain-deploy"], cwd=ROOT, check=True)
+    elif not BINARY.exists():
+        pytest.skip("cargo is not installed and target/release/quadgain has not been built")
+    return BINARY

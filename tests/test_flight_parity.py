@@ -11,7 +11,6 @@ from __future__ import annotations
 import csv
 import os
 import pathlib
-import shutil
 import subprocess
 import sys
 
@@ -27,30 +26,17 @@ sys.path.insert(0, str(ROOT))
 from training.export import load  # noqa: E402
 
 FIXTURES = ROOT / "rust" / "nn" / "tests" / "fixtures"
-BINARY = ROOT / "target" / "release" / "quadgain"
 SCENARIO = "V1_02_medium"
 SEED = 5
 #: Largest allowed distance between the two trajectories, m, at any period.
 TOL_M = 1e-4
 
 
-def binary() -> pathlib.Path:
-    """The release ``quadgain`` binary, built (or brought up to date) with cargo.
-
-    Skips the test when cargo is not installed and no binary has been built.
-    """
-    if shutil.which("cargo") is not None:
-        subprocess.run(["cargo", "build", "--release", "--quiet", "-p", "quadgain-deploy"], cwd=ROOT, check=True)
-    elif not BINARY.exists():
-        pytest.skip("cargo is not installed and target/release/quadgain has not been built")
-    return BINARY
-
-
-def rust_flight(tmp_path: pathlib.Path) -> tuple[np.ndarray, np.ndarray]:
+def rust_flight(binary: pathlib.Path, tmp_path: pathlib.Path) -> tuple[np.ndarray, np.ndarray]:
     """Fly the binary; return the logged times ``(T,)`` and true positions ``(T, 3)``."""
     log = tmp_path / "flight.csv"
     cmd = [
-        str(binary()), "fly", "--controller", "hybrid", "--regulator", str(FIXTURES / "model.json"),
+        str(binary), "fly", "--controller", "hybrid", "--regulator", str(FIXTURES / "model.json"),
         "--scenario", SCENARIO, "--seed", str(SEED), "--log", str(log), "--json",
     ]
     subprocess.run(cmd, cwd=ROOT, check=True, capture_output=True, text=True,
@@ -81,9 +67,9 @@ def python_flight() -> tuple[np.ndarray, np.ndarray, bool]:
     return np.array(times), np.array(positions), terminated
 
 
-def test_binary_and_env_fly_the_same_trajectory(tmp_path: pathlib.Path) -> None:
+def test_binary_and_env_fly_the_same_trajectory(quadgain_binary: pathlib.Path, tmp_path: pathlib.Path) -> None:
     """Same scenario, seed and network: positions agree within 1e-4 m over the whole flight."""
-    t_rust, p_rust = rust_flight(tmp_path)
+    t_rust, p_rust = rust_flight(quadgain_binary, tmp_path)
     t_py, p_py, crashed = python_flight()
     assert not crashed, "the fixture-regulated flight crashed; pick another seed"
     assert len(t_rust) == len(t_py) > 1000, (len(t_rust), len(t_py))

@@ -35,7 +35,6 @@ from training.train_sb3 import (  # noqa: E402
 )
 
 ENV_ID = "quadgain/Track-v0"
-BINARY = ROOT / "target" / "release" / "quadgain"
 #: The documented PyTorch-vs-Rust parity bound on alpha (training/README.md).
 PARITY_TOL = 1e-5
 #: A tiny budget: 2 envs x 64 steps per rollout, 256 steps, episodes of 48 steps (2.4 s).
@@ -191,7 +190,7 @@ def test_export_matches_policy_in_rust(tiny_run: tuple[pathlib.Path, dict]) -> N
 
 
 def test_export_flies_in_env_and_cli(
-    tiny_run: tuple[pathlib.Path, dict], tmp_path: pathlib.Path
+    tiny_run: tuple[pathlib.Path, dict], quadgain_binary: pathlib.Path, tmp_path: pathlib.Path
 ) -> None:
     """The Rust regulator flies a short episode in the env and through ``quadgain fly``."""
     from quadgain import load_regulator
@@ -206,11 +205,9 @@ def test_export_flies_in_env_and_cli(
         assert np.isfinite(reward) and np.all(np.abs(info["alpha"]) < 1)
         assert not (terminated or truncated), info["crash_reason"]
     env.close()
-    if not BINARY.exists():
-        pytest.skip("target/release/quadgain is not built (make build-bin)")
     res = subprocess.run(
         [
-            str(BINARY),
+            str(quadgain_binary),
             "fly",
             "--controller",
             "hybrid",
