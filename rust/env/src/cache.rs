@@ -19,7 +19,6 @@ use crate::error::EnvError;
 /// The path cannot be built (the error names the file or field), or the cache is poisoned.
 pub fn path(scenario: &Scenario) -> Result<Arc<Path>, EnvError> {
     static CACHE: OnceLock<Mutex<HashMap<String, Arc<Path>>>> = OnceLock::new();
-    // serialising plain serde structs of numbers and strings cannot fail
     let key = serde_json::to_string(&(&scenario.path, &scenario.path_options)).map_err(|source| EnvError::Json { what: "path cache key", source })?;
     let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
     if let Some(p) = cache.lock().map_err(|_| EnvError::CachePoisoned("path"))?.get(&key) {
@@ -40,14 +39,14 @@ pub fn path(scenario: &Scenario) -> Result<Arc<Path>, EnvError> {
 /// The MPC cannot be built ([`ControlError`]: inadmissible gamma, solver setup).
 pub fn mpc(config: &MpcConfig, vehicle: &VehicleModel) -> Result<Arc<MpcShared>, ControlError> {
     static CACHE: OnceLock<Mutex<HashMap<String, Arc<MpcShared>>>> = OnceLock::new();
-    let key = serde_json::to_string(&(config, vehicle)).unwrap_or_default();
+    // serialising these plain structs cannot fail; if it ever did, build without caching
+    let Ok(key) = serde_json::to_string(&(config, vehicle)) else {
+        return Ok(Arc::new(MpcShared::new(config.clone(), *vehicle)?));
+    };
     let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
     // held while building, so concurrent resets of a batch build one part, not several; a
     // poisoned lock only means another thread panicked: the map itself is still consistent
     let mut cache = cache.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
-    if key.is_empty() {
-        return Ok(Arc::new(MpcShared::new(config.clone(), *vehicle)?));
-    }
     if let Some(m) = cache.get(&key) {
         return Ok(Arc::clone(m));
     }
