@@ -143,9 +143,8 @@ pub struct FlightSnapshot {
     u_ref: [f64; 4],
     /// MPC-predicted `[z, v_z]` at the start and end of the current period
     z_plan: [[f64; 2]; 2],
-    /// commanded torque and thrust of the last inner step (what the mixer was asked for)
-    torque: [f64; 3],
-    thrust: f64,
+    /// rotor speed commands held over the last inner step, rad/s
+    rotor_cmd: [f64; 4],
     /// `[T (N), tau_x, tau_y, tau_z (N m)]` produced by the rotor speeds measured at the last
     /// inner step (`None` before the first): the start of the observers' trapezoid
     acting: Option<[f64; 4]>,
@@ -291,8 +290,7 @@ impl FlightLoop {
             mpc: None,
             u_ref: [0.0, 0.0, start.yaw, hover],
             z_plan: [[start.p.z, 0.0]; 2],
-            torque: [0.0; 3],
-            thrust: hover,
+            rotor_cmd: mixer.inverse(hover, &Vector3::zeros()).into(),
             acting: None,
             pid_out_norm: [0.0; 4],
             alpha: [0.0; 12],
@@ -337,8 +335,7 @@ impl FlightLoop {
         let hover = self.setup.nominal.hover_thrust();
         self.s.u_ref = [0.0, 0.0, start.yaw, hover];
         self.s.z_plan = [[start.p.z, 0.0]; 2];
-        self.s.torque = [0.0; 3];
-        self.s.thrust = hover;
+        self.s.rotor_cmd = self.mixer.inverse(hover, &Vector3::zeros()).into();
         self.s.acting = None;
         self.s.pid_out_norm = [0.0; 4];
         self.s.alpha = [0.0; 12];
@@ -489,7 +486,6 @@ impl FlightLoop {
     #[must_use]
     pub fn record(&self, info: &StepInfo) -> FlightRecord {
         let x = self.s.world.true_state();
-        let cmd = self.mixer.inverse(self.s.thrust, &Vector3::from(self.s.torque));
         let pid = self.s.pid.signals();
         FlightRecord {
             t: info.t,
@@ -500,7 +496,7 @@ impl FlightLoop {
             omega: x.omega.into(),
             u_ref: self.s.u_ref,
             pid: [pid[0].output, pid[1].output, pid[2].output, pid[3].output],
-            rotor: cmd.into(),
+            rotor: self.s.rotor_cmd,
             alpha: self.s.alpha,
             d_hat: self.s.attitude_observer.estimate(),
             d_hat_translational: self.s.translational_observer.estimate(),

@@ -179,9 +179,7 @@ impl FlightLoop {
         let out = self.s.pid.update(&input, dt)?;
         let thrust_cmd = (self.s.u_ref[3] + out.thrust_correction).max(0.0);
         let cmd: Vector4<f64> = self.mixer.inverse(thrust_cmd, &Vector3::from(out.torque));
-        let (thrust, torque) = self.mixer.forward(&cmd);
-        self.s.thrust = thrust;
-        self.s.torque = torque.into();
+        self.s.rotor_cmd = cmd.into();
         for _ in 0..self.physics_per_inner {
             self.s.world.step(&cmd);
         }
@@ -189,7 +187,7 @@ impl FlightLoop {
             t: self.s.world.time(),
             omega: self.s.world.true_state().omega.into(),
             pid: out.as_array(),
-            rotor: cmd.into(),
+            rotor: self.s.rotor_cmd,
         };
         self.s.stats.push(&sample);
         if let Some(trace) = self.inner_trace.as_mut() {
