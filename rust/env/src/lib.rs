@@ -9,6 +9,7 @@
 
 pub mod batch;
 pub mod cache;
+mod cem;
 pub mod distribution;
 pub mod env;
 pub mod error;

@@ -38,11 +38,11 @@ use quadgain_control::flight::{ControllerKind, FlightLoop, FlightStatus};
 use quadgain_control::ControlError;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rand_distr::StandardNormal;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::cache;
+use crate::cem;
 use crate::distribution::Episode;
 use crate::error::EnvError;
 use crate::eval::RegulatorFactory;
@@ -327,16 +327,7 @@ fn decide(
     for it in 0..settings.iterations {
         ranked.clear();
         for j in 0..settings.population {
-            let cand = if it == 0 && j == 0 {
-                *alpha_prev
-            } else {
-                let mut a = [0.0; 12];
-                for i in 0..12 {
-                    let z: f64 = rng.sample(StandardNormal);
-                    a[i] = (mu[i] + sigma[i] * z).clamp(-1.0, 1.0);
-                }
-                a
-            };
+            let cand = if it == 0 && j == 0 { *alpha_prev } else { cem::sample(rng, &mu, &sigma, -1.0, 1.0) };
             let mse = lookahead_mse(work, &snap, &cand, futures, settings)?;
             let cost = mse + penalty(&cand);
             if cost < best.0 {
@@ -345,13 +336,7 @@ fn decide(
             ranked.push((cost, cand));
         }
         ranked.sort_by(|a, b| a.0.total_cmp(&b.0));
-        let elite = &ranked[..settings.elite];
-        for i in 0..12 {
-            let m = elite.iter().map(|(_, a)| a[i]).sum::<f64>() / elite.len() as f64;
-            let v = elite.iter().map(|(_, a)| (a[i] - m).powi(2)).sum::<f64>() / elite.len() as f64;
-            mu[i] = m;
-            sigma[i] = v.sqrt().max(settings.sigma_min);
-        }
+        cem::refit(&ranked[..settings.elite], &mut mu, &mut sigma, settings.sigma_min);
     }
     // prune: zero each channel's (Kp, Ki, Kd) factors in turn and keep the change when the
     // cost does not rise; a channel the lookahead cannot see (yaw) then carries exactly 0

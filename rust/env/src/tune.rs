@@ -26,7 +26,6 @@
 //! flights of `RMSE (m) + 10 * crashed`. The best candidate ever scored is returned.
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, StandardNormal};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -37,6 +36,7 @@ use quadgain_control::regulator::ZeroRegulator;
 use quadgain_control::{tuned, ControlError};
 use quadgain_sim::Scenario;
 
+use crate::cem;
 use crate::error::EnvError;
 
 /// Number of tuned parameters (the same for every controller).
@@ -191,16 +191,7 @@ pub fn tune(kind: ControllerKind, config: &TuneConfig) -> Result<TuneResult, Env
     let mut best = ([0.0; DIM], default_score);
     let mut evaluations = scenarios.len() * TRAINING_SEEDS.len();
     for _ in 0..config.iterations {
-        let candidates: Vec<[f64; DIM]> = (0..config.population)
-            .map(|_| {
-                let mut th = [0.0; DIM];
-                for i in 0..DIM {
-                    let z: f64 = StandardNormal.sample(&mut rng);
-                    th[i] = (mu[i] + sigma[i] * z).clamp(-1.6, 1.6);
-                }
-                th
-            })
-            .collect();
+        let candidates: Vec<[f64; DIM]> = (0..config.population).map(|_| cem::sample(&mut rng, &mu, &sigma, -1.6, 1.6)).collect();
         let scores: Vec<Result<f64, ControlError>> =
             candidates.par_iter().map(|th| score(kind, &gains_from_theta(kind, th), &scenarios)).collect();
         let mut ranked: Vec<(f64, [f64; DIM])> = Vec::with_capacity(candidates.len());
@@ -212,13 +203,7 @@ pub fn tune(kind: ControllerKind, config: &TuneConfig) -> Result<TuneResult, Env
         if ranked[0].0 < best.1 {
             best = (ranked[0].1, ranked[0].0);
         }
-        let elite = &ranked[..config.elite];
-        for i in 0..DIM {
-            let m = elite.iter().map(|(_, th)| th[i]).sum::<f64>() / elite.len() as f64;
-            let v = elite.iter().map(|(_, th)| (th[i] - m).powi(2)).sum::<f64>() / elite.len() as f64;
-            mu[i] = m;
-            sigma[i] = v.sqrt().max(config.sigma_min);
-        }
+        cem::refit(&ranked[..config.elite], &mut mu, &mut sigma, config.sigma_min);
     }
     Ok(TuneResult {
         controller: kind.name().to_string(),
