@@ -38,6 +38,17 @@ def oracle_episodes(
     ``ep_wind_scale``, ``ep_fault_efficiency``, ``ep_rmse_m``, ``ep_crashed``, ``ep_periods``.
     """
 
+def study_plan(spec_json: str | None = None, quick: bool = False) -> list[str]:
+    """The jobs of a study spec (``quadgain_env::study::StudySpec`` JSON; None: the built-in
+    default, or the quick preset when ``quick``), one JSON string per job, in plan order."""
+def fly_study_jobs(
+    jobs: list[str], regulator: str | os.PathLike[str] | None = None, threads: int = 1
+) -> list[str]:
+    """Fly study jobs (JSON strings from ``study_plan``) with the GIL released; one JSON row
+    per job, in job order, each carrying its ``id``. A row depends only on its job."""
+def write_study_report(rows: list[str], out_dir: str | os.PathLike[str]) -> None:
+    """Write ``rows.json`` and the Markdown tables of ``rows`` (any split, any order) into ``out_dir``."""
+
 @final
 class Env:
     """One environment built from a JSON ``EnvConfig`` (see ``quadgain.env.build_config``)."""

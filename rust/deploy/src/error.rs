@@ -52,6 +52,9 @@ pub enum CliError {
         /// its folder
         folder: PathBuf,
     },
+    /// A study spec is invalid or names a scenario that cannot be loaded (names the field).
+    #[error(transparent)]
+    Study(#[from] quadgain_env::StudyError),
     /// Neither `--scenario` nor `--scenario-file` was given.
     #[error("name a scenario with --scenario NAME or --scenario-file FILE")]
     NoScenario,

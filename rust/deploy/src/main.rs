@@ -41,6 +41,8 @@ enum Command {
     Fly(cmd::fly::FlyArgs),
     /// Compare controllers on scenarios over several seeds (JSON rows or Markdown tables).
     Compare(cmd::compare::CompareArgs),
+    /// The paper's whole study: scenario table, intensity sweep, Monte Carlo, urban canyon, step.
+    Evaluate(cmd::evaluate::EvaluateArgs),
     /// Position-step response of a controller: rise time, settling time, overshoot.
     Step(cmd::step::StepArgs),
     /// Tune the controllers' fixed gains (one optimiser, one budget) on the training scenarios.
@@ -56,6 +58,7 @@ fn run(cli: &Cli) -> Result<(), CliError> {
         Command::Scenario(c) => cmd::scenario::run(c),
         Command::Fly(a) => cmd::fly::run(a),
         Command::Compare(a) => cmd::compare::run(a),
+        Command::Evaluate(a) => cmd::evaluate::run(a),
         Command::Step(a) => cmd::step::run(a),
         Command::Tune(a) => cmd::tune::run(a),
         Command::Bench(c) => cmd::bench::run(c),

@@ -100,13 +100,33 @@ pub fn evaluate(
     seed: u64,
     regulators: RegulatorFactory<'_>,
 ) -> Result<(EvalRow, FlightLog), ControlError> {
+    evaluate_with(scenario, path, kind, seed, regulators, true)
+}
+
+/// Evaluate one triple, with its calm twin only when `with_calm_twin` (without it the row's
+/// `drr` is `None` and the run costs one flight instead of two).
+///
+/// # Errors
+/// Loop construction, regulator or metrics errors.
+pub fn evaluate_with(
+    scenario: &Scenario,
+    path: Arc<Path>,
+    kind: ControllerKind,
+    seed: u64,
+    regulators: RegulatorFactory<'_>,
+    with_calm_twin: bool,
+) -> Result<(EvalRow, FlightLog), ControlError> {
     let config = config_for(kind);
     let mut regulator = regulators()?;
     let regulator_name = regulator.name().to_string();
     let (flight, log) = fly(scenario, Arc::clone(&path), kind, &config, seed, regulator.as_mut())?;
-    let calm = calm_twin(scenario);
-    let (_, calm_log) = fly(&calm, path, kind, &config, seed, regulators()?.as_mut())?;
-    let m = flight.metrics(&log, Some(&calm_log))?;
+    let calm_log = if with_calm_twin {
+        let calm = calm_twin(scenario);
+        Some(fly(&calm, path, kind, &config, seed, regulators()?.as_mut())?.1)
+    } else {
+        None
+    };
+    let m = flight.metrics(&log, calm_log.as_ref())?;
     let mut r = row(scenario, kind, seed, &flight, &m, &log);
     r.regulator = regulator_name;
     Ok((r, log))

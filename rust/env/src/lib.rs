@@ -15,6 +15,7 @@ pub mod env;
 pub mod error;
 pub mod eval;
 pub mod oracle;
+pub mod study;
 pub mod tune;
 
 pub use batch::{AutoReset, BatchEnv, BatchOutput, MAX_BATCH_OBS_FLOATS, MAX_NUM_ENVS, MAX_NUM_THREADS};
@@ -23,3 +24,4 @@ pub use distribution::{DistributionSpec, Episode, Split};
 pub use error::{EnvError, SnapshotError};
 pub use eval::{EvalRow, RegulatorFactory};
 pub use oracle::{Behaviour, OracleSettings};
+pub use study::{FlightJob, Part, StudyError, StudyRow, StudySpec};

@@ -84,3 +84,13 @@ impl<T> IntoPy<T> for Result<T, NnError> {
         self.map_err(|e| nn(py, &e))
     }
 }
+
+/// Map a study error to its Python exception: a scenario it names is a `ScenarioError`, every
+/// other problem of the spec a `ConfigError` (the message names the field).
+pub fn study(py: Python<'_>, e: &quadgain_env::StudyError) -> PyErr {
+    let name = match e {
+        quadgain_env::StudyError::Scenario { .. } | quadgain_env::StudyError::Override { .. } => "ScenarioError",
+        _ => "ConfigError",
+    };
+    raise(py, name, e.to_string())
+}

@@ -6,6 +6,7 @@ mod env;
 mod errors;
 mod oracle;
 mod regulator;
+mod study;
 
 use pyo3::prelude::*;
 
@@ -19,6 +20,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(oracle::oracle_episodes, m)?)?;
     m.add_function(wrap_pyfunction!(oracle::default_distribution, m)?)?;
     m.add_function(wrap_pyfunction!(oracle::default_oracle_settings, m)?)?;
+    m.add_function(wrap_pyfunction!(study::study_plan, m)?)?;
+    m.add_function(wrap_pyfunction!(study::fly_study_jobs, m)?)?;
+    m.add_function(wrap_pyfunction!(study::write_study_report, m)?)?;
     m.add("FEATURE_NAMES", quadgain_control::FEATURE_NAMES.to_vec())?;
     m.add("FEATURE_CLIP", f64::from(quadgain_control::features::FEATURE_CLIP))?;
     m.add("SCENARIOS", quadgain_sim::Scenario::builtin_names().to_vec())?;

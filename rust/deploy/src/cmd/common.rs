@@ -8,7 +8,7 @@ use quadgain_control::{ControlError, ControllerKind};
 use quadgain_nn::Transformer;
 use quadgain_sim::limits::MAX_DURATION_S;
 use quadgain_sim::path::PathSpec;
-use quadgain_sim::Scenario;
+use quadgain_sim::{Perturbation, Scenario};
 
 use crate::error::CliError;
 
@@ -134,4 +134,62 @@ impl RegulatorSource {
             (None, _) => Ok(Box::new(ZeroRegulator)),
         }
     }
+}
+
+/// Parses a `--perturbation` value: `mass=1.2,inertia=0.9,kf=1.1,km=1` (the long names
+/// `mass_scale`, `inertia_scale`, `kf_scale`, `km_scale` work too; factors left out stay 1)
+/// or a JSON object of those long names.
+///
+/// # Errors
+/// A message clap prints with the flag's name, naming the bad key or factor.
+pub fn parse_perturbation(text: &str) -> Result<Perturbation, String> {
+    let p: Perturbation = if text.trim_start().starts_with('{') {
+        serde_json::from_str(text).map_err(|e| format!("{e}"))?
+    } else {
+        let mut p = Perturbation::default();
+        for item in text.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+            let (key, value) = item.split_once('=').ok_or_else(|| format!("`{item}`: write KEY=FACTOR (keys mass, inertia, kf, km)"))?;
+            let v: f64 = value.trim().parse().map_err(|e| format!("`{item}`: {e}"))?;
+            match key.trim() {
+                "mass" | "mass_scale" => p.mass_scale = v,
+                "inertia" | "inertia_scale" => p.inertia_scale = v,
+                "kf" | "kf_scale" => p.kf_scale = v,
+                "km" | "km_scale" => p.km_scale = v,
+                other => return Err(format!("unknown key `{other}`: use mass, inertia, kf, km")),
+            }
+        }
+        p
+    };
+    p.validate().map_err(|e| e.to_string())?;
+    Ok(p)
+}
+
+/// Parses an `--intensity` value: a factor on the scenarios' `intensity_scale` in `[0, 100]`.
+///
+/// # Errors
+/// A message clap prints with the flag's name.
+pub fn parse_intensity(text: &str) -> Result<f64, String> {
+    let x: f64 = text.parse().map_err(|e| format!("{e}"))?;
+    if x.is_finite() && (0.0..=quadgain_env::study::MAX_INTENSITY).contains(&x) {
+        Ok(x)
+    } else {
+        Err("must be a finite factor in [0, 100]".into())
+    }
+}
+
+/// Parses a `--sweep` value: a comma list of intensity factors (`0,1,2,4,6,8`), each in `[0, 100]`.
+///
+/// # Errors
+/// A message clap prints with the flag's name, naming the bad item.
+pub fn parse_sweep(text: &str) -> Result<Vec<f64>, String> {
+    let xs: Vec<f64> = text
+        .split(',')
+        .map(str::trim)
+        .enumerate()
+        .map(|(i, s)| parse_intensity(s).map_err(|e| format!("item {i} (`{s}`): {e}")))
+        .collect::<Result<_, _>>()?;
+    if xs.is_empty() {
+        return Err("give at least one intensity".into());
+    }
+    Ok(xs)
 }

@@ -10,10 +10,10 @@ use indicatif::{ProgressBar, ProgressStyle};
 use quadgain_env::eval::{self, EvalRow};
 use quadgain_control::{ControlError, ControllerKind};
 use quadgain_sim::path::Path;
-use quadgain_sim::Scenario;
+use quadgain_sim::{Perturbation, Scenario};
 use rayon::prelude::*;
 
-use super::common::RegulatorSource;
+use super::common::{self, RegulatorSource};
 use crate::error::CliError;
 
 /// Most `--seeds` per scenario.
@@ -34,6 +34,19 @@ pub struct CompareArgs {
     /// scenario names (comma list), `euroc` (the five EuRoC ones) or `all` (every built-in)
     #[arg(long, default_value = "euroc")]
     pub scenarios: String,
+    /// a scenario JSON file instead of the built-in scenarios (replaces --scenarios)
+    #[arg(long)]
+    pub scenario_file: Option<PathBuf>,
+    /// fly this trajectory file (quadgain CSV, EuRoC ASL or TUM) instead of each scenario's
+    /// path, to its end
+    #[arg(long)]
+    pub path_file: Option<PathBuf>,
+    /// factor on every scenario's disturbance intensity_scale, in [0, 100]
+    #[arg(long, value_name = "X", value_parser = common::parse_intensity)]
+    pub intensity: Option<f64>,
+    /// parameter perturbation of every scenario: `mass=1.2,inertia=0.9,kf=1,km=1` or JSON
+    #[arg(long, value_name = "P", value_parser = common::parse_perturbation)]
+    pub perturbation: Option<Perturbation>,
     /// controller names (comma list) or `all`
     #[arg(long, default_value = "all")]
     pub controllers: String,
@@ -69,8 +82,21 @@ fn scenario_names(list: &str) -> Vec<String> {
 /// Bad names, regulator or output errors; a failed *flight* is a row with `success: false`.
 pub fn run(args: &CompareArgs) -> Result<(), CliError> {
     let mut scenarios = Vec::new();
-    for name in scenario_names(&args.scenarios) {
-        let s = Scenario::builtin(&name)?;
+    let bases: Vec<Scenario> = match &args.scenario_file {
+        Some(f) => vec![common::scenario(None, Some(f), args.path_file.as_ref(), None)?],
+        None => scenario_names(&args.scenarios)
+            .iter()
+            .map(|name| common::scenario(Some(name), None, args.path_file.as_ref(), None))
+            .collect::<Result<_, _>>()?,
+    };
+    for mut s in bases {
+        if let Some(x) = args.intensity {
+            s.disturbance.intensity_scale *= x;
+        }
+        if let Some(p) = args.perturbation {
+            s.perturbation = p;
+        }
+        s.validate().map_err(|source| quadgain_sim::ScenarioError::Invalid { source_name: format!("{} (with --intensity / --perturbation)", s.name), source })?;
         let path = Arc::new(s.path.build(&s.path_options)?);
         scenarios.push((s, path));
     }

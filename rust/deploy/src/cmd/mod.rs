@@ -4,6 +4,7 @@ pub mod path;
 pub mod bench;
 pub mod common;
 pub mod compare;
+pub mod evaluate;
 pub mod fly;
 pub mod scenario;
 pub mod step;

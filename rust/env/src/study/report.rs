@@ -1,0 +1,485 @@
+//! From study rows to Markdown tables and JSON, with the paper's figures beside ours.
+//!
+//! Every aggregate over flights is a **median** (success counts and rates aside); RMSE over a
+//! part includes crashed flights' RMSE up to the crash only where said. The paper's numbers
+//! (its AirSim setup, so we compare ratios, not metres) are in brackets: RMSE 8.42 m cascade
+//! PID, 5.87 m MPC + fixed PID, 3.92 m hybrid; settling 3.15 s -> 2.47 s, rise 1.92 s ->
+//! 1.42 s (MPC + fixed PID -> hybrid); DRR 0.92, +17.3 % over MPC + fixed PID; without the
+//! Transformer +49 % RMSE; without the SMDOB +207 % attitude oscillation; urban canyon 98.5 %
+//! success; stable within +-25 % parameter perturbation.
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::io;
+use std::path::Path as FsPath;
+
+use quadgain_control::log::FlightLog;
+
+use super::fly::StudyRow;
+use super::Part;
+
+/// z of a two-sided 95 % interval.
+const Z95: f64 = 1.959_963_984_540_054;
+
+/// Wilson score interval (95 %) of `k` successes in `n` trials, as `(low, high)`; `(0, 1)` for
+/// `n = 0`.
+#[must_use]
+pub fn wilson_interval(k: u64, n: u64) -> (f64, f64) {
+    if n == 0 {
+        return (0.0, 1.0);
+    }
+    let (k, n) = (k as f64, n as f64);
+    let p = k / n;
+    let z2 = Z95 * Z95;
+    let denom = 1.0 + z2 / n;
+    let centre = (p + z2 / (2.0 * n)) / denom;
+    let half = Z95 * (p * (1.0 - p) / n + z2 / (4.0 * n * n)).sqrt() / denom;
+    ((centre - half).max(0.0), (centre + half).min(1.0))
+}
+
+/// Linear-interpolated quantile `q` in `[0, 1]` of `v` (NaN when empty).
+fn quantile(v: &[f64], q: f64) -> f64 {
+    let mut s: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
+    if s.is_empty() {
+        return f64::NAN;
+    }
+    s.sort_by(f64::total_cmp);
+    let pos = q * (s.len() - 1) as f64;
+    let (lo, hi) = (pos.floor() as usize, pos.ceil() as usize);
+    s[lo] + (s[hi] - s[lo]) * (pos - lo as f64)
+}
+
+fn median(v: &[f64]) -> f64 {
+    quantile(v, 0.5)
+}
+
+fn fmt(x: f64, digits: usize) -> String {
+    if x.is_finite() {
+        format!("{x:.digits$}")
+    } else {
+        "-".into()
+    }
+}
+
+fn ratio(a: f64, b: f64) -> String {
+    if a.is_finite() && b.is_finite() && b != 0.0 {
+        format!("{:.2}", a / b)
+    } else {
+        "-".into()
+    }
+}
+
+/// The tables of one study, by file name (`euroc.md`, ...), in report order.
+#[derive(Debug, Clone, Default)]
+pub struct Report {
+    /// `(file name, Markdown)` pairs
+    pub tables: Vec<(String, String)>,
+}
+
+struct Rows<'a> {
+    rows: &'a [StudyRow],
+    controllers: Vec<String>,
+}
+
+impl<'a> Rows<'a> {
+    fn new(rows: &'a [StudyRow]) -> Self {
+        let mut controllers: Vec<String> = Vec::new();
+        for r in rows {
+            if !controllers.contains(&r.eval.controller) {
+                controllers.push(r.eval.controller.clone());
+            }
+        }
+        Self { rows, controllers }
+    }
+
+    fn of(&self, part: Part, controller: &str) -> Vec<&'a StudyRow> {
+        self.rows.iter().filter(|r| r.part == part && r.eval.controller == controller).collect()
+    }
+
+    fn has(&self, part: Part) -> bool {
+        self.rows.iter().any(|r| r.part == part)
+    }
+
+    fn has_controller(&self, c: &str) -> bool {
+        self.controllers.iter().any(|x| x == c)
+    }
+
+    /// the reference of the ablation ratios: `hybrid` when flown, else `hybrid-fixed`
+    fn ablation_reference(&self) -> &'static str {
+        if self.has_controller("hybrid") {
+            "hybrid"
+        } else {
+            "hybrid-fixed"
+        }
+    }
+}
+
+fn med(rows: &[&StudyRow], g: impl Fn(&StudyRow) -> Option<f64>) -> f64 {
+    median(&rows.iter().filter_map(|r| g(r)).collect::<Vec<_>>())
+}
+
+fn successes(rows: &[&StudyRow]) -> (u64, u64) {
+    (rows.iter().filter(|r| r.eval.success).count() as u64, rows.len() as u64)
+}
+
+fn success_cell(rows: &[&StudyRow]) -> String {
+    let (k, n) = successes(rows);
+    let (lo, hi) = wilson_interval(k, n);
+    format!("{k}/{n} ({:.1} %, {:.1}-{:.1})", 100.0 * k as f64 / n.max(1) as f64, 100.0 * lo, 100.0 * hi)
+}
+
+fn paper_rmse_ratio(c: &str) -> &'static str {
+    match c {
+        "cascade-pid" => " [1.43]",
+        "mpc-pid" => " [1.00]",
+        "hybrid" => " [0.67]",
+        _ => "",
+    }
+}
+
+fn euroc(t: &Rows<'_>) -> String {
+    let mut s = String::new();
+    let scenarios: Vec<String> = {
+        let mut v: Vec<String> = Vec::new();
+        for r in t.rows.iter().filter(|r| r.part == Part::Euroc) {
+            if !v.contains(&r.eval.scenario) {
+                v.push(r.eval.scenario.clone());
+            }
+        }
+        v
+    };
+    let _ = writeln!(s, "## Scenario table (part 1)\n");
+    let _ = writeln!(s, "Medians over seeds per scenario; DRR from the calm twin (same seed, disturbances off).\n");
+    let _ = writeln!(s, "| scenario | controller | success | RMSE [m] | RMSE [% path] | max err [m] | att. osc. [rad/s] | chattering [N m/s] | DRR |");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|");
+    for sc in &scenarios {
+        for c in &t.controllers {
+            let rs: Vec<&StudyRow> = t.of(Part::Euroc, c).into_iter().filter(|r| &r.eval.scenario == sc).collect();
+            if rs.is_empty() {
+                continue;
+            }
+            let (k, n) = successes(&rs);
+            let _ = writeln!(
+                s,
+                "| {sc} | {c} | {k}/{n} | {} | {} | {} | {} | {} | {} |",
+                fmt(med(&rs, |r| Some(r.eval.rmse_m)), 3),
+                fmt(med(&rs, |r| r.eval.rmse_pct_path), 2),
+                fmt(med(&rs, |r| Some(r.eval.max_err_m)), 3),
+                fmt(med(&rs, |r| Some(r.eval.attitude_osc)), 3),
+                fmt(med(&rs, |r| Some(r.eval.chattering)), 3),
+                fmt(med(&rs, |r| r.eval.drr), 3),
+            );
+        }
+    }
+    let _ = writeln!(s, "\nOver all scenarios and seeds (medians; the paper's ratio in brackets):\n");
+    let _ = writeln!(s, "| controller | success | RMSE [m] | RMSE / mpc-pid | RMSE [% path] |");
+    let _ = writeln!(s, "|---|---|---|---|---|");
+    let base = med(&t.of(Part::Euroc, "mpc-pid"), |r| Some(r.eval.rmse_m));
+    for c in &t.controllers {
+        let rs = t.of(Part::Euroc, c);
+        if rs.is_empty() {
+            continue;
+        }
+        let (k, n) = successes(&rs);
+        let m = med(&rs, |r| Some(r.eval.rmse_m));
+        let _ = writeln!(s, "| {c} | {k}/{n} | {} | {}{} | {} |", fmt(m, 3), ratio(m, base), paper_rmse_ratio(c), fmt(med(&rs, |r| r.eval.rmse_pct_path), 2));
+    }
+    s
+}
+
+fn intensities(t: &Rows<'_>) -> Vec<f64> {
+    let mut xs: Vec<f64> = t.rows.iter().filter(|r| r.part == Part::Sweep).filter_map(|r| r.intensity).collect();
+    xs.sort_by(f64::total_cmp);
+    xs.dedup();
+    xs
+}
+
+fn sweep(t: &Rows<'_>) -> String {
+    let mut s = String::new();
+    let xs = intensities(t);
+    let scenario = t.rows.iter().find(|r| r.part == Part::Sweep).map(|r| r.eval.scenario.clone()).unwrap_or_default();
+    let _ = writeln!(s, "## Disturbance-intensity sweep (part 2)\n");
+    let _ = writeln!(s, "`{scenario}` with its `intensity_scale` multiplied by x. Cells: successes/flights, median RMSE [m] of the successful flights (`-`: none succeeded).\n");
+    let _ = write!(s, "| x |");
+    for c in &t.controllers {
+        let _ = write!(s, " {c} |");
+    }
+    let _ = write!(s, "\n|---|");
+    for _ in &t.controllers {
+        let _ = write!(s, "---|");
+    }
+    s.push('\n');
+    for x in &xs {
+        let _ = write!(s, "| {x} |");
+        for c in &t.controllers {
+            let rs: Vec<&StudyRow> = t.of(Part::Sweep, c).into_iter().filter(|r| r.intensity == Some(*x)).collect();
+            let (k, n) = successes(&rs);
+            let ok: Vec<&StudyRow> = rs.iter().copied().filter(|r| r.eval.success).collect();
+            let _ = write!(s, " {k}/{n}, {} |", fmt(med(&ok, |r| Some(r.eval.rmse_m)), 3));
+        }
+        s.push('\n');
+    }
+    s
+}
+
+/// Largest sweep intensity up to which every flight of `c` succeeded (NaN: not even x = first).
+fn sweep_limit(t: &Rows<'_>, c: &str) -> f64 {
+    let mut best = f64::NAN;
+    for x in intensities(t) {
+        let rs: Vec<&StudyRow> = t.of(Part::Sweep, c).into_iter().filter(|r| r.intensity == Some(x)).collect();
+        let (k, n) = successes(&rs);
+        if n == 0 || k < n {
+            break;
+        }
+        best = x;
+    }
+    best
+}
+
+fn monte_carlo(t: &Rows<'_>) -> String {
+    let mut s = String::new();
+    let scenario = t.rows.iter().find(|r| r.part == Part::MonteCarlo).map(|r| r.eval.scenario.clone()).unwrap_or_default();
+    let _ = writeln!(s, "## Parameter Monte Carlo (part 3)\n");
+    let _ = writeln!(s, "`{scenario}` with mass, inertia, k_f and k_m each drawn uniformly in the range (same draws for every controller). Success with its Wilson 95 % interval; RMSE quantiles over all flights [m]. Paper: stable within +-25 %.\n");
+    let _ = writeln!(s, "| controller | success (rate, Wilson 95 %) | RMSE p5 | p25 | median | p75 | p95 | max |");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
+    for c in &t.controllers {
+        let rs = t.of(Part::MonteCarlo, c);
+        if rs.is_empty() {
+            continue;
+        }
+        let v: Vec<f64> = rs.iter().map(|r| r.eval.rmse_m).collect();
+        let _ = writeln!(
+            s,
+            "| {c} | {} | {} | {} | {} | {} | {} | {} |",
+            success_cell(&rs),
+            fmt(quantile(&v, 0.05), 3),
+            fmt(quantile(&v, 0.25), 3),
+            fmt(quantile(&v, 0.5), 3),
+            fmt(quantile(&v, 0.75), 3),
+            fmt(quantile(&v, 0.95), 3),
+            fmt(quantile(&v, 1.0), 3),
+        );
+    }
+    s
+}
+
+fn urban(t: &Rows<'_>) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "## Urban canyon (part 4)\n");
+    let _ = writeln!(s, "Success = no crash and no geofence breach. Paper: 98.5 % for the hybrid.\n");
+    let _ = writeln!(s, "| controller | success (rate, Wilson 95 %) | median RMSE [m] | paper |");
+    let _ = writeln!(s, "|---|---|---|---|");
+    for c in &t.controllers {
+        let rs = t.of(Part::UrbanCanyon, c);
+        if rs.is_empty() {
+            continue;
+        }
+        let paper = if c == "hybrid" { "98.5 %" } else { "-" };
+        let _ = writeln!(s, "| {c} | {} | {} | {paper} |", success_cell(&rs), fmt(med(&rs, |r| Some(r.eval.rmse_m)), 3));
+    }
+    s
+}
+
+fn step(t: &Rows<'_>) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "## Position step (part 5)\n");
+    let _ = writeln!(s, "Rise 10-90 %, settling into the 5 % band, medians over seeds; ratios against mpc-pid (paper, hybrid vs MPC + fixed PID: rise 1.42/1.92 = 0.74, settling 2.47/3.15 = 0.78).\n");
+    let _ = writeln!(s, "| controller | rise [s] | settling [s] | overshoot [%] | rise / mpc-pid | settling / mpc-pid |");
+    let _ = writeln!(s, "|---|---|---|---|---|---|");
+    let base = t.of(Part::Step, "mpc-pid");
+    let (br, bs) = (med(&base, |r| r.eval.rise_time_s), med(&base, |r| r.eval.settling_time_s));
+    for c in &t.controllers {
+        let rs = t.of(Part::Step, c);
+        if rs.is_empty() {
+            continue;
+        }
+        let (rise, settle) = (med(&rs, |r| r.eval.rise_time_s), med(&rs, |r| r.eval.settling_time_s));
+        let (pr, ps) = if c == "hybrid" { (" [0.74]", " [0.78]") } else if c == "mpc-pid" { (" [1.00]", " [1.00]") } else { ("", "") };
+        let _ = writeln!(
+            s,
+            "| {c} | {} | {} | {} | {}{pr} | {}{ps} |",
+            fmt(rise, 2),
+            fmt(settle, 2),
+            fmt(med(&rs, |r| r.eval.overshoot_pct), 1),
+            ratio(rise, br),
+            ratio(settle, bs),
+        );
+    }
+    s
+}
+
+fn metrics(t: &Rows<'_>) -> String {
+    let mut s = String::new();
+    let reference = t.ablation_reference();
+    let _ = writeln!(s, "## DRR, attitude oscillation, chattering and the ablations (part 6)\n");
+    let _ = writeln!(s, "From the scenario table's flights (medians over scenarios and seeds).\n");
+    let _ = writeln!(s, "| controller | DRR | DRR / mpc-pid | att. osc. [rad/s] | chattering [N m/s] |");
+    let _ = writeln!(s, "|---|---|---|---|---|");
+    let base = med(&t.of(Part::Euroc, "mpc-pid"), |r| r.eval.drr);
+    for c in &t.controllers {
+        let rs = t.of(Part::Euroc, c);
+        if rs.is_empty() {
+            continue;
+        }
+        let drr = med(&rs, |r| r.eval.drr);
+        let paper = if c == "hybrid" { " [0.92]" } else { "" };
+        let paper_ratio = if c == "hybrid" { " [1.17]" } else { "" };
+        let _ = writeln!(
+            s,
+            "| {c} | {}{paper} | {}{paper_ratio} | {} | {} |",
+            fmt(drr, 3),
+            ratio(drr, base),
+            fmt(med(&rs, |r| Some(r.eval.attitude_osc)), 3),
+            fmt(med(&rs, |r| Some(r.eval.chattering)), 3),
+        );
+    }
+    let ref_rows = t.of(Part::Euroc, reference);
+    let (ref_rmse, ref_osc) = (med(&ref_rows, |r| Some(r.eval.rmse_m)), med(&ref_rows, |r| Some(r.eval.attitude_osc)));
+    let _ = writeln!(s, "\nAblations against `{reference}`{}:\n", if reference == "hybrid" { "" } else { " (no regulator was given: `hybrid` did not fly and the ablations fly alpha = 0, so they are compared with the fixed-gain hybrid)" });
+    let _ = writeln!(s, "| ablation | RMSE / {reference} | att. osc. / {reference} | paper |");
+    let _ = writeln!(s, "|---|---|---|---|");
+    for (c, paper) in [
+        ("hybrid-fixed", "no Transformer: RMSE x1.49"),
+        ("hybrid-no-smdob", "no SMDOB: att. osc. x3.07"),
+        ("hybrid-no-hinf", "no H-infinity: not given"),
+    ] {
+        if c == reference {
+            continue;
+        }
+        let rs = t.of(Part::Euroc, c);
+        if rs.is_empty() {
+            continue;
+        }
+        let _ = writeln!(
+            s,
+            "| {c} | {} | {} | {paper} |",
+            ratio(med(&rs, |r| Some(r.eval.rmse_m)), ref_rmse),
+            ratio(med(&rs, |r| Some(r.eval.attitude_osc)), ref_osc),
+        );
+    }
+    s
+}
+
+fn summary(t: &Rows<'_>) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "## Summary\n");
+    let _ = writeln!(s, "Medians; the paper's figure in brackets where it gives one. RMSE: the scenario table; sweep limit: the largest intensity factor up to which every sweep flight succeeded; Monte Carlo and urban canyon: success rates; step: settling time.\n");
+    let _ = writeln!(s, "| controller | RMSE [m] | RMSE / mpc-pid | sweep limit [x] | Monte Carlo success | urban canyon success | settling [s] | DRR |");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
+    let base = med(&t.of(Part::Euroc, "mpc-pid"), |r| Some(r.eval.rmse_m));
+    let rate = |rs: &[&StudyRow]| {
+        let (k, n) = successes(rs);
+        if n == 0 {
+            "-".to_string()
+        } else {
+            format!("{:.1} %", 100.0 * k as f64 / n as f64)
+        }
+    };
+    for c in &t.controllers {
+        let eu = t.of(Part::Euroc, c);
+        let m = med(&eu, |r| Some(r.eval.rmse_m));
+        let urban_paper = if c == "hybrid" { " [98.5 %]" } else { "" };
+        let settle_paper = match c.as_str() {
+            "hybrid" => " [2.47]",
+            "mpc-pid" => " [3.15]",
+            _ => "",
+        };
+        let drr_paper = if c == "hybrid" { " [0.92]" } else { "" };
+        let mc_paper = if c == "hybrid" { " [stable]" } else { "" };
+        let _ = writeln!(
+            s,
+            "| {c} | {} | {}{} | {} | {}{mc_paper} | {}{urban_paper} | {}{settle_paper} | {}{drr_paper} |",
+            fmt(m, 3),
+            ratio(m, base),
+            paper_rmse_ratio(c),
+            fmt(sweep_limit(t, c), 1),
+            rate(&t.of(Part::MonteCarlo, c)),
+            rate(&t.of(Part::UrbanCanyon, c)),
+            fmt(med(&t.of(Part::Step, c), |r| r.eval.settling_time_s), 2),
+            fmt(med(&eu, |r| r.eval.drr), 3),
+        );
+    }
+    s
+}
+
+impl Report {
+    /// The tables of `rows` (parts without rows are left out; `summary.md` always).
+    #[must_use]
+    pub fn from_rows(rows: &[StudyRow]) -> Self {
+        let t = Rows::new(rows);
+        let mut tables = vec![("summary.md".to_string(), summary(&t))];
+        let parts: [(Part, &str, fn(&Rows<'_>) -> String); 5] = [
+            (Part::Euroc, "euroc.md", euroc),
+            (Part::Sweep, "sweep.md", sweep),
+            (Part::MonteCarlo, "monte_carlo.md", monte_carlo),
+            (Part::UrbanCanyon, "urban_canyon.md", urban),
+            (Part::Step, "step.md", step),
+        ];
+        for (part, name, f) in parts {
+            if t.has(part) {
+                tables.push((name.to_string(), f(&t)));
+            }
+        }
+        if t.has(Part::Euroc) {
+            tables.push(("metrics.md".to_string(), metrics(&t)));
+        }
+        Self { tables }
+    }
+
+    /// Every table, one after the other.
+    #[must_use]
+    pub fn markdown(&self) -> String {
+        self.tables.iter().map(|(_, m)| m.as_str()).collect::<Vec<_>>().join("\n")
+    }
+}
+
+/// A trace's file name: the id with `/` as `__` (ids hold only names, digits and `.`).
+#[must_use]
+pub fn trace_file_name(id: &str) -> String {
+    format!("{}.csv", id.replace('/', "__"))
+}
+
+/// Write `rows.json`, every table (`*.md`, `report.md` with all of them) and the traces
+/// (`traces/<id>.csv`, `FlightLog` CSV columns, plus `traces/index.json` mapping each file to
+/// its job id, part, scenario and controller) into `out_dir` (created if missing).
+///
+/// # Errors
+/// A file cannot be written (the error names it).
+pub fn write_report(rows: &[StudyRow], traces: &[(String, FlightLog)], out_dir: &FsPath) -> io::Result<Report> {
+    let named = |p: &FsPath, e: io::Error| io::Error::new(e.kind(), format!("{}: {e}", p.display()));
+    std::fs::create_dir_all(out_dir).map_err(|e| named(out_dir, e))?;
+    let report = Report::from_rows(rows);
+    let write = |name: &str, text: &str| {
+        let p = out_dir.join(name);
+        std::fs::write(&p, text).map_err(|e| named(&p, e))
+    };
+    write("rows.json", &serde_json::to_string_pretty(rows).map_err(io::Error::other)?)?;
+    for (name, md) in &report.tables {
+        write(name, md)?;
+    }
+    write("report.md", &report.markdown())?;
+    if !traces.is_empty() {
+        let dir = out_dir.join("traces");
+        std::fs::create_dir_all(&dir).map_err(|e| named(&dir, e))?;
+        let mut index = Vec::new();
+        for (id, log) in traces {
+            let file = trace_file_name(id);
+            let p = dir.join(&file);
+            let mut w = io::BufWriter::new(std::fs::File::create(&p).map_err(|e| named(&p, e))?);
+            log.write_csv(&mut w).map_err(|e| named(&p, e))?;
+            let row = rows.iter().find(|r| &r.id == id);
+            let mut entry = BTreeMap::new();
+            entry.insert("file", file);
+            entry.insert("id", id.clone());
+            if let Some(r) = row {
+                entry.insert("part", r.part.name().to_string());
+                entry.insert("scenario", r.eval.scenario.clone());
+                entry.insert("controller", r.eval.controller.clone());
+            }
+            index.push(entry);
+        }
+        let p = dir.join("index.json");
+        std::fs::write(&p, serde_json::to_string_pretty(&index).map_err(io::Error::other)?).map_err(|e| named(&p, e))?;
+    }
+    Ok(report)
+}

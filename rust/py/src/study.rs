@@ -1,0 +1,78 @@
+//! `study_plan`, `fly_study_jobs`, `write_study_report`: the study of `quadgain_env::study`
+//! as JSON strings (a job or a row per string), so a driver (the CLI, a Ray cluster) can split
+//! the jobs any way and still get identical rows. The GIL is released while jobs fly.
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use pyo3::prelude::*;
+use quadgain_control::learned::LearnedRegulator;
+use quadgain_control::regulator::{Regulator, ZeroRegulator};
+use quadgain_control::{ControlError, ControllerKind};
+use quadgain_env::study::{self, FlightJob, StudyRow, StudySpec};
+use quadgain_nn::{export_paths, Transformer};
+
+use crate::errors::{raise, study as study_err, IntoPy};
+
+/// The jobs of a study spec (`spec_json`; `None`: the built-in default, or the quick preset
+/// when `quick`), one JSON string per job, in plan order.
+#[pyfunction]
+#[pyo3(signature = (spec_json=None, quick=false))]
+pub fn study_plan(py: Python<'_>, spec_json: Option<&str>, quick: bool) -> PyResult<Vec<String>> {
+    let spec = match spec_json {
+        Some(text) => StudySpec::from_json_str(text, "spec_json").map_err(|e| study_err(py, &e))?,
+        None if quick => StudySpec::quick(),
+        None => StudySpec::default(),
+    };
+    let jobs = py.allow_threads(|| spec.plan()).map_err(|e| study_err(py, &e))?;
+    jobs.iter().map(|j| serde_json::to_string(j).map_err(|e| raise(py, "ConfigError", e.to_string()))).collect()
+}
+
+/// Fly `jobs` (JSON strings from `study_plan`) on `threads` threads, with the exported
+/// `regulator` for the adaptive controllers (without it `hybrid` is refused and the ablations
+/// fly alpha = 0); returns one JSON row per job, in job order, each carrying its `id`.
+#[pyfunction]
+#[pyo3(signature = (jobs, regulator=None, threads=1))]
+#[allow(clippy::needless_pass_by_value)] // PyO3 extracts by value
+pub fn fly_study_jobs(py: Python<'_>, jobs: Vec<String>, regulator: Option<PathBuf>, threads: usize) -> PyResult<Vec<String>> {
+    if threads == 0 || threads > quadgain_env::MAX_NUM_THREADS {
+        return Err(raise(py, "ConfigError", format!("threads = {threads}: must be in 1..={}", quadgain_env::MAX_NUM_THREADS)));
+    }
+    let parsed: Vec<FlightJob> = jobs
+        .iter()
+        .enumerate()
+        .map(|(i, j)| serde_json::from_str(j).map_err(|e| raise(py, "ConfigError", format!("jobs[{i}]: {e}"))))
+        .collect::<PyResult<_>>()?;
+    let net = match regulator {
+        Some(path) => {
+            let (weights, manifest) = export_paths(&path);
+            Some(Arc::new(py.allow_threads(|| Transformer::load(&weights, &manifest)).py_err(py)?))
+        }
+        None => None,
+    };
+    let make = |kind: ControllerKind| -> Result<Box<dyn Regulator>, ControlError> {
+        match (&net, kind) {
+            (_, k) if !k.adapts_gains() => Ok(Box::new(ZeroRegulator)),
+            (Some(n), _) => Ok(Box::new(LearnedRegulator::new(Arc::clone(n))?)),
+            (None, ControllerKind::Hybrid) => Err(ControlError::MissingRegulator { controller: ControllerKind::Hybrid.name() }),
+            (None, _) => Ok(Box::new(ZeroRegulator)),
+        }
+    };
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(|e| raise(py, "ConfigError", e.to_string()))?;
+    let rows = py.allow_threads(|| pool.install(|| study::fly_jobs(&parsed, &make, &|| {}))).py_err(py)?.0;
+    rows.iter().map(|r| serde_json::to_string(r).map_err(|e| raise(py, "ConfigError", e.to_string()))).collect()
+}
+
+/// Write the report of `rows` (JSON strings from `fly_study_jobs`, any order of any split)
+/// into `out_dir`: `rows.json` and the Markdown tables (no traces: those come from the CLI).
+#[pyfunction]
+#[allow(clippy::needless_pass_by_value)] // PyO3 extracts by value
+pub fn write_study_report(py: Python<'_>, rows: Vec<String>, out_dir: PathBuf) -> PyResult<()> {
+    let parsed: Vec<StudyRow> = rows
+        .iter()
+        .enumerate()
+        .map(|(i, r)| serde_json::from_str(r).map_err(|e| raise(py, "ConfigError", format!("rows[{i}]: {e}"))))
+        .collect::<PyResult<_>>()?;
+    py.allow_threads(|| study::write_report(&parsed, &[], &out_dir))
+        .map_err(|e| pyo3::exceptions::PyOSError::new_err(e.to_string()))?;
+    Ok(())
+}
