@@ -7,7 +7,7 @@ export VIRTUAL_ENV := $(abspath $(VENV))
 # one thread per torch process on these small machines
 export OMP_NUM_THREADS ?= 1
 
-.PHONY: demo test install build build-py build-bin test-rs test-py bench bench-peers clean
+.PHONY: demo test install install-demo build build-py build-bin test-rs test-py bench bench-peers clean
 
 $(PY):
 	python3 -m venv $(VENV)
@@ -39,11 +39,17 @@ test-py: build-py
 
 test: build test-rs test-py
 
-# The main job on built-in defaults: every controller on the five EuRoC scenarios, 5 seeds
-# each, as the paper's comparison table (means per scenario, summary ratios vs the paper).
-demo: build
-	$(BIN) scenario list
-	$(BIN) compare --scenarios euroc --controllers all --seeds 5 --markdown
+# The main job on built-in defaults: the paper's whole study (`quadgain evaluate`: every
+# controller on the five EuRoC scenarios, the intensity sweep, the +-25 % Monte Carlo, the urban
+# canyon and the step), its tables and its figures. Installs only numpy + matplotlib.
+# `make demo DEMO_FLAGS=--quick` runs the small preset; OUT picks the folder.
+OUT ?= out
+DEMO_FLAGS ?=
+demo: install-demo build-bin
+	$(BIN) evaluate --out $(OUT) $(DEMO_FLAGS)
+	$(PY) training/figures.py $(OUT) > /dev/null
+	@echo "tables:  $(OUT)/summary.md $(OUT)/report.md (rows: $(OUT)/rows.json)"
+	@echo "figures: $(OUT)/figures/ ($$(ls $(OUT)/figures | tr '\n' ' '))"
 
 bench: build
 	$(PY) benchmarks/run.py --all --json

@@ -52,6 +52,9 @@ STYLE: dict[str, object] = {
     "reference": "#000000",
     "paper": "#bbbbbb",
     "linewidth": 1.4,
+    "linestyles": ["-", "--", "-", ":", "-.", "--", "-", ":"],
+    "markers": ["o", "s", "^", "v", "D", "P", "X", "*"],
+    "error_window_s": 1.0,
 }
 
 #: The paper's figures (its AirSim setup): RMSE, m (Fig. 4); rise and settling, s (Fig. 5);
@@ -115,6 +118,24 @@ def _save(fig, out: pathlib.Path, name: str) -> pathlib.Path:
 def _color(controllers: list[str], c: str) -> str:
     colors = STYLE["colors"]
     return colors[controllers.index(c) % len(colors)]  # type: ignore[index,arg-type]
+
+
+def _line(controllers: list[str], c: str) -> dict[str, object]:
+    """Colour, line style and marker of controller ``c`` (distinct even where curves coincide)."""
+    i = controllers.index(c)
+    ls, mk = STYLE["linestyles"], STYLE["markers"]
+    return {"color": _color(controllers, c), "ls": ls[i % len(ls)], "marker": mk[i % len(mk)], "lw": STYLE["linewidth"]}  # type: ignore[index,arg-type]
+
+
+def _plain_log(ax) -> None:
+    """Log y axis with plain-number tick labels."""
+    from matplotlib.ticker import FuncFormatter, LogLocator
+
+    ax.set_yscale("log")
+    fmt = FuncFormatter(lambda y, _: f"{y:g}")
+    ax.yaxis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+    ax.yaxis.set_major_formatter(fmt)
+    ax.yaxis.set_minor_formatter(FuncFormatter(lambda y, _: ""))
 
 
 def _median(v: list[float]) -> float:
@@ -206,16 +227,21 @@ def fig_position_error(s: Study, out: pathlib.Path) -> pathlib.Path | None:
         if p is None:
             continue
         d = read_trace(p, cols)
-        err = np.sqrt(sum((d[f"p_{a}"] - d[f"p_ref_{a}"]) ** 2 for a in "xyz"))
-        ax.plot(d["t"], 100 * err, color=_color(s.controllers, c), lw=STYLE["linewidth"], label=c)
+        err2 = sum((d[f"p_{a}"] - d[f"p_ref_{a}"]) ** 2 for a in "xyz")
+        dt = float(np.median(np.diff(d["t"]))) if len(d["t"]) > 1 else 1.0
+        n = max(1, round(float(STYLE["error_window_s"]) / dt))  # type: ignore[arg-type]
+        rms = np.sqrt(np.convolve(err2, np.ones(n) / n, mode="same"))
+        style = _line(s.controllers, c)
+        style.pop("marker")
+        ax.plot(d["t"], 100 * rms, label=c, **style)
         drawn = True
         scenario = next(t["scenario"] for t in s.traces if t.get("part") == "euroc")
     if not drawn:
         plt.close(fig)
         return None
     ax.set_xlabel("time [s]")
-    ax.set_ylabel("position error [cm]")
-    ax.set_title(f"Position error over time ({scenario})")
+    ax.set_ylabel(f"position error, {STYLE['error_window_s']:g} s moving RMS [cm]")
+    ax.set_title(f"Position error over time ({scenario}, seed index 0)")
     ax.grid(alpha=0.3)
     ax.legend(ncol=2, fontsize=8)
     return _save(fig, out, "position_error.png")
@@ -257,11 +283,10 @@ def fig_robustness(s: Study, out: pathlib.Path) -> pathlib.Path | None:
             ok = [r["rmse_m"] for r in rs if r["success"]]
             med.append(_median(ok) * 100 if ok else float("nan"))
             rate.append(100 * len(ok) / max(1, len(rs)))
-        col = _color(s.controllers, c)
-        a1.plot(xs, med, marker="o", ms=4, color=col, lw=STYLE["linewidth"], label=c)
-        a2.plot(xs, rate, marker="o", ms=4, color=col, lw=STYLE["linewidth"], label=c)
+        a1.plot(xs, med, ms=4, label=c, **_line(s.controllers, c))
+        a2.plot(xs, rate, ms=4, label=c, **_line(s.controllers, c))
     scenario = rows[0]["scenario"]
-    a1.set_yscale("log")
+    _plain_log(a1)
     a1.set_xlabel("disturbance intensity [x preset]")
     a1.set_ylabel("RMSE of successful flights [cm]")
     a1.set_title(f"Tracking error ({scenario})")
@@ -288,7 +313,7 @@ def fig_monte_carlo(s: Study, out: pathlib.Path) -> pathlib.Path | None:
         patch.set_facecolor(_color(s.controllers, c))
         patch.set_alpha(0.6)
     a1.set_xticks(range(1, len(cs) + 1), cs, rotation=30, ha="right")
-    a1.set_yscale("log")
+    _plain_log(a1)
     a1.set_ylabel("RMSE [cm]")
     a1.set_title(f"RMSE over {len(data[0])} draws, mass/inertia/k_f/k_m $\\pm$25 %")
     a1.grid(alpha=0.3, axis="y", which="both")
@@ -304,18 +329,19 @@ def _success_bars(ax, s: Study, part: str, cs: list[str], paper: dict[str, float
         k, n = sum(r["success"] for r in rs), len(rs)
         w = wilson(k, n)
         rates.append(100 * k / max(1, n))
-        lo.append(100 * k / max(1, n) - 100 * w[0])
-        hi.append(100 * w[1] - 100 * k / max(1, n))
+        lo.append(max(0.0, 100 * k / max(1, n) - 100 * w[0]))
+        hi.append(max(0.0, 100 * w[1] - 100 * k / max(1, n)))
     x = np.arange(len(cs))
-    ax.bar(x, rates, yerr=[lo, hi], capsize=3, color=[_color(s.controllers, c) for c in cs], label="ours")
+    ax.bar(x, rates, yerr=[lo, hi], capsize=3, color=[_color(s.controllers, c) for c in cs])
     if paper:
         px = [i for i, c in enumerate(cs) if c in paper]
         ax.scatter(px, [100 * paper[cs[i]] for i in px], marker="D", color=STYLE["reference"], zorder=3, label="paper")
+        if px:
+            ax.legend(fontsize=7, loc="lower right")
     ax.set_xticks(x, cs, rotation=30, ha="right")
     ax.set_ylabel("success rate [%]")
     ax.set_ylim(0, 105)
     ax.grid(alpha=0.3, axis="y")
-    ax.legend(fontsize=7, loc="lower right")
 
 
 def fig_step(s: Study, out: pathlib.Path) -> pathlib.Path | None:
@@ -329,7 +355,9 @@ def fig_step(s: Study, out: pathlib.Path) -> pathlib.Path | None:
         d = read_trace(p, ["t", "p_x", "p_ref_x"])
         if not drawn:
             ax.plot(d["t"], d["p_ref_x"], color=STYLE["reference"], ls="--", lw=1.0, label="reference")
-        ax.plot(d["t"], d["p_x"], color=_color(s.controllers, c), lw=STYLE["linewidth"], label=c)
+        style = _line(s.controllers, c)
+        style.pop("marker")
+        ax.plot(d["t"], d["p_x"], label=c, **style)
         drawn = True
     if not drawn:
         plt.close(fig)
@@ -345,13 +373,21 @@ def fig_step(s: Study, out: pathlib.Path) -> pathlib.Path | None:
 def _paired_bars(ax, cs: list[str], ours: list[float], paper: dict[str, float], s: Study, unit: str) -> None:
     x = np.arange(len(cs))
     w = 0.4
-    ax.bar(x - w / 2, ours, w, color=[_color(s.controllers, c) for c in cs], label="ours")
+    from matplotlib.patches import Patch
+
+    ax.bar(x - w / 2, ours, w, color=[_color(s.controllers, c) for c in cs])
     pv = [paper.get(c, float("nan")) for c in cs]
-    ax.bar(x + w / 2, pv, w, color=STYLE["paper"], edgecolor="#666666", label="paper")
+    ax.bar(x + w / 2, pv, w, color=STYLE["paper"], edgecolor="#666666")
     ax.set_xticks(x, cs, rotation=30, ha="right")
     ax.set_ylabel(unit)
     ax.grid(alpha=0.3, axis="y")
-    ax.legend(fontsize=8)
+    handles = [
+        Patch(facecolor="#ffffff", edgecolor="#333333", label="ours (left, colour per controller)"),
+        Patch(facecolor=STYLE["paper"], edgecolor="#666666", label="paper (right, where given)"),
+    ]
+    top = np.nanmax(np.asarray(list(ours) + pv, dtype=float)) if any(np.isfinite(list(ours) + pv)) else 1.0
+    ax.set_ylim(0, 1.35 * top)
+    ax.legend(handles=handles, fontsize=7, loc="upper right")
 
 
 def fig_bars_rmse(s: Study, out: pathlib.Path) -> pathlib.Path | None:
@@ -365,8 +401,7 @@ def fig_bars_rmse(s: Study, out: pathlib.Path) -> pathlib.Path | None:
     paper = {c: v / PAPER["rmse_m"]["mpc-pid"] for c, v in PAPER["rmse_m"].items()}
     fig, ax = _new("bars_rmse.png")
     _paired_bars(ax, cs, ours, paper, s, "RMSE / RMSE of mpc-pid [-]")
-    ax.set_title(f"Position RMSE relative to MPC + fixed PID (ours: median over {len(rows) // len(cs)} EuRoC flights each; paper Fig. 4)")
-    ax.title.set_fontsize(9)
+    ax.set_title(f"Position RMSE / MPC + fixed PID (median of {len(rows) // len(cs)} EuRoC flights each; Fig. 4)")
     return _save(fig, out, "bars_rmse.png")
 
 
@@ -379,7 +414,7 @@ def fig_bars_step(s: Study, out: pathlib.Path) -> pathlib.Path | None:
     for ax, key, pkey, title in [(a1, "rise_time_s", "rise_s", "Rise time (10-90 %)"), (a2, "settling_time_s", "settling_s", "Settling time (5 % band)")]:
         ours = [_median([r[key] for r in s.part("step", c) if r[key] is not None]) for c in cs]
         _paired_bars(ax, cs, ours, PAPER[pkey], s, "time [s]")
-        ax.set_title(title + " (paper Fig. 5)")
+        ax.set_title(title + " (Fig. 5)")
     return _save(fig, out, "bars_step.png")
 
 
@@ -392,7 +427,7 @@ def fig_bars_drr(s: Study, out: pathlib.Path) -> pathlib.Path | None:
     fig, ax = _new("bars_drr.png")
     _paired_bars(ax, cs, ours, PAPER["drr"], s, "DRR [-]")
     ax.set_ylim(0, 1.05)
-    ax.set_title("Disturbance rejection ratio (median over the EuRoC flights; paper Fig. 6)")
+    ax.set_title("Disturbance rejection ratio (median of the EuRoC flights; Fig. 6)")
     return _save(fig, out, "bars_drr.png")
 
 
@@ -403,12 +438,15 @@ def fig_ablation(s: Study, out: pathlib.Path) -> pathlib.Path | None:
     if not s.part("euroc", ref) or not abl:
         return None
     fig, (a1, a2) = _new("ablation.png")
-    for ax, key, pkey, label in [(a1, "rmse_m", "ablation_rmse", "RMSE"), (a2, "attitude_osc", "ablation_osc", "attitude oscillation")]:
+    for ax, key, pkey, label, title in [
+        (a1, "rmse_m", "ablation_rmse", "RMSE", "RMSE"),
+        (a2, "attitude_osc", "ablation_osc", "att. oscillation", "Attitude oscillation"),
+    ]:
         base = _median([r[key] for r in s.part("euroc", ref)])
         ours = [_median([r[key] for r in s.part("euroc", c)]) / base for c in abl]
         _paired_bars(ax, abl, ours, PAPER[pkey], s, f"{label} / {ref} [-]")
         ax.axhline(1.0, color=STYLE["reference"], lw=0.8, ls=":")
-        ax.set_title(f"{label.capitalize()} relative to {ref} (paper Fig. 7)", fontsize=9)
+        ax.set_title(f"{title} / {ref} (Fig. 7)")
     return _save(fig, out, "ablation.png")
 
 
@@ -420,7 +458,7 @@ def fig_urban(s: Study, out: pathlib.Path) -> pathlib.Path | None:
     cs = [c for c in s.controllers if s.part("urban_canyon", c)]
     fig, ax = _new("urban_canyon.png")
     _success_bars(ax, s, "urban_canyon", cs, PAPER["urban_success"])
-    ax.set_title(f"Urban canyon: success over {len(s.part('urban_canyon', cs[0]))} seeds (Wilson 95 %; paper Fig. 8)")
+    ax.set_title(f"Urban canyon: success over {len(s.part('urban_canyon', cs[0]))} seeds (Wilson 95 %; Fig. 8)")
     return _save(fig, out, "urban_canyon.png")
 
 

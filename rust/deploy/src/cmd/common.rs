@@ -181,7 +181,7 @@ pub fn parse_intensity(text: &str) -> Result<f64, String> {
 ///
 /// # Errors
 /// A message clap prints with the flag's name, naming the bad item.
-pub fn parse_sweep(text: &str) -> Result<Vec<f64>, String> {
+pub fn parse_sweep(text: &str) -> Result<SweepList, String> {
     let xs: Vec<f64> = text
         .split(',')
         .map(str::trim)
@@ -191,5 +191,9 @@ pub fn parse_sweep(text: &str) -> Result<Vec<f64>, String> {
     if xs.is_empty() {
         return Err("give at least one intensity".into());
     }
-    Ok(xs)
+    Ok(SweepList(xs))
 }
+
+/// A `--sweep` list of intensity factors (a newtype, so clap takes one comma list).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SweepList(pub Vec<f64>);

@@ -61,7 +61,7 @@ pub struct EvaluateArgs {
     pub perturbation: Option<Perturbation>,
     /// sweep intensities, a comma list of factors on intensity_scale (e.g. `0,1,2,4,6,8`)
     #[arg(long, value_name = "LIST", value_parser = common::parse_sweep)]
-    pub sweep: Option<Vec<f64>>,
+    pub sweep: Option<common::SweepList>,
     /// exported regulator for the adaptive controllers (without it `hybrid` is skipped and the
     /// ablations fly alpha = 0)
     #[arg(long)]
@@ -111,7 +111,7 @@ impl EvaluateArgs {
             spec.overrides.perturbation = Some(p);
         }
         if let Some(xs) = &self.sweep {
-            spec.sweep.intensities.clone_from(xs);
+            spec.sweep.intensities.clone_from(&xs.0);
         }
         Ok(spec)
     }

@@ -187,11 +187,14 @@ pub struct MonteCarloSpec {
     pub seed: u64,
     /// fly each draw with the calm twin too (doubles the cost; gives the DRR)
     pub calm_twin: bool,
+    /// flight length, s (`None`: the scenario's own); the default keeps the first 40 s of the
+    /// path so that 200 draws per controller fit the demo's time
+    pub duration_s: Option<f64>,
 }
 
 impl Default for MonteCarloSpec {
     fn default() -> Self {
-        Self { scenario: "MH_01_easy".into(), flights: 200, range: 0.25, seed: 2500, calm_twin: false }
+        Self { scenario: "V1_02_medium".into(), flights: 200, range: 0.25, seed: 2500, calm_twin: false, duration_s: Some(40.0) }
     }
 }
 
@@ -485,6 +488,9 @@ impl StudySpec {
         // monte carlo
         if self.monte_carlo.flights > 0 {
             let mut base = self.user_scenario("monte_carlo.scenario", &self.monte_carlo.scenario)?;
+            if self.monte_carlo.duration_s.is_some() {
+                base.duration_s = self.monte_carlo.duration_s;
+            }
             if let Some(x) = self.overrides.intensity {
                 base.disturbance.intensity_scale *= x;
             }

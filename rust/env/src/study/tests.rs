@@ -27,7 +27,7 @@ fn plan_counts_and_unique_ids() {
     }
     assert_eq!(jobs[0].id, "euroc/MH_01_easy/cascade-pid/s0");
     assert!(jobs.iter().any(|j| j.id == "sweep/V2_03_difficult/x4/mpc-pid/s0"), "sweep id");
-    assert!(jobs.iter().any(|j| j.id == "monte_carlo/MH_01_easy/d4/cascade-pid"), "monte carlo id");
+    assert!(jobs.iter().any(|j| j.id == "monte_carlo/V1_02_medium/d4/cascade-pid"), "monte carlo id");
     // traces: per controller, the last euroc scenario and the step
     assert_eq!(jobs.iter().filter(|j| j.trace).count(), 4, "traced jobs");
 }

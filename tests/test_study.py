@@ -1,0 +1,144 @@
+"""`quadgain evaluate` in a tiny configuration, then `training/figures.py` on its output.
+
+Checks the tables' rows and columns, the JSON rows, the traces, and that every figure is a
+valid, non-empty PNG of the size ``figures.expected_sizes()`` gives. The hybrid flies the
+committed test export (``rust/nn/tests/fixtures/model.json``, random weights): this checks the
+plumbing (the gain-factor figure needs a learned hybrid), not the regulator's quality.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import pathlib
+import struct
+import subprocess
+import sys
+
+import pytest
+
+from conftest import ROOT
+
+FIXTURE = ROOT / "rust" / "nn" / "tests" / "fixtures" / "model.json"
+CONTROLLERS = ["cascade-pid", "mpc-pid", "hybrid-fixed", "hybrid", "hybrid-no-smdob"]
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+pytest.importorskip("matplotlib")
+
+
+def _figures_module():
+    spec = importlib.util.spec_from_file_location("study_figures", ROOT / "training" / "figures.py")
+    module = importlib.util.module_from_spec(spec)
+    assert spec.loader is not None
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="module")
+def study(quadgain_binary, tmp_path_factory) -> pathlib.Path:
+    out = tmp_path_factory.mktemp("study")
+    spec = {
+        "controllers": CONTROLLERS,
+        "euroc": {"scenarios": ["V1_02_medium"], "seeds": 1},
+        "sweep": {"scenario": "V1_02_medium", "intensities": [0.0, 4.0], "seeds": 1},
+        "monte_carlo": {"scenario": "V1_02_medium", "flights": 3, "duration_s": 10.0},
+        "urban_canyon": {"scenario": "urban_canyon", "seeds": 2},
+        "step": {"scenario": "step", "seeds": 1},
+    }
+    spec_file = out / "tiny.json"
+    spec_file.write_text(json.dumps(spec))
+    subprocess.run(
+        [str(quadgain_binary), "evaluate", "--spec", str(spec_file), "--out", str(out / "run"),
+         "--regulator", str(FIXTURE), "--threads", "2"],
+        check=True, capture_output=True, text=True, timeout=600,
+    )
+    subprocess.run([sys.executable, str(ROOT / "training" / "figures.py"), str(out / "run")], check=True, timeout=300)
+    return out / "run"
+
+
+def _table(md: str, first_header: str) -> tuple[list[str], list[list[str]]]:
+    """The header and body rows of the first Markdown table whose first column is ``first_header``."""
+    lines = [ln for ln in md.splitlines() if ln.startswith("|")]
+    for i, ln in enumerate(lines):
+        cells = [c.strip() for c in ln.strip("|").split("|")]
+        if cells[0] == first_header:
+            body = []
+            for row in lines[i + 2:]:
+                r = [c.strip() for c in row.strip("|").split("|")]
+                if set(row) <= set("|-"):
+                    break
+                if r[0] == first_header:
+                    break
+                body.append(r)
+            return cells, body
+    raise AssertionError(f"no table with first column {first_header!r} in:\n{md}")
+
+
+def test_rows_json(study):
+    rows = json.loads((study / "rows.json").read_text())
+    # 5 controllers x (1 scenario x 1 seed + 2 intensities + 3 draws + 2 seeds + 1 step)
+    assert len(rows) == 5 * (1 + 2 + 3 + 2 + 1)
+    assert len({r["id"] for r in rows}) == len(rows)
+    assert {r["part"] for r in rows} == {"euroc", "sweep", "monte_carlo", "urban_canyon", "step"}
+    for r in rows:
+        assert r["controller"] in CONTROLLERS
+        assert r["rmse_m"] >= 0.0
+        if r["part"] == "monte_carlo":
+            assert all(0.75 <= r["perturbation"][k] <= 1.25 for k in ("mass_scale", "inertia_scale", "kf_scale", "km_scale"))
+        if r["part"] == "sweep":
+            assert r["intensity"] in (0.0, 4.0)
+    hybrid = [r for r in rows if r["controller"] == "hybrid"]
+    assert hybrid and all(r["regulator"] != "zero" for r in hybrid)
+
+
+def test_tables_rows_and_columns(study):
+    header, body = _table((study / "summary.md").read_text(), "controller")
+    assert header == ["controller", "RMSE [m]", "RMSE / mpc-pid", "sweep limit [x]", "Monte Carlo success",
+                      "urban canyon success", "settling [s]", "DRR"]
+    assert [r[0] for r in body] == CONTROLLERS
+    assert all(len(r) == len(header) for r in body)
+    header, body = _table((study / "sweep.md").read_text(), "x")
+    assert header == ["x"] + CONTROLLERS
+    assert [r[0] for r in body] == ["0", "4"]
+    header, body = _table((study / "monte_carlo.md").read_text(), "controller")
+    assert header[:2] == ["controller", "success (rate, Wilson 95 %)"] and len(header) == 8
+    assert [r[0] for r in body] == CONTROLLERS
+    assert all(r[1].startswith(("0/3", "1/3", "2/3", "3/3")) for r in body)
+    header, body = _table((study / "urban_canyon.md").read_text(), "controller")
+    assert [r[0] for r in body] == CONTROLLERS
+    header, body = _table((study / "step.md").read_text(), "controller")
+    assert header[1:4] == ["rise [s]", "settling [s]", "overshoot [%]"]
+    assert [r[0] for r in body] == CONTROLLERS
+    header, body = _table((study / "euroc.md").read_text(), "scenario")
+    assert [(r[0], r[1]) for r in body] == [("V1_02_medium", c) for c in CONTROLLERS]
+    md = (study / "metrics.md").read_text()
+    header, body = _table(md, "ablation")
+    assert [r[0] for r in body] == ["hybrid-fixed", "hybrid-no-smdob"]
+    assert "paper" in header
+
+
+def test_traces(study):
+    index = json.loads((study / "traces" / "index.json").read_text())
+    assert {(t["part"], t["controller"]) for t in index} == {(p, c) for p in ("euroc", "step") for c in CONTROLLERS}
+    for t in index:
+        f = study / "traces" / t["file"]
+        head = f.read_text().splitlines()[0].split(",")
+        assert head[:4] == ["t", "p_x", "p_y", "p_z"] and "alpha_11" in head
+
+
+def _png_size(path: pathlib.Path) -> tuple[int, int]:
+    data = path.read_bytes()
+    assert data[:8] == PNG_SIGNATURE, f"{path.name}: not a PNG"
+    assert data[12:16] == b"IHDR", f"{path.name}: no IHDR chunk first"
+    return struct.unpack(">II", data[16:24])
+
+
+def test_every_figure_is_a_png_of_the_expected_size(study):
+    figures = _figures_module()
+    expected = figures.expected_sizes()
+    written = sorted(p.name for p in (study / "figures").glob("*.png"))
+    assert written == sorted(expected), f"figures: {written}"
+    for name, (w, h) in expected.items():
+        path = study / "figures" / name
+        assert path.stat().st_size > 5000, f"{name}: {path.stat().st_size} bytes"
+        assert _png_size(path) == (w, h), name
