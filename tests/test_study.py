@@ -58,19 +58,15 @@ def study(quadgain_binary, tmp_path_factory) -> pathlib.Path:
 
 def _table(md: str, first_header: str) -> tuple[list[str], list[list[str]]]:
     """The header and body rows of the first Markdown table whose first column is ``first_header``."""
-    lines = [ln for ln in md.splitlines() if ln.startswith("|")]
-    for i, ln in enumerate(lines):
-        cells = [c.strip() for c in ln.strip("|").split("|")]
-        if cells[0] == first_header:
-            body = []
-            for row in lines[i + 2:]:
-                r = [c.strip() for c in row.strip("|").split("|")]
-                if set(row) <= set("|-"):
-                    break
-                if r[0] == first_header:
-                    break
-                body.append(r)
-            return cells, body
+
+    def cells(line: str) -> list[str]:
+        return [c.strip() for c in line.strip().strip("|").split("|")]
+
+    for block in md.split("\n\n"):
+        lines = [ln for ln in block.strip().splitlines() if ln.strip()]
+        if len(lines) >= 2 and all(ln.startswith("|") for ln in lines) and cells(lines[0])[0] == first_header:
+            assert set(lines[1]) <= set("|-"), f"no separator under the header: {lines[1]!r}"
+            return cells(lines[0]), [cells(ln) for ln in lines[2:]]
     raise AssertionError(f"no table with first column {first_header!r} in:\n{md}")
 
 

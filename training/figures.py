@@ -333,11 +333,10 @@ def _success_bars(ax, s: Study, part: str, cs: list[str], paper: dict[str, float
         hi.append(max(0.0, 100 * w[1] - 100 * k / max(1, n)))
     x = np.arange(len(cs))
     ax.bar(x, rates, yerr=[lo, hi], capsize=3, color=[_color(s.controllers, c) for c in cs])
+    for c, v in (paper or {}).items():
+        ax.axhline(100 * v, color=STYLE["reference"], ls="--", lw=1.0, label=f"paper, {c}: {100 * v:g} %")
     if paper:
-        px = [i for i, c in enumerate(cs) if c in paper]
-        ax.scatter(px, [100 * paper[cs[i]] for i in px], marker="D", color=STYLE["reference"], zorder=3, label="paper")
-        if px:
-            ax.legend(fontsize=7, loc="lower right")
+        ax.legend(fontsize=7, loc="lower right")
     ax.set_xticks(x, cs, rotation=30, ha="right")
     ax.set_ylabel("success rate [%]")
     ax.set_ylim(0, 105)

@@ -169,7 +169,7 @@ pub struct SweepSpec {
 
 impl Default for SweepSpec {
     fn default() -> Self {
-        Self { scenario: "V2_03_difficult".into(), intensities: vec![0.0, 1.0, 2.0, 3.0, 4.0, 6.0, 8.0], seeds: 2 }
+        Self { scenario: "V2_03_difficult".into(), intensities: vec![0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0], seeds: 3 }
     }
 }
 
