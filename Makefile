@@ -17,9 +17,18 @@ $(VENV)/.deps: pyproject.toml | $(PY)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q "maturin>=1.5,<2"
 	$(PY) -c 'import tomllib; p = tomllib.load(open("pyproject.toml", "rb"))["project"]; \
-	  print("\n".join(p["dependencies"] + p["optional-dependencies"]["train"] + p["optional-dependencies"]["dev"]))' > $(VENV)/requirements.txt
+	  print("\n".join(p["dependencies"] + p["optional-dependencies"]["train"] + p["optional-dependencies"]["dev"] + p["optional-dependencies"]["figures"]))' > $(VENV)/requirements.txt
 	$(PY) -m pip install -q -r $(VENV)/requirements.txt
 	touch $@
+
+# What `make demo` needs: the figures extra only (numpy, matplotlib; no torch, no SB3).
+$(VENV)/.deps-demo: pyproject.toml | $(PY)
+	$(PY) -c 'import tomllib; p = tomllib.load(open("pyproject.toml", "rb"))["project"]; \
+	  print("\n".join(p["optional-dependencies"]["figures"]))' > $(VENV)/requirements-demo.txt
+	$(PY) -m pip install -q -r $(VENV)/requirements-demo.txt
+	touch $@
+
+install-demo: $(VENV)/.deps-demo
 
 install: $(VENV)/.deps
 

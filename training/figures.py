@@ -265,7 +265,9 @@ def fig_gains(s: Study, out: pathlib.Path) -> pathlib.Path | None:
         ax.grid(alpha=0.3)
         ax.legend(ncol=4, fontsize=7, loc="upper right")
     axes[-1].set_xlabel("time [s]")
-    axes[0].set_title("Gain factors of the learned hybrid, $K = K^0 (1 + c\\,\\alpha)$")
+    trace_id = next((t["id"] for t in s.traces if t.get("part") == "euroc" and t.get("controller") == "hybrid"), "")
+    regulator = next((r["regulator"] for r in s.rows if r["id"] == trace_id), "?")
+    axes[0].set_title(f"Gain factors of the learned hybrid ({regulator}), $K = K^0 (1 + c\\,\\alpha)$")
     return _save(fig, out, "gains.png")
 
 
