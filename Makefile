@@ -17,7 +17,7 @@ $(VENV)/.deps: pyproject.toml | $(PY)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q "maturin>=1.5,<2"
 	$(PY) -c 'import tomllib; p = tomllib.load(open("pyproject.toml", "rb"))["project"]; \
-	  print("\n".join(p["dependencies"] + p["optional-dependencies"]["train"] + p["optional-dependencies"]["dev"]))' > $(VENV)/requirements.txt
+	  print("\n".join(p["dependencies"] + p["optional-dependencies"]["train"] + p["optional-dependencies"]["dev"] + p["optional-dependencies"]["ray"]))' > $(VENV)/requirements.txt
 	$(PY) -m pip install -q -r $(VENV)/requirements.txt
 	touch $@
 

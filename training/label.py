@@ -11,6 +11,13 @@ Commands::
     python training/label.py --split validation --episodes 0:16 --out data/val.npz
     python training/label.py --report data/train.npz --heldout data/val.npz \
         --consistency data/train_seed1.npz            # consistency + ridge-probe R^2, JSON
+    python training/label.py --split train --episodes 0:4096 --out data/big.npz --ray            # local Ray
+    python training/label.py --split train --episodes 0:4096 --out data/big.npz --ray auto       # a cluster
+
+With ``--ray`` the episodes are cut into Ray tasks of ``--episodes-per-task`` (one Rust thread
+each); each finished task's labels are written to ``--shards`` (default ``OUT.shards/``) at once,
+and a rerun with the same arguments labels only what is missing. The dataset is the same as
+without ``--ray`` (same arrays; ``metadata.command`` records the command line as always).
 
 The report's ``ridge_probe_heldout_episodes`` fits on the first three quarters of the
 dataset's episodes and scores the last quarter (same paths, unseen seeds); ``ridge_probe``
@@ -37,11 +44,13 @@ from __future__ import annotations
 
 import argparse
 import hashlib
+import io
 import json
 import os
 import pathlib
 import sys
 import zipfile
+from typing import Any
 
 import numpy as np
 from tqdm import tqdm
@@ -51,6 +60,16 @@ from quadgain import _core
 if __package__ in (None, ""):
     sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent.parent))
 
+from training.distributed import (  # noqa: E402
+    RayRun,
+    Shard,
+    ShardStore,
+    pack_export,
+    require_ray,
+    run_shards,
+    split_items,
+    unpack_export,
+)
 from training.files import FileFieldError, atomic_write  # noqa: E402
 
 FORMAT_NAME = "quadgain-oracle-labels"
@@ -121,6 +140,7 @@ def generate(
     regulator: str | os.PathLike[str] | None = None,
     chunk: int | None = None,
     progress: bool = True,
+    ray: RayRun | None = None,
 ) -> dict[str, np.ndarray]:
     """Fly and label ``episodes`` of ``split``; returns the dataset arrays (with ``metadata``).
 
@@ -134,6 +154,8 @@ def generate(
         regulator: Export directory / manifest of the learner.
         chunk: Episodes per Rust call (progress granularity); default ``2 * threads``.
         progress: Show a tqdm bar.
+        ray: Run on Ray instead (:class:`training.distributed.RayRun`: address, shard folder,
+            episodes per task, ...); the arrays are identical to the single-process run's.
 
     Returns:
         The arrays of the dataset format (module docs).
@@ -141,18 +163,17 @@ def generate(
     spec = distribution if distribution is not None else json.loads(_core.default_distribution())
     full = json.loads(_core.default_oracle_settings())
     full.update(settings or {})
-    chunk = chunk or 2 * threads
-    parts = []
     bar = tqdm(total=len(episodes), desc=f"label {split}", unit="ep", disable=not progress, leave=False)
-    for lo in range(0, len(episodes), chunk):
-        idx = episodes[lo : lo + chunk]
-        parts.append(
-            _core.oracle_episodes(
-                json.dumps(spec), split, idx, json.dumps(full), threads, behaviour,
-                None if regulator is None else regulator_manifest(regulator), True,
-            )
-        )
-        bar.update(len(idx))
+    if ray is not None:
+        parts = _ray_parts(split, episodes, spec, full, behaviour, regulator, ray, bar)
+    else:
+        chunk = chunk or 2 * threads
+        parts = []
+        for lo in range(0, len(episodes), chunk):
+            idx = episodes[lo : lo + chunk]
+            parts.append(label_chunk(json.dumps(spec), split, idx, json.dumps(full), threads, behaviour,
+                                     None if regulator is None else regulator_manifest(regulator)))
+            bar.update(len(idx))
     bar.close()
     out = _concat(parts)
     meta = {
@@ -169,6 +190,101 @@ def generate(
     }
     out["metadata"] = np.array(json.dumps(meta, sort_keys=True))
     return out
+
+
+def label_chunk(
+    spec_json: str, split: str, indices: list[int], settings_json: str, threads: int, behaviour: str,
+    regulator_manifest_path: str | None,
+) -> dict:
+    """One Rust call: label ``indices`` (the raw arrays of ``_core.oracle_episodes``)."""
+    return _core.oracle_episodes(spec_json, split, list(indices), settings_json, threads, behaviour,
+                                 regulator_manifest_path, True)
+
+
+# ------------------------------------------------------------------------------ on Ray
+
+
+#: Key of the shard record inside a shard file.
+SHARD_KEY = "shard"
+
+
+def label_shard_task(
+    spec_json: str, split: str, indices: tuple[int, ...], settings_json: str, behaviour: str,
+    regulator_files: dict[str, bytes] | None, run_fingerprint: str,
+) -> bytes:
+    """The Ray task: label one shard of episodes on one thread; the shard file's bytes.
+
+    The file is an ``.npz`` of :func:`label_chunk`'s raw arrays plus ``shard`` (JSON: the run's
+    fingerprint and the episode indices), so a rerun can tell a finished shard of this run.
+    """
+    raw = label_chunk(spec_json, split, list(indices), settings_json, 1, behaviour, unpack_export(regulator_files))
+    arrays = {k: np.asarray(v) for k, v in raw.items()}
+    arrays[SHARD_KEY] = np.array(json.dumps({"fingerprint": run_fingerprint, "episodes": list(indices)}))
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    return buf.getvalue()
+
+
+def _read_shard(path: pathlib.Path) -> dict[str, np.ndarray]:
+    with open(path, "rb") as f, np.load(f, allow_pickle=False) as z:
+        return {k: z[k] for k in z.files}
+
+
+def _shard_valid(path: pathlib.Path, shard: Shard, run_fingerprint: str) -> bool:
+    """Whether ``path`` is a complete shard of this run for ``shard``'s episodes."""
+    try:
+        arrays = _read_shard(path)
+        record = json.loads(str(arrays[SHARD_KEY]))
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile, EOFError, json.JSONDecodeError):
+        return False
+    required = {"windows", "alpha_star", "episode", "period", "ep_index", "ep_seed"}
+    return (
+        record.get("fingerprint") == run_fingerprint
+        and record.get("episodes") == list(shard.items)
+        and required <= arrays.keys()
+        and arrays["ep_index"].tolist() == list(shard.items)
+    )
+
+
+def _shard_key(indices: tuple[int, ...]) -> str:
+    digest = hashlib.sha256(json.dumps(list(indices)).encode()).hexdigest()[:8]
+    return f"ep{indices[0]:07d}-{indices[-1]:07d}-n{len(indices)}-{digest}"
+
+
+def _ray_parts(
+    split: str, episodes: list[int], spec: dict, full: dict, behaviour: str,
+    regulator: str | os.PathLike[str] | None, run: RayRun, bar: tqdm,
+) -> list[dict]:
+    """Label on Ray in shards of ``run.per_task`` episodes; the shards' raw arrays in order."""
+    regulator_files = pack_export(regulator)
+    config = {
+        "kind": "labels", "split": split, "distribution": spec, "oracle": full, "behaviour": behaviour,
+        "regulator_sha256": None if regulator_files is None
+        else hashlib.sha256(b"".join(v for _, v in sorted(regulator_files.items()))).hexdigest(),
+    }
+    if run.shards is None:
+        raise ValueError("labelling on Ray needs a shard folder (RayRun.shards)")
+    store = ShardStore(run.shards, config, ".npz", lambda p, s: _shard_valid(p, s, store.fingerprint),
+                       overwrite=run.overwrite)
+    shards = split_items(list(episodes), run.per_task, _shard_key)
+    spec_json, settings_json = json.dumps(spec), json.dumps(full)
+    shared: dict[str, Any] = {}
+
+    def args(s: Shard) -> tuple:
+        if "regulator" not in shared:  # one copy in the object store, not one per task
+            shared["regulator"] = None if regulator_files is None else run.ray().put(regulator_files)
+        return (spec_json, split, s.items, settings_json, behaviour, shared["regulator"], store.fingerprint)
+
+    run.stats = run_shards(
+        shards, run.wrap(label_shard_task), args, store, address=run.address, workers=run.workers,
+        max_retries=run.max_retries, progress=lambda s: bar.update(len(s.items)),
+    )
+    parts = []
+    for s in shards:
+        arrays = _read_shard(store.path(s))
+        arrays.pop(SHARD_KEY)
+        parts.append(arrays)
+    return parts
 
 
 def _concat(parts: list[dict]) -> dict[str, np.ndarray]:
@@ -393,6 +509,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--append", action="store_true", help="add to an existing compatible --out")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing --out")
     parser.add_argument("--no-progress", action="store_true")
+    ray = parser.add_argument_group("Ray (pip install 'quadgain[ray]')")
+    ray.add_argument("--ray", nargs="?", const="", metavar="ADDRESS",
+                     help="label on Ray: connect to ADDRESS ('auto', 'ray://host:10001'), or start Ray locally "
+                     "without one; identical labels, resumable")
+    ray.add_argument("--shards", metavar="DIR", help="(--ray) finished shards (default: OUT.shards/); a rerun skips them")
+    ray.add_argument("--episodes-per-task", type=int, default=4, help="(--ray) episodes per Ray task")
+    ray.add_argument("--workers", type=int, help="(--ray) most tasks in flight (default: the cluster's CPUs)")
+    ray.add_argument("--max-retries", type=int, default=3, help="(--ray) retries of a task whose worker died")
     parser.add_argument("--report", metavar="NPZ", help="print figures of a dataset instead of labelling")
     parser.add_argument("--heldout", metavar="NPZ", help="(--report) held-out dataset for the ridge probe")
     parser.add_argument("--consistency", metavar="NPZ", help="(--report) the same episodes, another search seed")
@@ -406,6 +530,8 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if not args.out:
         parser.error("--out is required when labelling")
+    if args.ray is not None:
+        require_ray()  # a missing extra is named before any work
     out = pathlib.Path(args.out)
     existing = None
     if out.exists():
@@ -417,9 +543,13 @@ def main(argv: list[str] | None = None) -> int:
     if args.seed is not None:
         settings["seed"] = args.seed
     spec = json.loads(pathlib.Path(args.distribution).read_text()) if args.distribution else None
+    run = None
+    if args.ray is not None:
+        run = RayRun(address=args.ray or None, shards=args.shards or f"{out}.shards", per_task=args.episodes_per_task,
+                     workers=args.workers, max_retries=args.max_retries, overwrite=args.overwrite)
     arrays = generate(
         args.split, args.episodes, distribution=spec, settings=settings, threads=args.threads,
-        behaviour=args.behaviour, regulator=args.regulator, progress=not args.no_progress,
+        behaviour=args.behaviour, regulator=args.regulator, progress=not args.no_progress, ray=run,
     )
     if existing is not None:
         check_compatible(existing, arrays, out)

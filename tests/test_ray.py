@@ -1,0 +1,203 @@
+"""Ray scale-out on a local 2-CPU Ray instance: labels and study flights as Ray tasks.
+
+Checks that the Ray runs give exactly the single-process results for the same seeds, whatever
+the split into tasks; that a worker killed mid-run (``os._exit`` on a task's first attempt) is
+retried and the run completes with nothing lost or duplicated; that a rerun resumes from the
+shards on disk; and that the RLlib PPO example trains, exports and reloads in Rust.
+Skipped only when Ray is not installed (``pip install 'quadgain[ray]'``; ``make test`` has it).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pathlib
+import subprocess
+
+import numpy as np
+import pytest
+
+ray = pytest.importorskip("ray")
+torch = pytest.importorskip("torch")
+
+from quadgain import _core  # noqa: E402
+
+from training import label, study  # noqa: E402
+from training.distributed import RayRun, ShardStoreMismatchError  # noqa: E402
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+#: a cheap oracle (as test_training.py): the defaults' structure with a smaller search
+TINY_SETTINGS = {"population": 4, "iterations": 2, "elite": 2, "futures": 2, "horizon": 4}
+#: max |Rust - PyTorch| of alpha (training/README.md: parity within 1e-5)
+PARITY_TOL = 1e-5
+
+pytestmark = pytest.mark.timeout(300)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def local_ray():
+    """One local Ray instance with 2 CPUs for the module; shut down afterwards."""
+    if ray.is_initialized():
+        ray.shutdown()
+    # workers import `training` from the repo root (the driver's working directory locally)
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
+             runtime_env={"env_vars": {"OMP_NUM_THREADS": "1"}})
+    yield ray
+    ray.shutdown()
+
+
+def tiny_spec(duration_s: float = 1.5) -> dict:
+    """The default distribution with short episodes."""
+    spec = json.loads(_core.default_distribution())
+    spec["duration_s"] = duration_s
+    return spec
+
+
+@pytest.fixture(scope="module")
+def single_process_labels() -> dict[str, np.ndarray]:
+    """The reference: 5 training episodes labelled in this process (2 Rust threads)."""
+    return label.generate("train", [3, 0, 4, 1, 2], distribution=tiny_spec(), settings=TINY_SETTINGS,
+                          threads=2, progress=False)
+
+
+def assert_same_dataset(a: dict, b: dict) -> None:
+    """Same keys, dtypes and values (bit for bit), metadata included."""
+    assert sorted(a) == sorted(b)
+    for k in a:
+        assert a[k].dtype == b[k].dtype, k
+        assert np.array_equal(a[k], b[k]), k
+
+
+@pytest.mark.parametrize(("per_task", "workers"), [(1, 2), (2, 1), (3, 2)])
+def test_labels_equal_single_process(single_process_labels, tmp_path, per_task, workers) -> None:
+    """Any split into tasks and any number of workers gives the single-process dataset."""
+    run = RayRun(shards=tmp_path / "shards", per_task=per_task, workers=workers)
+    got = label.generate("train", [3, 0, 4, 1, 2], distribution=tiny_spec(), settings=TINY_SETTINGS,
+                         progress=False, ray=run)
+    assert_same_dataset(single_process_labels, got)
+    assert run.stats.shards_computed == run.stats.shards_total == -(-5 // per_task)
+    assert len(list((tmp_path / "shards").glob("*.npz"))) == run.stats.shards_total
+    # the saved file loads and validates like any dataset
+    label.load(label.save(tmp_path / "out.npz", got))
+
+
+def test_labels_killed_worker_is_retried_and_rerun_resumes(single_process_labels, tmp_path) -> None:
+    """Each task's first attempt kills its worker: Ray retries, nothing is lost or duplicated."""
+    shards = tmp_path / "shards"
+    run = RayRun(shards=shards, per_task=2, workers=2, crash_marker=tmp_path / "crashed")
+    got = label.generate("train", [3, 0, 4, 1, 2], distribution=tiny_spec(), settings=TINY_SETTINGS,
+                         progress=False, ray=run)
+    assert (tmp_path / "crashed").exists(), "a worker was killed"
+    assert_same_dataset(single_process_labels, got)
+    assert sorted(got["ep_index"].tolist()) == [0, 1, 2, 3, 4], "every episode exactly once"
+    assert run.stats.shards_computed == 3
+
+    # a rerun computes only the missing shard (one deleted, as if the run had stopped there)
+    files = sorted(shards.glob("*.npz"))
+    files[1].unlink()
+    rerun = RayRun(shards=shards, per_task=2)
+    again = label.generate("train", [3, 0, 4, 1, 2], distribution=tiny_spec(), settings=TINY_SETTINGS,
+                           progress=False, ray=rerun)
+    assert (rerun.stats.shards_skipped, rerun.stats.shards_computed) == (2, 1)
+    assert_same_dataset(single_process_labels, again)
+
+    # a corrupted shard is recomputed, not trusted
+    files[0].write_bytes(b"not an npz")
+    fixed = RayRun(shards=shards, per_task=2)
+    assert_same_dataset(single_process_labels, label.generate(
+        "train", [3, 0, 4, 1, 2], distribution=tiny_spec(), settings=TINY_SETTINGS, progress=False, ray=fixed))
+    assert fixed.stats.shards_computed == 1
+
+    # shards of other settings are refused, naming the folder and the field
+    with pytest.raises(ShardStoreMismatchError, match=r"run\.json: config: .*oracle"):
+        label.generate("train", [3, 0, 4, 1, 2], distribution=tiny_spec(), settings={**TINY_SETTINGS, "seed": 9},
+                       progress=False, ray=RayRun(shards=shards, per_task=2))
+
+
+def test_label_cli_ray(single_process_labels, tmp_path) -> None:
+    """``label.py --ray`` writes the same arrays as the single-process CLI."""
+    spec_path = tmp_path / "spec.json"
+    spec_path.write_text(json.dumps(tiny_spec()))
+    common = ["--split", "train", "--episodes", "3,0,4,1,2", "--distribution", str(spec_path),
+              "--settings", json.dumps(TINY_SETTINGS), "--no-progress"]
+    assert label.main([*common, "--out", str(tmp_path / "ray.npz"), "--ray", "--episodes-per-task", "2"]) == 0
+    got = label.load(tmp_path / "ray.npz")
+    for k in label.LABEL_ARRAYS:
+        assert np.array_equal(got[k], single_process_labels[k]), k
+    meta = label.metadata(got)
+    assert meta["episodes"] == [3, 0, 4, 1, 2]
+    assert sorted(pathlib.Path(f"{tmp_path / 'ray.npz'}.shards").glob("*.npz"))
+
+
+# --------------------------------------------------------------------------------- study flights
+
+needs_study = pytest.mark.skipif(not hasattr(_core, "fly_study_jobs"), reason="quadgain._core has no study binding")
+
+
+@pytest.fixture(scope="module")
+def study_jobs() -> list[str]:
+    """A handful of Monte Carlo and sweep flights of the quick study plan."""
+    jobs = [j for j in study.plan(quick=True) if json.loads(j)["controller"] != "hybrid"]  # no regulator
+    mc = [j for j in jobs if json.loads(j)["part"] == "monte_carlo"][:4]
+    sweep = [j for j in jobs if json.loads(j)["part"] == "sweep"][:2]
+    assert mc and sweep
+    return mc + sweep
+
+
+@needs_study
+def test_study_rows_equal_single_process_and_survive_a_killed_worker(study_jobs, tmp_path) -> None:
+    """Ray rows (one killed worker per task, retried) equal the single-process rows in job order."""
+    reference = study.fly(study_jobs, threads=2)
+    run = RayRun(shards=tmp_path / "shards", per_task=2, workers=2, crash_marker=tmp_path / "crashed")
+    rows = study.fly(study_jobs, ray=run, progress=False)
+    assert (tmp_path / "crashed").exists()
+    assert [study.comparable(r) for r in rows] == [study.comparable(r) for r in reference]
+    assert [json.loads(r)["id"] for r in rows] == [study.job_id(j) for j in study_jobs], "each job once, in order"
+    rerun = RayRun(shards=tmp_path / "shards", per_task=2)
+    again = study.fly(study_jobs, ray=rerun, progress=False)
+    assert rerun.stats.shards_computed == 0 and again == rows
+    assert run.stats.bytes_in and run.stats.bytes_out
+
+
+# ---------------------------------------------------------------------------------------- RLlib
+
+
+def test_rllib_ppo_trains_exports_and_flies_in_rust(tmp_path, quadgain_binary) -> None:
+    """A few hundred PPO steps on 2 env runners; the export equals the torch actor in Rust."""
+    from quadgain import load_regulator
+
+    from training import export, rllib_ppo
+    from training.train_sb3 import DEFAULT_HYPERPARAMS, load_hyperparams, parse_override
+
+    hp = load_hyperparams(DEFAULT_HYPERPARAMS, "quadgain/Track-v0", parse_override(
+        ["n_envs:2", "n_steps:96", "batch_size:64", "n_epochs:1", "env_kwargs:{max_episode_steps: 48}"]))
+    out = tmp_path / "rllib"
+    summary = rllib_ppo.train(out, "quadgain/Track-v0", hp, iterations=1, env_runners=2, seed=3)
+    assert summary["progress"][0]["env_steps"] >= 192
+    regulator = load_regulator(out / "regulator")
+    reloaded = export.load(out / "regulator")
+    env = rllib_ppo.make_env({"env_id": "quadgain/Track-v0", "env_kwargs": {"perturbation": 0.25}})
+    obs, _ = env.reset(seed=4)
+    windows = []
+    for _ in range(24):  # closed-loop windows flown by the exported actor itself
+        obs, _, terminated, truncated, _ = env.step(regulator(obs))
+        windows.append(obs)
+        assert not (terminated or truncated)
+    batch = torch.from_numpy(np.stack(windows))
+    module = rllib_ppo.GainTransformerRLModule(observation_space=env.observation_space,
+                                               action_space=env.action_space, model_config=hp["policy_kwargs"])
+    env.close()
+    with torch.no_grad():
+        actor = reloaded(batch).numpy()
+        # the RLModule's greedy action (Gaussian mean) is the GainTransformer's output
+        module.body.policy_net.load_state_dict(reloaded.state_dict())
+        mean = module.forward_inference({"obs": batch})["action_dist_inputs"][:, :12].numpy()
+    assert np.array_equal(mean, actor)
+    assert np.max(np.abs(regulator(batch.numpy()) - actor)) <= PARITY_TOL
+    assert np.max(np.abs(actor)) > 0  # a real network, not zeros
+    res = subprocess.run(
+        [str(quadgain_binary), "fly", "--controller", "hybrid", "--regulator", str(out / "regulator"),
+         "--scenario", "V1_02_medium", "--seed", "5", "--duration", "2", "--json"],
+        cwd=ROOT, check=True, capture_output=True, text=True, env={**os.environ, "NO_COLOR": "1"},
+    )
+    assert json.loads(res.stdout)["success"] is True
