@@ -175,6 +175,33 @@ class TransformerActorMlpCritic(nn.Module):
         return self.value_net(features)
 
 
+def build_actor_critic(
+    cfg: ModelConfig,
+    model_seed: int = 0,
+    head_init_scale: float = 0.01,
+    critic_arch: Sequence[int] = (64, 64),
+    activation_fn: type[nn.Module] = nn.Tanh,
+) -> TransformerActorMlpCritic:
+    """The Table-2 actor (Xavier init, head scaled so alpha starts near 0) beside a critic MLP.
+
+    Shared by :class:`GainTransformerPolicy` (SB3) and ``training/rllib_ppo.py`` (RLlib).
+
+    Args:
+        cfg: The GainTransformer's hyper-parameters.
+        model_seed: Seed of :func:`training.model.build_model`.
+        head_init_scale: Factor on the head's weights.
+        critic_arch: Hidden sizes of the critic MLP.
+        activation_fn: Critic activation.
+
+    Returns:
+        The actor-critic body (``policy_net`` is the GainTransformer).
+    """
+    gt = build_model(cfg, seed=model_seed).train()
+    with torch.no_grad():
+        gt.head.weight.mul_(head_init_scale)
+    return TransformerActorMlpCritic(gt, critic_arch, activation_fn)
+
+
 class GainTransformerPolicy(ActorCriticPolicy):
     """An ``ActorCriticPolicy`` whose action mean is exactly ``GainTransformer(obs)``.
 
@@ -231,12 +258,9 @@ class GainTransformerPolicy(ActorCriticPolicy):
     def _build_mlp_extractor(self) -> None:
         """Put the GainTransformer (actor) and the critic MLP into SB3's extractor slot."""
         cfg, seed, head_scale, critic_arch = self._gt_spec
-        gt = build_model(cfg, seed=seed).train()
-        with torch.no_grad():
-            gt.head.weight.mul_(head_scale)
-        self.mlp_extractor = TransformerActorMlpCritic(gt, critic_arch, self.activation_fn).to(
-            self.device
-        )
+        self.mlp_extractor = build_actor_critic(
+            cfg, seed, head_scale, critic_arch, self.activation_fn
+        ).to(self.device)
 
     def _build(self, lr_schedule: Callable[[float], float]) -> None:
         """SB3's build, then make ``action_net`` the identity and rebuild the optimizer."""
