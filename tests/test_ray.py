@@ -114,6 +114,20 @@ def test_labels_killed_worker_is_retried_and_rerun_resumes(single_process_labels
                        progress=False, ray=RayRun(shards=shards, per_task=2))
 
 
+def test_learner_labels_ship_the_regulator(tmp_path) -> None:
+    """DAgger labels (behaviour ``learner``): the export travels as bytes, same dataset."""
+    from training import export
+    from training.model import ModelConfig, build_model
+
+    reg = tmp_path / "reg"
+    export.export(build_model(ModelConfig(), seed=1), reg)
+    kw = {"distribution": tiny_spec(1.0), "settings": TINY_SETTINGS, "behaviour": "learner", "regulator": reg,
+          "progress": False}
+    reference = label.generate("train", [0, 1], threads=1, **kw)
+    got = label.generate("train", [0, 1], ray=RayRun(shards=tmp_path / "shards", per_task=1), **kw)
+    assert_same_dataset(reference, got)
+
+
 def test_label_cli_ray(single_process_labels, tmp_path) -> None:
     """``label.py --ray`` writes the same arrays as the single-process CLI."""
     spec_path = tmp_path / "spec.json"
