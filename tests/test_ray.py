@@ -173,6 +173,26 @@ def test_study_rows_equal_single_process_and_survive_a_killed_worker(study_jobs,
     assert run.stats.bytes_in and run.stats.bytes_out
 
 
+@needs_study
+def test_study_cli_ray(tmp_path, capsys) -> None:
+    """``study.py --ray`` writes the single-process report's rows, and a rerun resumes."""
+    spec = {"controllers": ["cascade-pid", "mpc-pid"], "euroc": {"scenarios": ["MH_01_easy"], "seeds": 1},
+            "sweep": {"intensities": [2.0], "seeds": 1}, "monte_carlo": {"flights": 2},
+            "urban_canyon": {"scenario": "urban_canyon", "seeds": 1}, "step": {"scenario": "step", "seeds": 1}}
+    path = tmp_path / "spec.json"
+    path.write_text(json.dumps(spec))
+    common = ["--spec", str(path), "--no-progress"]
+    assert study.main([*common, "--out", str(tmp_path / "one")]) == 0
+    assert study.main([*common, "--out", str(tmp_path / "ray"), "--ray", "--flights-per-task", "5"]) == 0
+    capsys.readouterr()
+    read = lambda d: [study.comparable(r) for r in (tmp_path / d / "rows.jsonl").read_text().splitlines()]  # noqa: E731
+    assert read("ray") == read("one") and len(read("one")) == 12
+    assert (tmp_path / "ray" / "rows.json").exists() and sorted((tmp_path / "ray" / "shards").glob("*.json"))
+    assert study.main([*common, "--out", str(tmp_path / "ray"), "--ray", "--flights-per-task", "5"]) == 0
+    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert (summary["ray"]["shards_skipped"], summary["ray"]["shards_computed"]) == (3, 0)
+
+
 # ---------------------------------------------------------------------------------------- RLlib
 
 
