@@ -114,6 +114,16 @@ def test_labels_killed_worker_is_retried_and_rerun_resumes(single_process_labels
                        progress=False, ray=RayRun(shards=shards, per_task=2))
 
 
+def test_task_error_is_the_tasks_own_and_not_retried(tmp_path) -> None:
+    """A bad setting fails the run at once with the core's ConfigError naming the field."""
+    import quadgain
+
+    with pytest.raises(quadgain.ConfigError, match="unknown field `populationx`"):
+        label.generate("train", [0, 1], distribution=tiny_spec(1.0), settings={"populationx": 3}, progress=False,
+                       ray=RayRun(shards=tmp_path / "shards", per_task=1, max_retries=3))
+    assert not list((tmp_path / "shards").glob("*.npz"))
+
+
 def test_learner_labels_ship_the_regulator(tmp_path) -> None:
     """DAgger labels (behaviour ``learner``): the export travels as bytes, same dataset."""
     from training import export

@@ -321,6 +321,10 @@ def run_shards(
                     try:
                         data = ray.get(ref)
                     except ray.exceptions.RayTaskError as e:
+                        # the task's own exception (ConfigError, ...), the remote traceback chained
+                        cause = getattr(e, "cause", None)
+                        if isinstance(cause, BaseException):
+                            raise cause from e
                         raise e.as_instanceof_cause() from None
                     store.write(s, data)
                     stats.bytes_out.append(len(data))
