@@ -503,7 +503,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--distribution", help="distribution spec JSON file (default: the built-in spec)")
     parser.add_argument("--settings", default="{}", help="oracle settings: JSON text or a .json file (over the defaults)")
     parser.add_argument("--seed", type=int, help="search seed (overrides settings.seed)")
-    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--threads", type=int, default=2, help="Rust threads (single process; a Ray task uses one)")
     parser.add_argument("--behaviour", default="oracle", choices=["oracle", "zero", "learner"])
     parser.add_argument("--regulator", help="learner export (behaviour learner)")
     parser.add_argument("--append", action="store_true", help="add to an existing compatible --out")
