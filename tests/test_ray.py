@@ -153,6 +153,25 @@ def test_label_cli_ray(single_process_labels, tmp_path) -> None:
     assert sorted(pathlib.Path(f"{tmp_path / 'ray.npz'}.shards").glob("*.npz"))
 
 
+def test_label_cli_connects_to_a_running_cluster(single_process_labels, tmp_path) -> None:
+    """``label.py --ray ADDRESS`` from another process joins this module's Ray instance."""
+    import sys
+
+    address = ray.get_runtime_context().gcs_address
+    spec_path = tmp_path / "spec.json"
+    spec_path.write_text(json.dumps(tiny_spec()))
+    res = subprocess.run(
+        [sys.executable, str(ROOT / "training" / "label.py"), "--split", "train", "--episodes", "3,0,4,1,2",
+         "--distribution", str(spec_path), "--settings", json.dumps(TINY_SETTINGS), "--no-progress",
+         "--out", str(tmp_path / "joined.npz"), "--ray", address, "--episodes-per-task", "3"],
+        cwd=tmp_path, capture_output=True, text=True, timeout=240, env={**os.environ, "OMP_NUM_THREADS": "1"},
+    )
+    assert res.returncode == 0, res.stderr[-3000:]
+    got = label.load(tmp_path / "joined.npz")
+    for k in label.LABEL_ARRAYS:
+        assert np.array_equal(got[k], single_process_labels[k]), k
+
+
 # --------------------------------------------------------------------------------- study flights
 
 needs_study = pytest.mark.skipif(not hasattr(_core, "fly_study_jobs"), reason="quadgain._core has no study binding")
