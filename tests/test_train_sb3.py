@@ -1,8 +1,9 @@
-"""PPO with the Table-2 GainTransformer as actor: policy structure, YAML, a tiny end-to-end run.
+"""PPO and SAC with the Table-2 GainTransformer as actor: policy structure, YAML, tiny runs.
 
-The run (a few hundred PPO steps on the perturbed/windy training distribution) is trained once
-per module; its export is reloaded in the Rust forward pass (``quadgain.load_regulator``),
-compared with the PyTorch policy's deterministic action, and flown in the env and the CLI.
+Each run (a few hundred PPO or SAC steps on the perturbed/windy training distribution) is
+trained once per module; its export is reloaded in the Rust forward pass
+(``quadgain.load_regulator``), compared with the PyTorch policy's deterministic action, and
+flown in the env and the CLI.
 """
 
 from __future__ import annotations
@@ -24,10 +25,16 @@ sys.path.insert(0, str(ROOT))
 from training.export import export, load  # noqa: E402
 from training.model import GainTransformer, ModelConfig  # noqa: E402
 from training.train_sb3 import (  # noqa: E402
+    ALGOS,
     DEFAULT_HYPERPARAMS,
+    DEFAULT_SAC_HYPERPARAMS,
     GainTransformerPolicy,
+    GainTransformerSACPolicy,
+    algo_kwargs,
+    default_hyperparams,
     env_kwargs_for,
     load_hyperparams,
+    make_model,
     make_ppo,
     parse_override,
     ppo_kwargs,
@@ -49,6 +56,27 @@ TINY = [
     "checkpoint_freq:128",
     "env_kwargs:{scenarios: [V1_02_medium, V2_03_difficult], max_episode_steps: 48}",
 ]
+#: The same budget for SAC: 64 warm-up steps, then one batch-32 update per vec-env step.
+TINY_SAC = [
+    "n_envs:2",
+    "n_timesteps:256",
+    "learning_starts:64",
+    "batch_size:32",
+    "buffer_size:1024",
+    "train_freq:1",
+    "gradient_steps:1",
+    "eval_freq:128",
+    "n_eval_episodes:2",
+    "checkpoint_freq:128",
+    "env_kwargs:{scenarios: [V1_02_medium, V2_03_difficult], max_episode_steps: 48}",
+]
+TINY_BY_ALGO = {"ppo": TINY, "sac": TINY_SAC}
+
+
+def _hp(algo: str) -> dict:
+    return load_hyperparams(
+        default_hyperparams(algo), ENV_ID, parse_override(TINY_BY_ALGO[algo]), algo
+    )
 
 
 def _spaces(window: int = 16) -> tuple[spaces.Box, spaces.Box]:
@@ -121,18 +149,91 @@ def test_policy_refuses_a_mismatched_window() -> None:
         GainTransformerPolicy(obs_space, act_space, lambda _: 1e-4)
 
 
-@pytest.fixture(scope="module")
-def tiny_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[pathlib.Path, dict]:
-    """Train PPO for 256 steps from scratch; returns (run folder, summary)."""
-    out = tmp_path_factory.mktemp("ppo")
-    hp = load_hyperparams(DEFAULT_HYPERPARAMS, ENV_ID, parse_override(TINY))
-    summary = train(out, ENV_ID, hp, seed=0, eval_seed=1000, progress=False)
-    return out, summary
+def test_sac_yaml_parses_into_valid_kwargs() -> None:
+    """The shipped SAC YAML gives SAC kwargs and policy kwargs that construct."""
+    from quadgain.sb3 import QuadgainVecEnv
+    from stable_baselines3 import SAC
+
+    assert default_hyperparams("sac") == DEFAULT_SAC_HYPERPARAMS
+    hp = load_hyperparams(DEFAULT_SAC_HYPERPARAMS, ENV_ID, algo="sac")
+    assert hp["policy"] == "GainTransformerSACPolicy"
+    env_kw = env_kwargs_for(ENV_ID, hp)
+    # the same training distribution as the PPO entry, so the held-out reports compare
+    ppo_env = env_kwargs_for(ENV_ID, load_hyperparams(DEFAULT_HYPERPARAMS, ENV_ID))
+    assert env_kw == ppo_env
+    kw = algo_kwargs(hp, "sac")
+    venv = QuadgainVecEnv(num_envs=2, seed=0, num_threads=1, **env_kw)
+    model = SAC(GainTransformerSACPolicy, venv, device="cpu", seed=0, **{**kw, "buffer_size": 64})
+    assert model.batch_size == hp["batch_size"] and model.gradient_steps == hp["gradient_steps"]
+    assert model.target_entropy == -12.0
+    assert abs(float(model.log_ent_coef.detach().exp()) - 0.05) < 1e-6
+    assert isinstance(model.policy.gain_transformer, GainTransformer)
+    # each algorithm refuses the other's keys and policy, naming them
+    with pytest.raises(ValueError, match="unknown keys.*'n_epochs'.*sac"):
+        load_hyperparams(DEFAULT_SAC_HYPERPARAMS, ENV_ID, {"n_epochs": 3}, algo="sac")
+    with pytest.raises(ValueError, match="unknown keys.*'buffer_size'.*ppo"):
+        load_hyperparams(DEFAULT_SAC_HYPERPARAMS, ENV_ID, algo="ppo")
+    with pytest.raises(ValueError, match="policy must be GainTransformerSACPolicy"):
+        load_hyperparams(DEFAULT_SAC_HYPERPARAMS, ENV_ID, {"policy": "MlpPolicy"}, algo="sac")
+    with pytest.raises(ValueError, match="unknown algorithm 'td3'"):
+        default_hyperparams("td3")
 
 
-def test_tiny_run_writes_everything(tiny_run: tuple[pathlib.Path, dict]) -> None:
+def test_sac_actor_is_the_gain_transformer() -> None:
+    """SAC's deterministic action is tanh(pre-tanh head) = GainTransformer(obs), bit for bit."""
+    torch.set_num_threads(1)
+    obs_space, act_space = _spaces()
+    policy = GainTransformerSACPolicy(obs_space, act_space, lambda _: 1e-4, log_std_init=-1.5)
+    gt = policy.gain_transformer
+    assert isinstance(gt, GainTransformer) and gt.cfg == ModelConfig()
+    assert policy.actor.gain_transformer is gt
+    x = torch.randn(7, 16, 20) * 2.0
+    with torch.no_grad():
+        mean, log_std, _ = policy.actor.get_action_dist_params(x)
+        assert torch.equal(mean, gt.head(gt.encode(x)))
+        assert torch.equal(torch.tanh(mean), gt(x))
+        assert torch.equal(policy._predict(x, deterministic=True), gt(x))
+        assert torch.equal(log_std, torch.full((7, 12), -1.5))
+        # SB3's predict maps [-1, 1] back onto the action space in float32 (<= 1 ulp of 1)
+        action, _ = policy.predict(x.numpy(), deterministic=True)
+        assert np.max(np.abs(action - gt(x).numpy())) <= 1e-6
+        # a stochastic sample differs and stays in (-1, 1)
+        sample = policy._predict(x, deterministic=False)
+        assert not torch.equal(sample, gt(x)) and bool(torch.all(sample.abs() < 1))
+    # the actor optimizer trains the transformer; the critics share none of its parameters
+    gt_ids = {id(p) for p in gt.parameters()}
+    actor_opt = {id(p) for g in policy.actor.optimizer.param_groups for p in g["params"]}
+    critic_opt = {id(p) for g in policy.critic.optimizer.param_groups for p in g["params"]}
+    assert gt_ids <= actor_opt and not (gt_ids & critic_opt)
+    assert not (gt_ids & {id(p) for p in policy.critic.parameters()})
+    assert not (gt_ids & {id(p) for p in policy.critic_target.parameters()})
+
+
+def test_sac_policy_refuses_what_it_fixes() -> None:
+    """gSDE, an actor net_arch and a mismatched window are refused, naming the problem."""
+    obs_space, act_space = _spaces()
+    with pytest.raises(ValueError, match="use_sde"):
+        GainTransformerSACPolicy(obs_space, act_space, lambda _: 1e-4, use_sde=True)
+    with pytest.raises(ValueError, match="net_arch"):
+        GainTransformerSACPolicy(obs_space, act_space, lambda _: 1e-4, net_arch=[64])
+    with pytest.raises(ValueError, match="window=16"):
+        GainTransformerSACPolicy(*_spaces(window=8), lambda _: 1e-4)
+
+
+@pytest.fixture(scope="module", params=["ppo", "sac"])
+def tiny_run(
+    request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory
+) -> tuple[str, pathlib.Path, dict]:
+    """Train PPO or SAC for 256 steps from scratch; returns (algo, run folder, summary)."""
+    algo = request.param
+    out = tmp_path_factory.mktemp(algo)
+    summary = train(out, ENV_ID, _hp(algo), seed=0, eval_seed=1000, progress=False, algo=algo)
+    return algo, out, summary
+
+
+def test_tiny_run_writes_everything(tiny_run: tuple[str, pathlib.Path, dict]) -> None:
     """The run folder holds the exports, checkpoints, logs, curve and held-out summary."""
-    out, summary = tiny_run
+    algo, out, summary = tiny_run
     assert summary["steps"] >= 256
     for rel in (
         "regulator/model.json",
@@ -143,31 +244,33 @@ def test_tiny_run_writes_everything(tiny_run: tuple[pathlib.Path, dict]) -> None
         "logs/progress.csv",
         "heldout.json",
         "config.json",
-        "ppo_final.zip",
+        f"{algo}_final.zip",
     ):
         assert (out / rel).is_file(), rel
-    assert list((out / "checkpoints").glob("ppo_*_steps.zip"))
+    assert list((out / "checkpoints").glob(f"{algo}_*_steps.zip"))
     assert (out / "learning_curve.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     evals = np.load(out / "evaluations.npz")
     assert evals["results"].shape == (2, 2), "two evaluations of the two held-out episodes"
     assert np.all(np.isfinite(evals["results"]))
     cfg = json.loads((out / "config.json").read_text())
+    assert cfg["algo"] == algo
     assert cfg["train_seeds"] == [0, 2] and cfg["eval_seeds"] == [1000, 1002]
     held = json.loads((out / "heldout.json").read_text())
     assert np.isfinite(held["rmse_ratio"]) and held["rmse_alpha0_m"] > 0
+    if algo == "sac":  # the updates ran (learning_starts 64 < 256 steps) and moved the actor
+        log = (out / "logs" / "progress.csv").read_text().splitlines()
+        assert "train/actor_loss" in log[0] and len(log) > 1
 
 
-def test_export_matches_policy_in_rust(tiny_run: tuple[pathlib.Path, dict]) -> None:
+def test_export_matches_policy_in_rust(tiny_run: tuple[str, pathlib.Path, dict]) -> None:
     """The Rust forward pass of the export equals the PyTorch policy's deterministic action."""
     from quadgain import load_regulator
     from quadgain.sb3 import QuadgainVecEnv
-    from stable_baselines3 import PPO
 
-    out, _ = tiny_run
-    model = PPO.load(out / "ppo_final", device="cpu")
+    algo, out, _ = tiny_run
+    model = ALGOS[algo].cls.load(out / f"{algo}_final", device="cpu")
     regulator = load_regulator(out / "regulator" / "model.json")
-    hp = load_hyperparams(DEFAULT_HYPERPARAMS, ENV_ID, parse_override(TINY))
-    venv = QuadgainVecEnv(num_envs=4, seed=77, num_threads=1, **env_kwargs_for(ENV_ID, hp))
+    venv = QuadgainVecEnv(num_envs=4, seed=77, num_threads=1, **env_kwargs_for(ENV_ID, _hp(algo)))
     obs = venv.reset()
     windows = []
     for _ in range(20):  # closed-loop windows (non-zero rows), flown by the policy itself
@@ -178,8 +281,14 @@ def test_export_matches_policy_in_rust(tiny_run: tuple[pathlib.Path, dict]) -> N
     batch = np.concatenate(windows)
     torch_alpha, _ = model.predict(batch, deterministic=True)
     with torch.no_grad():
-        gt_alpha = model.policy.gain_transformer(torch.from_numpy(batch)).numpy()
-    assert np.array_equal(torch_alpha, gt_alpha)
+        x = torch.from_numpy(batch)
+        gt_alpha = model.policy.gain_transformer(x).numpy()
+        assert torch.equal(model.policy._predict(x, deterministic=True), torch.from_numpy(gt_alpha))
+    if algo == "ppo":
+        assert np.array_equal(torch_alpha, gt_alpha)
+    else:  # SAC's predict unscales [-1, 1] onto the action space in float32 (<= 1 ulp of 1)
+        assert np.max(np.abs(torch_alpha - gt_alpha)) <= 1e-6
+    assert float(np.max(np.abs(gt_alpha))) > 0, "the policy acts"
     rust_alpha = regulator(batch)
     assert rust_alpha.shape == (len(batch), 12)
     assert np.max(np.abs(rust_alpha - torch_alpha)) <= PARITY_TOL
@@ -190,13 +299,15 @@ def test_export_matches_policy_in_rust(tiny_run: tuple[pathlib.Path, dict]) -> N
 
 
 def test_export_flies_in_env_and_cli(
-    tiny_run: tuple[pathlib.Path, dict], quadgain_binary: pathlib.Path, tmp_path: pathlib.Path
+    tiny_run: tuple[str, pathlib.Path, dict],
+    quadgain_binary: pathlib.Path,
+    tmp_path: pathlib.Path,
 ) -> None:
     """The Rust regulator flies a short episode in the env and through ``quadgain fly``."""
     from quadgain import load_regulator
     from quadgain.env import QuadgainEnv
 
-    out, _ = tiny_run
+    _, out, _ = tiny_run
     regulator = load_regulator(out / "regulator" / "model.json")
     env = QuadgainEnv(scenario="V1_02_medium", perturbation=0.25, wind_scale=2.0)
     obs, _ = env.reset(seed=5)
@@ -231,7 +342,8 @@ def test_export_flies_in_env_and_cli(
     assert row["success"] is True, row
 
 
-def test_init_from_export(tmp_path: pathlib.Path) -> None:
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
+def test_init_from_export(tmp_path: pathlib.Path, algo: str) -> None:
     """``--init`` starts the actor from an export's weights and normalisation."""
     from quadgain.sb3 import QuadgainVecEnv
 
@@ -239,16 +351,18 @@ def test_init_from_export(tmp_path: pathlib.Path) -> None:
 
     src = build_model(seed=9, mean=torch.full((20,), 0.1), std=torch.full((20,), 2.0))
     export(src, tmp_path / "init")
-    hp = load_hyperparams(DEFAULT_HYPERPARAMS, ENV_ID, parse_override(TINY))
-    kw = ppo_kwargs(hp)
+    hp = _hp(algo)
+    kw = algo_kwargs(hp, algo)
     venv = QuadgainVecEnv(num_envs=2, seed=0, num_threads=1, **env_kwargs_for(ENV_ID, hp))
-    model = make_ppo(venv, kw, seed=0, init_model=load(tmp_path / "init"))
+    model = make_model(algo, venv, kw, seed=0, init_model=load(tmp_path / "init"))
     x = torch.randn(3, 16, 20)
     with torch.no_grad():
         assert torch.equal(model.policy._predict(x, deterministic=True), src(x))
     small = build_model(ModelConfig(d_model=32, heads=2))
     with pytest.raises(ValueError, match="architecture"):
-        make_ppo(venv, kw, seed=0, init_model=small)
+        make_model(algo, venv, kw, seed=0, init_model=small)
+    if algo == "ppo":  # the PPO-only entry points still work
+        assert make_ppo(venv, ppo_kwargs(hp), seed=0).policy.gain_transformer.cfg == src.cfg
 
 
 def test_eval_callback_reseeds_the_held_out_env() -> None:

@@ -245,14 +245,18 @@ class GainTransformer(nn.Module):
                 nn.init.zeros_(module.bias)
         nn.init.normal_(self.pos_embed, mean=0.0, std=0.02)
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        """Compute alpha for a batch of windows.
+    def encode(self, x: torch.Tensor) -> torch.Tensor:
+        """The last token's representation ``z`` (what the head reads; see the module docstring).
+
+        ``forward(x) == tanh(head(encode(x)))`` exactly (the same operations in the same order);
+        the SAC actor of ``training/sb3_policies.py`` uses ``head(encode(x))`` as the mean of
+        its tanh-squashed Gaussian and ``z`` for its log-std.
 
         Args:
             x: ``(B, W, features)`` windows, oldest step first.
 
         Returns:
-            ``(B, outputs)`` gain-adjustment factors in ``(-1, 1)``.
+            ``(B, d_model)``.
 
         Raises:
             ValueError: If ``x`` does not have shape ``(B, window, features)``.
@@ -266,7 +270,21 @@ class GainTransformer(nn.Module):
         z = h[:, -1, :]
         if self.final_norm is not None:
             z = self.final_norm(z)
-        return torch.tanh(self.head(z))
+        return z
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Compute alpha for a batch of windows.
+
+        Args:
+            x: ``(B, W, features)`` windows, oldest step first.
+
+        Returns:
+            ``(B, outputs)`` gain-adjustment factors in ``(-1, 1)``.
+
+        Raises:
+            ValueError: If ``x`` does not have shape ``(B, window, features)``.
+        """
+        return torch.tanh(self.head(self.encode(x)))
 
 
 def build_model(

@@ -1,20 +1,28 @@
-"""Train the Table-2 regulator with stable-baselines3 PPO on the Rust batch (``QuadgainVecEnv``).
+"""Train the Table-2 regulator with stable-baselines3 PPO or SAC on the Rust ``QuadgainVecEnv``.
 
 Usage::
 
-    python training/train_sb3.py --out runs/ppo [--hyperparams-file training/hyperparams/ppo.yml]
-        [--env quadgain/Track-v0] [--init DIR] [--seed 0] [--eval-seed 1000000]
-        [--hyperparams n_timesteps:20000 n_envs:4 ...]
+    python training/train_sb3.py --out runs/ppo [--algo ppo|sac]
+        [--hyperparams-file training/hyperparams/<algo>.yml] [--env quadgain/Track-v0]
+        [--init DIR] [--seed 0] [--eval-seed 1000000] [--hyperparams n_timesteps:20000 ...]
 
-The policy's actor **is** :class:`training.model.GainTransformer`: the deterministic action
-(the Gaussian's mean) is ``GainTransformer(obs)`` with nothing after it (its ``tanh`` already
-bounds alpha to ``(-1, 1)``); the exploration noise is a learned, state-independent log-std,
-and the critic is a separate small MLP on the flattened window, so value-loss gradients never
-reach the regulator. The trained actor is exported with :func:`training.export.export` and flies
-in Rust (``quadgain.load_regulator`` / ``quadgain fly --controller hybrid --regulator DIR``).
+Either way the policy's actor **is** :class:`training.model.GainTransformer`
+(``training/sb3_policies.py``):
 
-Hyper-parameters come from an RL-Zoo-style YAML keyed by env id (see
-``training/hyperparams/ppo.yml``); ``--hyperparams key:value ...`` overrides entries (values
+* ``--algo ppo`` (default): the deterministic action (the Gaussian's mean) is
+  ``GainTransformer(obs)`` with nothing after it (its ``tanh`` already bounds alpha to
+  ``(-1, 1)``); the exploration noise is a learned, state-independent log-std, and the critic is
+  a separate small MLP on the flattened window, so value-loss gradients never reach the
+  regulator.
+* ``--algo sac``: SB3's tanh-squashed Gaussian whose mean is the transformer's pre-tanh head
+  output, so the deterministic action ``tanh(mean)`` is ``GainTransformer(obs)``; a linear
+  log-std head on the transformer's last token; two Q-network MLPs with their own optimizer.
+
+The trained actor is exported with :func:`training.export.export` and flies in Rust
+(``quadgain.load_regulator`` / ``quadgain fly --controller hybrid --regulator DIR``).
+
+Hyper-parameters come from an RL-Zoo-style YAML keyed by env id (default
+``training/hyperparams/<algo>.yml``); ``--hyperparams key:value ...`` overrides entries (values
 parsed as YAML), as RL Zoo's ``--hyperparams``.
 
 Seeds: training env ``i`` is seeded ``seed + i`` (``i < n_envs``); the held-out evaluation env
@@ -22,11 +30,13 @@ Seeds: training env ``i`` is seeded ``seed + i`` (``i < n_envs``); the held-out 
 evaluation**, so each evaluation flies the same held-out episodes. The two ranges are checked
 to be disjoint.
 
-Outputs under ``--out``: ``checkpoints/`` (SB3 zips), ``best/`` (best eval model zip and its
-export ``best/regulator``), ``regulator/`` (final export), ``logs/progress.csv`` (SB3 logger),
-``train_monitor.monitor.csv`` / ``eval_monitor.monitor.csv`` (per-episode returns),
-``evaluations.npz``, ``learning_curve.png``, ``heldout.json`` (RMSE ratio vs alpha = 0 on the
-held-out seeds, regulator flown by the Rust forward pass) and ``config.json`` (everything used).
+Outputs under ``--out``: ``checkpoints/`` (SB3 zips ``<algo>_<steps>_steps.zip``), ``best/``
+(best eval model zip and its export ``best/regulator``), ``regulator/`` (final export),
+``<algo>_final.zip``, ``logs/progress.csv`` (SB3 logger), ``train_monitor.monitor.csv`` /
+``eval_monitor.monitor.csv`` (per-episode returns), ``evaluations.npz``,
+``learning_curve.png``, ``heldout.json`` (RMSE ratio vs alpha = 0 on the held-out seeds,
+regulator flown by the Rust forward pass; ``training/sb3_heldout.py``) and ``config.json``
+(everything used).
 """
 
 from __future__ import annotations
@@ -42,11 +52,10 @@ import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
-import numpy as np
 import torch
 import yaml
-from gymnasium import spaces
-from stable_baselines3 import PPO
+from stable_baselines3 import PPO, SAC
+from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import (
     BaseCallback,
     CallbackList,
@@ -54,20 +63,34 @@ from stable_baselines3.common.callbacks import (
     EvalCallback,
 )
 from stable_baselines3.common.logger import configure
-from stable_baselines3.common.policies import ActorCriticPolicy
-from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.vec_env import VecMonitor
-from torch import nn
 
 if __package__ in (None, ""):
     sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent.parent))
 
 from training.export import export, load  # noqa: E402
-from training.model import GainTransformer, ModelConfig, build_model  # noqa: E402
+from training.model import GainTransformer, ModelConfig  # noqa: E402
+from training.sb3_heldout import (  # noqa: E402,F401  (re-exported: the PPO API before the split)
+    heldout_flights,
+    heldout_report,
+    plot_learning_curve,
+    rmse_summary,
+)
+from training.sb3_policies import (  # noqa: E402,F401  (re-exported, and pickled by SB3 zips)
+    GainTransformerActor,
+    GainTransformerPolicy,
+    GainTransformerSACPolicy,
+    TransformerActorMlpCritic,
+    WindowExtractor,
+)
 
-#: Default hyper-parameter file (RL-Zoo layout: ``{env_id: {n_envs, n_timesteps, ...}}``).
-DEFAULT_HYPERPARAMS = pathlib.Path(__file__).resolve().parent / "hyperparams" / "ppo.yml"
-#: Keys of a YAML entry that are not PPO constructor arguments.
+#: Hyper-parameter folder (RL-Zoo layout: ``<algo>.yml``, ``{env_id: {n_envs, n_timesteps, ...}}``).
+HYPERPARAMS_DIR = pathlib.Path(__file__).resolve().parent / "hyperparams"
+#: Default PPO hyper-parameter file.
+DEFAULT_HYPERPARAMS = HYPERPARAMS_DIR / "ppo.yml"
+#: Default SAC hyper-parameter file.
+DEFAULT_SAC_HYPERPARAMS = HYPERPARAMS_DIR / "sac.yml"
+#: Keys of a YAML entry that are not algorithm constructor arguments.
 _RUN_KEYS = (
     "n_envs",
     "n_timesteps",
@@ -79,177 +102,87 @@ _RUN_KEYS = (
     "n_heldout_episodes",
     "checkpoint_freq",
 )
-#: PPO constructor arguments accepted from the YAML.
-_PPO_KEYS = (
-    "learning_rate",
-    "n_steps",
-    "batch_size",
-    "n_epochs",
-    "gamma",
-    "gae_lambda",
-    "clip_range",
-    "clip_range_vf",
-    "normalize_advantage",
-    "ent_coef",
-    "vf_coef",
-    "max_grad_norm",
-    "target_kl",
-)
 
 
-# --------------------------------------------------------------------------------------------
-# Policy: the actor is the GainTransformer
-# --------------------------------------------------------------------------------------------
-class WindowExtractor(BaseFeaturesExtractor):
-    """Pass the ``(B, W, 20)`` window through unchanged (the transformer needs the tokens)."""
+@dataclasses.dataclass(frozen=True)
+class AlgoSpec:
+    """What differs between the algorithms: class, policy, accepted YAML keys, defaults.
 
-    def __init__(self, observation_space: spaces.Box) -> None:
-        """Record ``features_dim = W * 20`` (what the critic MLP sees once flattened).
-
-        Args:
-            observation_space: The env's ``Box(-5, 5, (W, 20))``.
-        """
-        super().__init__(observation_space, int(np.prod(observation_space.shape)))
-
-    def forward(self, observations: torch.Tensor) -> torch.Tensor:
-        """Return the windows as they are.
-
-        Args:
-            observations: ``(B, W, 20)`` float windows.
-
-        Returns:
-            The same tensor.
-        """
-        return observations
-
-
-class TransformerActorMlpCritic(nn.Module):
-    """SB3's ``mlp_extractor`` slot: actor = the GainTransformer, critic = an MLP.
-
-    ``forward_actor`` returns ``GainTransformer(obs)`` (12 values in ``(-1, 1)``), which the
-    policy uses directly as the Gaussian mean (its ``action_net`` is the identity).
+    Attributes:
+        cls: The SB3 algorithm.
+        policy: The policy class (its name is the YAML's ``policy``).
+        keys: Constructor arguments accepted from the YAML.
+        schedules: Keys that accept RL Zoo's ``lin_<x>``.
+        default_eval_freq: ``eval_freq`` (env steps over all envs) when the YAML has none, as a
+            function of the constructor kwargs and ``n_envs``.
     """
 
-    def __init__(
-        self,
-        gain_transformer: GainTransformer,
-        critic_arch: Sequence[int],
-        activation_fn: type[nn.Module],
-    ) -> None:
-        """Build the critic MLP beside the given transformer.
-
-        Args:
-            gain_transformer: The regulator network (kept as ``policy_net``).
-            critic_arch: Hidden sizes of the critic MLP on the flattened window.
-            activation_fn: Critic activation.
-        """
-        super().__init__()
-        cfg = gain_transformer.cfg
-        self.policy_net = gain_transformer
-        layers: list[nn.Module] = [nn.Flatten()]
-        last = cfg.window * cfg.features
-        for width in critic_arch:
-            layers += [nn.Linear(last, int(width)), activation_fn()]
-            last = int(width)
-        self.value_net = nn.Sequential(*layers)
-        self.latent_dim_pi = cfg.outputs
-        self.latent_dim_vf = last
-
-    def forward(self, features: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Actor and critic latents.
-
-        Args:
-            features: ``(B, W, 20)`` windows.
-
-        Returns:
-            ``(alpha, critic_latent)``.
-        """
-        return self.forward_actor(features), self.forward_critic(features)
-
-    def forward_actor(self, features: torch.Tensor) -> torch.Tensor:
-        """``GainTransformer(features)``."""
-        return self.policy_net(features)
-
-    def forward_critic(self, features: torch.Tensor) -> torch.Tensor:
-        """The critic MLP's last hidden layer."""
-        return self.value_net(features)
+    cls: type[BaseAlgorithm]
+    policy: type
+    keys: tuple[str, ...]
+    schedules: tuple[str, ...]
+    default_eval_freq: Callable[[dict[str, Any], int], int]
 
 
-class GainTransformerPolicy(ActorCriticPolicy):
-    """An ``ActorCriticPolicy`` whose action mean is exactly ``GainTransformer(obs)``.
+ALGOS: dict[str, AlgoSpec] = {
+    "ppo": AlgoSpec(
+        PPO,
+        GainTransformerPolicy,
+        (
+            "learning_rate",
+            "n_steps",
+            "batch_size",
+            "n_epochs",
+            "gamma",
+            "gae_lambda",
+            "clip_range",
+            "clip_range_vf",
+            "normalize_advantage",
+            "ent_coef",
+            "vf_coef",
+            "max_grad_norm",
+            "target_kl",
+        ),
+        ("learning_rate", "clip_range"),
+        lambda kw, n_envs: 4 * kw.get("n_steps", 2048) * n_envs,
+    ),
+    "sac": AlgoSpec(
+        SAC,
+        GainTransformerSACPolicy,
+        (
+            "learning_rate",
+            "buffer_size",
+            "learning_starts",
+            "batch_size",
+            "tau",
+            "gamma",
+            "train_freq",
+            "gradient_steps",
+            "n_steps",
+            "ent_coef",
+            "target_update_interval",
+            "target_entropy",
+            "optimize_memory_usage",
+        ),
+        ("learning_rate",),
+        lambda kw, n_envs: 10_000,
+    ),
+}
+#: PPO constructor arguments accepted from the YAML (kept for callers of the PPO-only API).
+_PPO_KEYS = ALGOS["ppo"].keys
 
-    Extra keyword arguments (all optional; everything else is ``ActorCriticPolicy``'s):
 
-    | Parameter       | Type      | Default  | Description                                  |
-    |-----------------|-----------|----------|----------------------------------------------|
-    | model           | dict      | Table 2  | ``ModelConfig`` fields (window = the env's)  |
-    | model_seed      | int       | 0        | seed of ``build_model`` (Xavier init)        |
-    | head_init_scale | float     | 0.01     | head weight scale: alpha starts near 0       |
-    | critic_arch     | list[int] | [64, 64] | hidden sizes of the critic MLP               |
+def _algo(algo: str) -> AlgoSpec:
+    """``ALGOS[algo]``, or a ValueError naming the choices."""
+    if algo not in ALGOS:
+        raise ValueError(f"unknown algorithm {algo!r} (choices: {sorted(ALGOS)})")
+    return ALGOS[algo]
 
-    ``ortho_init`` is forced off: SB3's orthogonal init would overwrite the Table-2 (Xavier)
-    initialisation of the actor. ``action_net`` is the identity, so the exported regulator is
-    the whole actor. The regulator is :attr:`gain_transformer`.
-    """
 
-    def __init__(
-        self,
-        observation_space: spaces.Space,
-        action_space: spaces.Space,
-        lr_schedule: Callable[[float], float],
-        *args: Any,
-        model: dict[str, Any] | None = None,
-        model_seed: int = 0,
-        head_init_scale: float = 0.01,
-        critic_arch: Sequence[int] = (64, 64),
-        **kwargs: Any,
-    ) -> None:
-        """Build the policy (see the class docstring for the extra arguments)."""
-        cfg = ModelConfig(**(model or {}))
-        if not isinstance(observation_space, spaces.Box) or tuple(observation_space.shape) != (
-            cfg.window,
-            cfg.features,
-        ):
-            raise ValueError(
-                f"observation space {observation_space} does not match the model's "
-                f"(window={cfg.window}, features={cfg.features}) input"
-            )
-        if not isinstance(action_space, spaces.Box) or tuple(action_space.shape) != (cfg.outputs,):
-            raise ValueError(
-                f"action space {action_space} does not match the model's {cfg.outputs} outputs"
-            )
-        self._gt_spec = (
-            cfg,
-            int(model_seed),
-            float(head_init_scale),
-            tuple(int(w) for w in critic_arch),
-        )
-        kwargs["ortho_init"] = False
-        kwargs.setdefault("features_extractor_class", WindowExtractor)
-        super().__init__(observation_space, action_space, lr_schedule, *args, **kwargs)
-
-    def _build_mlp_extractor(self) -> None:
-        """Put the GainTransformer (actor) and the critic MLP into SB3's extractor slot."""
-        cfg, seed, head_scale, critic_arch = self._gt_spec
-        gt = build_model(cfg, seed=seed).train()
-        with torch.no_grad():
-            gt.head.weight.mul_(head_scale)
-        self.mlp_extractor = TransformerActorMlpCritic(gt, critic_arch, self.activation_fn).to(
-            self.device
-        )
-
-    def _build(self, lr_schedule: Callable[[float], float]) -> None:
-        """SB3's build, then make ``action_net`` the identity and rebuild the optimizer."""
-        super()._build(lr_schedule)
-        self.action_net = nn.Identity()
-        self.optimizer = self.optimizer_class(
-            self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs
-        )
-
-    @property
-    def gain_transformer(self) -> GainTransformer:
-        """The actor: the Table-2 network that :func:`training.export.export` writes."""
-        return self.mlp_extractor.policy_net
+def default_hyperparams(algo: str) -> pathlib.Path:
+    """``training/hyperparams/<algo>.yml``."""
+    _algo(algo)
+    return HYPERPARAMS_DIR / f"{algo}.yml"
 
 
 # --------------------------------------------------------------------------------------------
@@ -277,7 +210,10 @@ def parse_override(items: Sequence[str]) -> dict[str, Any]:
 
 
 def load_hyperparams(
-    path: str | os.PathLike[str], env_id: str, overrides: dict[str, Any] | None = None
+    path: str | os.PathLike[str],
+    env_id: str,
+    overrides: dict[str, Any] | None = None,
+    algo: str = "ppo",
 ) -> dict[str, Any]:
     """Read the entry for ``env_id`` of an RL-Zoo-style YAML and apply overrides.
 
@@ -287,13 +223,16 @@ def load_hyperparams(
         path: The YAML file.
         env_id: Top-level key (a registered quadgain id).
         overrides: Entries replacing the file's.
+        algo: ``"ppo"`` or ``"sac"``: which constructor keys and policy name are accepted.
 
     Returns:
         The merged entry.
 
     Raises:
-        ValueError: If the id is missing, a key is unknown or ``policy`` is not ours.
+        ValueError: If the id is missing, a key is unknown or ``policy`` is not the
+            algorithm's (naming the file, the id and the key).
     """
+    spec = _algo(algo)
     doc = yaml.safe_load(pathlib.Path(path).read_text())
     if not isinstance(doc, dict) or env_id not in doc:
         raise ValueError(f"{path}: no entry for env id {env_id!r} (has {sorted(doc or {})})")
@@ -303,11 +242,14 @@ def load_hyperparams(
             hp[key] = {**(hp.get(key) or {}), **value}
         else:
             hp[key] = value
-    unknown = set(hp) - set(_RUN_KEYS) - set(_PPO_KEYS)
+    unknown = set(hp) - set(_RUN_KEYS) - set(spec.keys)
     if unknown:
-        raise ValueError(f"{path}[{env_id}]: unknown keys {sorted(unknown)}")
-    if hp.get("policy", "GainTransformerPolicy") != "GainTransformerPolicy":
-        raise ValueError(f"policy must be GainTransformerPolicy, got {hp['policy']!r}")
+        raise ValueError(f"{path}[{env_id}]: unknown keys {sorted(unknown)} for {algo}")
+    name = spec.policy.__name__
+    if hp.get("policy", name) != name:
+        raise ValueError(
+            f"{path}[{env_id}]: policy must be {name} for {algo}, got {hp['policy']!r}"
+        )
     return hp
 
 
@@ -319,21 +261,35 @@ def _schedule(value: Any) -> float | Callable[[float], float]:
     return float(value)
 
 
-def ppo_kwargs(hp: dict[str, Any]) -> dict[str, Any]:
-    """The PPO constructor arguments of a hyper-parameter entry (schedules resolved).
+def algo_kwargs(hp: dict[str, Any], algo: str = "ppo") -> dict[str, Any]:
+    """The constructor arguments of a hyper-parameter entry (schedules resolved).
+
+    ``train_freq`` given as a YAML list (RL Zoo's ``[1, "episode"]``) becomes SB3's tuple.
 
     Args:
         hp: An entry of :func:`load_hyperparams`.
+        algo: ``"ppo"`` or ``"sac"``.
 
     Returns:
-        Keyword arguments for ``PPO(...)`` besides policy, env, seed, device.
+        Keyword arguments for ``PPO(...)`` / ``SAC(...)`` besides policy, env, seed, device.
     """
-    kw = {k: hp[k] for k in _PPO_KEYS if k in hp}
-    for key in ("learning_rate", "clip_range"):
+    spec = _algo(algo)
+    kw = {k: hp[k] for k in spec.keys if k in hp}
+    for key in spec.schedules:
         if key in kw:
             kw[key] = _schedule(kw[key])
+    if isinstance(kw.get("train_freq"), list):
+        kw["train_freq"] = tuple(kw["train_freq"])
+    for key in ("buffer_size", "learning_starts"):
+        if key in kw:
+            kw[key] = int(float(kw[key]))
     kw["policy_kwargs"] = dict(hp.get("policy_kwargs") or {})
     return kw
+
+
+def ppo_kwargs(hp: dict[str, Any]) -> dict[str, Any]:
+    """``algo_kwargs(hp, "ppo")``."""
+    return algo_kwargs(hp, "ppo")
 
 
 def env_kwargs_for(env_id: str, hp: dict[str, Any]) -> dict[str, Any]:
@@ -432,156 +388,25 @@ class TqdmCallback(BaseCallback):
         self.bar.close()
 
 
-def heldout_flights(
-    act: Callable[[np.ndarray], np.ndarray], env_kw: dict[str, Any], seeds: Sequence[int]
-) -> dict[str, list[float]]:
-    """Fly the first episode of each master seed with ``act`` and report per-episode metrics.
-
-    Args:
-        act: ``(N, W, 20) float32 -> (N, 12)`` (the Rust regulator, a policy, or zeros).
-        env_kw: Env keyword arguments.
-        seeds: One master seed per episode (consecutive, as ``QuadgainVecEnv`` seeds them).
-
-    Returns:
-        ``rmse_m`` (position RMSE over the flown steps), ``return`` (sum of rewards),
-        ``steps``, ``crashed`` (0/1) and ``mean_abs_alpha`` (mean |alpha| as applied), one
-        entry per seed.
-    """
-    from quadgain.sb3 import QuadgainVecEnv
-
-    seeds = list(seeds)
-    if seeds != list(range(seeds[0], seeds[0] + len(seeds))):
-        raise ValueError("heldout_flights needs consecutive seeds")
-    n = len(seeds)
-    venv = QuadgainVecEnv(num_envs=n, seed=seeds[0], num_threads=1, **env_kw)
-    obs = venv.reset()
-    sq = np.zeros(n)
-    ret = np.zeros(n)
-    steps = np.zeros(n, dtype=int)
-    crashed = np.zeros(n)
-    abs_alpha = np.zeros(n)
-    live = np.ones(n, dtype=bool)
-    while live.any():
-        venv.step_async(np.asarray(act(obs), dtype=np.float32))
-        obs, rew, dones, infos = venv.step_wait()
-        for i in np.flatnonzero(live):
-            sq[i] += infos[i]["position_error_m"] ** 2
-            ret[i] += float(rew[i])
-            steps[i] += 1
-            abs_alpha[i] += float(np.mean(np.abs(infos[i]["alpha"])))
-            if dones[i]:
-                live[i] = False
-                crashed[i] = float(bool(infos[i]["crashed"]))
-    return {
-        "rmse_m": np.sqrt(sq / np.maximum(steps, 1)).tolist(),
-        "return": ret.tolist(),
-        "steps": steps.tolist(),
-        "crashed": crashed.tolist(),
-        "mean_abs_alpha": (abs_alpha / np.maximum(steps, 1)).tolist(),
-    }
-
-
-def rmse_summary(policy: dict[str, list[float]], zero: dict[str, list[float]]) -> dict[str, Any]:
-    """Mean RMSE of both and their ratio (policy / alpha = 0), plus per-seed ratios.
-
-    A crashed episode's RMSE covers only the steps flown before the crash, so the ratio is
-    also given over the seeds where neither crashed (``rmse_ratio_no_crash``), and the crashes
-    are counted.
-
-    Args:
-        policy: :func:`heldout_flights` of the learned regulator.
-        zero: :func:`heldout_flights` of alpha = 0 on the same seeds.
-
-    Returns:
-        A JSON-able summary.
-    """
-    p, z = np.array(policy["rmse_m"]), np.array(zero["rmse_m"])
-    ok = (np.array(policy["crashed"]) == 0) & (np.array(zero["crashed"]) == 0)
-    return {
-        "rmse_policy_m": float(p.mean()),
-        "rmse_alpha0_m": float(z.mean()),
-        "rmse_ratio": float(p.mean() / z.mean()),
-        "rmse_ratio_no_crash": float(p[ok].mean() / z[ok].mean()) if ok.any() else float("nan"),
-        "median_per_seed_ratio": float(np.median(p / z)),
-        "per_seed_ratio": (p / z).tolist(),
-        "mean_abs_alpha_policy": float(np.mean(policy["mean_abs_alpha"])),
-        "return_policy": float(np.mean(policy["return"])),
-        "return_alpha0": float(np.mean(zero["return"])),
-        "crashes_policy": int(sum(policy["crashed"])),
-        "crashes_alpha0": int(sum(zero["crashed"])),
-    }
-
-
-def plot_learning_curve(out: pathlib.Path, alpha0_return: float | None) -> pathlib.Path:
-    """``learning_curve.png``: held-out eval return (mean +- std) and training episode returns.
-
-    Args:
-        out: The run folder (reads ``evaluations.npz`` and ``train_monitor.monitor.csv``).
-        alpha0_return: Mean held-out return of alpha = 0 (a reference line), if known.
-
-    Returns:
-        The PNG path.
-    """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(7, 4.2), dpi=120)
-    mon = out / "train_monitor.monitor.csv"
-    if mon.exists():
-        data = np.genfromtxt(mon, delimiter=",", skip_header=2)
-        data = data.reshape(-1, 3) if data.size else np.zeros((0, 3))
-        if len(data):
-            lengths = data[:, 1]
-            # episodes end in wall-clock order; their cumulative length approximates the step count
-            x = np.cumsum(lengths)
-            ax.plot(
-                x, data[:, 0], ".", alpha=0.25, ms=3, color="tab:gray", label="training episodes"
-            )
-    ev = out / "evaluations.npz"
-    if ev.exists():
-        d = np.load(ev)
-        t, r = d["timesteps"], d["results"]
-        if len(t):
-            m, s = r.mean(axis=1), r.std(axis=1)
-            ax.plot(
-                t, m, "o-", color="tab:blue", label=f"held-out eval (mean of {r.shape[1]} episodes)"
-            )
-            ax.fill_between(
-                t, m - s, m + s, color="tab:blue", alpha=0.2, label="held-out eval +- 1 std"
-            )
-    if alpha0_return is not None:
-        ax.axhline(
-            alpha0_return, color="tab:red", ls="--", label="alpha = 0 (fixed gains), held-out"
-        )
-    ax.set_xlabel("environment steps (1 step = 50 ms of flight)")
-    ax.set_ylabel("episode return (sum of per-step rewards, <= 1 each)")
-    ax.set_title("PPO with the Table-2 GainTransformer as actor")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="lower right")
-    fig.tight_layout()
-    path = out / "learning_curve.png"
-    fig.savefig(path)
-    plt.close(fig)
-    return path
-
-
 # --------------------------------------------------------------------------------------------
 # Training
 # --------------------------------------------------------------------------------------------
-def make_ppo(
+def make_model(
+    algo: str,
     venv: Any,
     kw: dict[str, Any],
     seed: int,
     init_model: GainTransformer | None = None,
     verbose: int = 0,
-) -> PPO:
-    """``PPO(GainTransformerPolicy, venv, ...)``, the actor optionally started from a model.
+) -> BaseAlgorithm:
+    """``PPO(GainTransformerPolicy, ...)`` or ``SAC(GainTransformerSACPolicy, ...)``.
+
+    The actor is optionally started from a model (an export, e.g. the imitation regulator).
 
     Args:
+        algo: ``"ppo"`` or ``"sac"``.
         venv: The training env.
-        kw: :func:`ppo_kwargs` (its ``policy_kwargs["model"]`` must match ``init_model.cfg``).
+        kw: :func:`algo_kwargs` (its ``policy_kwargs["model"]`` must match ``init_model.cfg``).
         seed: SB3 / torch seed.
         init_model: Weights and normalisation buffers to copy into the actor.
         verbose: SB3 verbosity.
@@ -592,15 +417,27 @@ def make_ppo(
     Raises:
         ValueError: If ``init_model``'s architecture is not the policy's.
     """
-    model = PPO(GainTransformerPolicy, venv, seed=seed, device="cpu", verbose=verbose, **kw)
+    spec = _algo(algo)
+    model = spec.cls(spec.policy, venv, seed=seed, device="cpu", verbose=verbose, **kw)
     if init_model is not None:
-        if init_model.cfg != model.policy.gain_transformer.cfg:
+        actor = model.policy.gain_transformer
+        if init_model.cfg != actor.cfg:
             raise ValueError(
-                f"--init architecture {init_model.cfg} differs from the policy's "
-                f"{model.policy.gain_transformer.cfg}"
+                f"--init architecture {init_model.cfg} differs from the policy's {actor.cfg}"
             )
-        model.policy.gain_transformer.load_state_dict(init_model.state_dict())
+        actor.load_state_dict(init_model.state_dict())
     return model
+
+
+def make_ppo(
+    venv: Any,
+    kw: dict[str, Any],
+    seed: int,
+    init_model: GainTransformer | None = None,
+    verbose: int = 0,
+) -> PPO:
+    """``make_model("ppo", ...)`` (see :func:`make_model`)."""
+    return make_model("ppo", venv, kw, seed, init_model, verbose)
 
 
 def train(
@@ -612,8 +449,9 @@ def train(
     init: str | None = None,
     progress: bool = True,
     verbose: int = 0,
+    algo: str = "ppo",
 ) -> dict[str, Any]:
-    """Train PPO, evaluate on held-out seeds, export, plot; returns the run summary.
+    """Train PPO or SAC, evaluate on held-out seeds, export, plot; returns the run summary.
 
     Args:
         out: Run folder (created).
@@ -624,6 +462,7 @@ def train(
         init: Optional export folder / stem whose GainTransformer weights start the actor.
         progress: Show a tqdm bar.
         verbose: SB3 verbosity.
+        algo: ``"ppo"`` or ``"sac"`` (``hp`` must be a :func:`load_hyperparams` entry for it).
 
     Returns:
         The summary also written to ``out/heldout.json``.
@@ -643,7 +482,7 @@ def train(
             f"[{eval_seed}, {eval_seed + n_heldout})"
         )
     env_kw = env_kwargs_for(env_id, hp)
-    kw = ppo_kwargs(hp)
+    kw = algo_kwargs(hp, algo)
     init_model = None if init is None else load(init)
     if init_model is not None:
         kw["policy_kwargs"]["model"] = dataclasses.asdict(init_model.cfg)
@@ -651,7 +490,7 @@ def train(
 
     venv = make_venv(env_kw, n_envs, seed, str(out / "train_monitor"))
     eval_env = make_venv(env_kw, n_eval, eval_seed, str(out / "eval_monitor"))
-    model = make_ppo(venv, kw, seed, init_model, verbose)
+    model = make_model(algo, venv, kw, seed, init_model, verbose)
     fmt = ["csv"]
     try:
         import tensorboard  # noqa: F401
@@ -661,7 +500,8 @@ def train(
         pass
     model.set_logger(configure(str(out / "logs"), fmt))
 
-    eval_freq = max(int(hp.get("eval_freq", 4 * kw.get("n_steps", 2048) * n_envs)) // n_envs, 1)
+    default_eval = _algo(algo).default_eval_freq(kw, n_envs)
+    eval_freq = max(int(hp.get("eval_freq", default_eval)) // n_envs, 1)
     ckpt_freq = max(int(hp.get("checkpoint_freq", eval_freq * n_envs)) // n_envs, 1)
     (out / "best").mkdir(exist_ok=True)
     callbacks: list[BaseCallback] = [
@@ -677,12 +517,13 @@ def train(
             callback_on_new_best=ExportBestCallback(out / "best"),
         ),
         CheckpointCallback(
-            save_freq=ckpt_freq, save_path=str(out / "checkpoints"), name_prefix="ppo"
+            save_freq=ckpt_freq, save_path=str(out / "checkpoints"), name_prefix=algo
         ),
     ]
     if progress:
         callbacks.append(TqdmCallback(n_timesteps))
     config = {
+        "algo": algo,
         "env_id": env_id,
         "env_kwargs": env_kw,
         "hyperparams": hp,
@@ -704,7 +545,7 @@ def train(
         eval_env.close()
         model.logger.close()
     wall = time.perf_counter() - t0
-    model.save(out / "ppo_final")
+    model.save(out / f"{algo}_final")
     export(model.policy.gain_transformer, out / "regulator")
 
     summary = {
@@ -712,50 +553,7 @@ def train(
         "wall_s": wall,
         "steps_per_s": model.num_timesteps / wall,
     }
-    return heldout_report(out, env_kw, eval_seed, n_eval, n_heldout, summary)
-
-
-def heldout_report(
-    out: pathlib.Path,
-    env_kw: dict[str, Any],
-    eval_seed: int,
-    n_eval: int,
-    n_heldout: int,
-    extra: dict[str, Any] | None = None,
-) -> dict[str, Any]:
-    """Fly ``out/regulator`` (Rust forward pass) and alpha = 0 on the held-out seeds; plot.
-
-    Writes ``out/heldout.json`` and ``out/learning_curve.png``.
-
-    Args:
-        out: The run folder.
-        env_kw: Env keyword arguments of the run.
-        eval_seed: First held-out master seed.
-        n_eval: Episodes per ``EvalCallback`` evaluation (seeds ``eval_seed + j``,
-            ``j < n_eval``); the curve's alpha = 0 reference line is their mean return.
-        n_heldout: Held-out episodes flown here (seeds ``eval_seed + j``, ``j < n_heldout``).
-        extra: Entries put first in the summary (steps, wall time).
-
-    Returns:
-        The summary.
-    """
-    from quadgain import load_regulator
-
-    regulator = load_regulator(out / "regulator" / "model.json")
-    seeds = list(range(eval_seed, eval_seed + n_heldout))
-    flights = heldout_flights(regulator, env_kw, seeds)
-    zero = heldout_flights(lambda o: np.zeros((o.shape[0], 12), dtype=np.float32), env_kw, seeds)
-    summary = {
-        **(extra or {}),
-        "heldout_seeds": [seeds[0], seeds[-1] + 1],
-        **rmse_summary(flights, zero),
-        "return_alpha0_eval_seeds": float(np.mean(zero["return"][:n_eval])),
-        "flights_policy": flights,
-        "flights_alpha0": zero,
-    }
-    (out / "heldout.json").write_text(json.dumps(summary, indent=2) + "\n")
-    plot_learning_curve(out, summary["return_alpha0_eval_seeds"])
-    return summary
+    return heldout_report(out, env_kw, eval_seed, n_eval, n_heldout, summary, algo)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -773,7 +571,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", required=True, metavar="DIR", help="run folder")
     parser.add_argument("--env", default="quadgain/Track-v0", help="env id = YAML entry")
     parser.add_argument(
-        "--hyperparams-file", "-f", default=str(DEFAULT_HYPERPARAMS), help="RL-Zoo-style YAML"
+        "--algo",
+        choices=sorted(ALGOS),
+        default="ppo",
+        help="stable-baselines3 algorithm (default ppo); ignored with --heldout-only, which "
+        "reads the run's config.json",
+    )
+    parser.add_argument(
+        "--hyperparams-file",
+        "-f",
+        default=None,
+        help="RL-Zoo-style YAML (default training/hyperparams/<algo>.yml)",
     )
     parser.add_argument(
         "--hyperparams",
@@ -813,9 +621,12 @@ def main(argv: list[str] | None = None) -> int:
         extra = {k: old[k] for k in ("steps", "wall_s", "steps_per_s") if k in old}
         lo, hi = cfg["eval_seeds"]
         n_heldout = max(int(cfg["hyperparams"].get("n_heldout_episodes", 32)), hi - lo)
-        summary = heldout_report(out, env_kw, lo, hi - lo, n_heldout, extra)
+        summary = heldout_report(
+            out, env_kw, lo, hi - lo, n_heldout, extra, str(cfg.get("algo", "ppo"))
+        )
     else:
-        hp = load_hyperparams(args.hyperparams_file, args.env, parse_override(args.hyperparams))
+        hp_file = args.hyperparams_file or default_hyperparams(args.algo)
+        hp = load_hyperparams(hp_file, args.env, parse_override(args.hyperparams), args.algo)
         summary = train(
             pathlib.Path(args.out),
             args.env,
@@ -825,6 +636,7 @@ def main(argv: list[str] | None = None) -> int:
             init=args.init,
             progress=not args.no_progress,
             verbose=args.verbose,
+            algo=args.algo,
         )
     keys = (
         "steps",
