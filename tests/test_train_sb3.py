@@ -394,3 +394,26 @@ def test_eval_callback_reseeds_the_held_out_env() -> None:
     first_plain, second_plain = two_evals(plain)
     assert first_plain == first, "the first evaluation flies seeds 500, 501 either way"
     assert second_plain != first_plain
+
+
+def test_sac_same_seed_same_actor() -> None:
+    """Two SAC runs with the same seed (warm-up, sampling, replay, updates) end bit-identical."""
+    from quadgain.sb3 import QuadgainVecEnv
+
+    hp = _hp("sac")
+    kw = {**algo_kwargs(hp, "sac"), "learning_starts": 32, "batch_size": 16}
+    env_kw = {**env_kwargs_for(ENV_ID, hp), "max_episode_steps": 24}
+
+    def run() -> dict[str, torch.Tensor]:
+        venv = QuadgainVecEnv(num_envs=2, seed=3, num_threads=1, **env_kw)
+        model = make_model("sac", venv, kw, seed=3)
+        model.learn(total_timesteps=96)
+        return model.policy.state_dict()
+
+    first, second = run(), run()
+    assert first.keys() == second.keys()
+    assert all(torch.equal(first[k], second[k]) for k in first)
+    init = GainTransformerSACPolicy(*_spaces(), lambda _: 1e-4).state_dict()
+    assert not torch.equal(
+        first["actor.gain_transformer.head.weight"], init["actor.gain_transformer.head.weight"]
+    )

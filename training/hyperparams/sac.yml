@@ -16,7 +16,7 @@
 quadgain/Track-v0:
   policy: GainTransformerSACPolicy
   n_envs: 8
-  n_timesteps: 40960        # the measured run of benchmarks/RESULTS.md (~25 min on 2 loaded cores)
+  n_timesteps: 40960        # the measured run of benchmarks/RESULTS.md (~20 min on 2 loaded cores)
   # the PPO entry's training distribution (ppo.yml), so the two held-out reports compare
   env_kwargs:
     scenarios: [MH_01_easy, V1_01_easy, V1_02_medium, V2_02_medium, V2_03_difficult]
