@@ -9,7 +9,7 @@ Usage::
 The env is registered with ``ray.tune.register_env`` (:data:`ENV_NAME`, created by
 :func:`make_env` from the quadgain Gymnasium id and ``env_kwargs``), and sampled by
 ``--env-runners`` remote EnvRunner actors. The policy is :class:`GainTransformerRLModule`, a
-``TorchRLModule`` built by the same :func:`training.train_sb3.build_actor_critic` as the SB3
+``TorchRLModule`` built by the same :func:`training.sb3_policies.build_actor_critic` as the SB3
 policy: the action distribution is a diagonal Gaussian whose mean **is**
 ``GainTransformer(obs)`` (already in ``(-1, 1)`` by its tanh) with a learned state-independent
 log-std, and the critic is a separate MLP, so the trained actor exports with
