@@ -7,7 +7,7 @@ export VIRTUAL_ENV := $(abspath $(VENV))
 # one thread per torch process on these small machines
 export OMP_NUM_THREADS ?= 1
 
-.PHONY: demo test install build build-py build-bin test-rs test-py bench bench-peers clean
+.PHONY: demo test install build build-py build-bin test-rs test-py bench bench-peers regulator clean
 
 $(PY):
 	python3 -m venv $(VENV)
@@ -44,6 +44,16 @@ test: build test-rs test-py
 demo: build
 	$(BIN) scenario list
 	$(BIN) compare --scenarios euroc --controllers all --seeds 5 --markdown
+
+# The shipped regulator (tuned/regulator.*), end to end on 2 cores: oracle labels, imitation,
+# PPO initialised from it on the training split, evaluation on the test split beside the oracle
+# and on nominal EuRoC; then the binary and the extension are rebuilt to embed it. Stages resume
+# from runs/regulator (delete it to start afresh). Commands, seeds, budget, wall times and the
+# evaluation go to the manifest's "provenance" (and runs/regulator/provenance.json).
+regulator: build
+	$(PY) training/make_regulator.py --out runs/regulator --install tuned
+	cargo build --release -p quadgain-deploy
+	$(VENV)/bin/maturin develop --release --quiet
 
 bench: build
 	$(PY) benchmarks/run.py --all --json

@@ -55,15 +55,21 @@ def evaluate(split: str, episodes: list[int], regulators: dict[str, str], *, thr
         ratios = r["rmse"] / zero["rmse"]
         entry = {
             "mean_ratio": float(ratios.mean()),
+            "median_ratio": float(np.median(ratios)),
             "ratio_of_means": float(r["rmse"].mean() / zero["rmse"].mean()),
             "worst_ratio": float(ratios.max()),
             "crashes": int(r["crashed"].sum()),
             "per_episode": {f"{s}#{e}": round(float(x), 4) for s, e, x in zip(zero["scenario"], episodes, ratios)},
         }
         if name == "oracle":
-            r_oracle = entry["mean_ratio"]
-        elif r_oracle is not None and r_oracle < 1:
-            entry["share_of_oracle_reduction"] = float((1 - entry["mean_ratio"]) / (1 - r_oracle))
+            r_oracle = entry
+        elif r_oracle is not None:
+            # the share of the oracle's reduction, on each of the three aggregates
+            for key, share in (("mean_ratio", "share_of_oracle_reduction"),
+                               ("median_ratio", "share_of_oracle_reduction_median"),
+                               ("ratio_of_means", "share_of_oracle_reduction_of_means")):
+                if r_oracle[key] < 1:
+                    entry[share] = float((1 - entry[key]) / (1 - r_oracle[key]))
         out["behaviours"][name] = entry
     return out
 

@@ -112,7 +112,7 @@ def _write_atomic(path: pathlib.Path, data: bytes) -> None:
 
 
 def export(
-    model: GainTransformer, target: str | pathlib.Path, name: str = "model"
+    model: GainTransformer, target: str | pathlib.Path, name: str = "model", provenance: dict | None = None
 ) -> tuple[pathlib.Path, pathlib.Path]:
     """Write ``<name>.safetensors`` (exact f32 weights) and ``<name>.json`` (manifest).
 
@@ -120,6 +120,8 @@ def export(
         model: The model to export (its weights are copied, not modified).
         target: Output directory (created if missing) or path stem.
         name: File stem when ``target`` is a directory.
+        provenance: Optional JSON-serialisable record (command, seeds, budget, results) written
+            as the manifest's ``provenance`` field; readers ignore it.
 
     Returns:
         The paths of the weights file and of the manifest.
@@ -171,6 +173,8 @@ def export(
         "weights_file": weights_path.name,
         "sha256": hashlib.sha256(weights).hexdigest(),
     }
+    if provenance is not None:
+        manifest["provenance"] = provenance
     _write_atomic(manifest_path, (json.dumps(manifest, indent=2) + "\n").encode())
     return weights_path, manifest_path
 

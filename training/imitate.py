@@ -47,7 +47,7 @@ CHECKPOINT_FORMAT = "quadgain-imitation-checkpoint"
 CHECKPOINT_VERSION = 1
 #: arguments that must match for ``--resume`` (the rest, e.g. threads or progress, may differ)
 RUN_KEYS = ("train", "val", "epochs", "batch_size", "lr", "seed", "dagger_rounds", "dagger_episodes",
-            "dagger_start", "std_floor")
+            "dagger_start", "std_floor", "weight_decay", "select")
 
 
 class CheckpointError(FileFieldError):
@@ -146,6 +146,8 @@ def run(args: argparse.Namespace) -> dict:
     run_args["train"] = str(args.train)
     run_args["val"] = None if args.val is None else str(args.val)
 
+    if args.select == "val" and args.val is None:
+        raise ValueError("--select val needs a validation dataset (--val)")
     train = label.load(args.train)
     val = label.load(args.val) if args.val else None
     if val is not None:
@@ -177,14 +179,20 @@ def run(args: argparse.Namespace) -> dict:
     for p, d in zip(parts[1:], datasets[1:]):
         label.check_compatible(train, p, d["path"])
     model = build_model(cfg, seed=args.seed, mean=torch.from_numpy(mean), std=torch.from_numpy(std))
-    opt = torch.optim.Adam(model.parameters(), lr=args.lr)
+    if args.weight_decay > 0:
+        opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=args.weight_decay)
+    else:
+        opt = torch.optim.Adam(model.parameters(), lr=args.lr)
     history: list[dict] = []
     rnd, epoch = 0, 0
+    # model selection (--select val): the weights of the epoch with the lowest validation loss
+    best: dict | None = None
     if state is not None:
         model.load_state_dict(state["model"])
         opt.load_state_dict(state["optimizer"])
         torch.set_rng_state(state["rng"]["torch"])
         history, rnd, epoch = state["history"], state["round"], state["epoch"]
+        best = state.get("best")
 
     def tensors(ds_list):
         merged = label.merge(ds_list) if len(ds_list) > 1 else ds_list[0]
@@ -198,7 +206,7 @@ def run(args: argparse.Namespace) -> dict:
             "format": CHECKPOINT_FORMAT, "format_version": CHECKPOINT_VERSION, "run": run_args,
             "model": model.state_dict(), "optimizer": opt.state_dict(), "round": rnd, "epoch": epoch,
             "history": history, "datasets": datasets, "mean": mean, "std": std,
-            "rng": {"torch": torch.get_rng_state()},
+            "rng": {"torch": torch.get_rng_state()}, "best": best,
         })
         write_log(out / "log.csv", history)
 
@@ -229,16 +237,23 @@ def run(args: argparse.Namespace) -> dict:
         vl = evaluate_loss(model, xv, yv) if xv is not None else float("nan")
         epoch += 1
         history.append({"round": rnd, "epoch": epoch, "train_loss": tl, "val_loss": vl, "labels": len(x)})
+        if args.select == "val" and (best is None or vl < best["val_loss"]):
+            best = {"round": rnd, "epoch": epoch, "val_loss": vl,
+                    "model": {k: v.detach().clone() for k, v in model.state_dict().items()}}
         if args.progress:
             tqdm.write(f"round {rnd} epoch {epoch}: train {tl:.5f} val {vl:.5f} ({len(x)} labels)")
         checkpoint()
         if args.stop_after is not None and len(history) >= args.stop_after:
             return {"history": history, "stopped": True}
+    selected = None
+    if best is not None:
+        model.load_state_dict(best["model"])
+        selected = {"round": best["round"], "epoch": best["epoch"], "val_loss": best["val_loss"]}
     model.eval()
     export_mod.export(model, out)
-    (out / "imitation.json").write_text(json.dumps({"run": run_args, "datasets": datasets,
+    (out / "imitation.json").write_text(json.dumps({"run": run_args, "datasets": datasets, "selected": selected,
                                                      "model": dataclasses.asdict(cfg)}, indent=2) + "\n")
-    return {"history": history, "stopped": False}
+    return {"history": history, "stopped": False, "selected": selected}
 
 
 def parser() -> argparse.ArgumentParser:
@@ -251,6 +266,11 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--batch-size", type=int, default=256)
     p.add_argument("--lr", type=float, default=1e-3)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--weight-decay", type=float, default=0.0,
+                   help="decoupled weight decay (AdamW) when > 0; 0 (default) is plain Adam")
+    p.add_argument("--select", choices=("last", "val"), default="last",
+                   help="export the last epoch's weights, or those of the epoch with the lowest validation loss "
+                        "(over all rounds; needs --val)")
     p.add_argument("--std-floor", type=float, default=1e-3, help="floor of the feature std")
     p.add_argument("--dagger-rounds", type=int, default=0, help="DAgger rounds after round 0")
     p.add_argument("--dagger-episodes", type=int, default=8, help="training episodes flown per round")
@@ -267,7 +287,8 @@ def main(argv: list[str] | None = None) -> int:
     """Command-line entry point."""
     summary = run(parser().parse_args(argv))
     last = summary["history"][-1] if summary["history"] else {}
-    print(json.dumps({"epochs": len(summary["history"]), "last": last, "stopped": summary["stopped"]}))
+    print(json.dumps({"epochs": len(summary["history"]), "last": last, "stopped": summary["stopped"],
+                      "selected": summary.get("selected")}))
     return 0
 
 

@@ -74,6 +74,7 @@ _RUN_KEYS = (
     "policy",
     "policy_kwargs",
     "env_kwargs",
+    "eval_env_kwargs",
     "eval_freq",
     "n_eval_episodes",
     "n_heldout_episodes",
@@ -299,7 +300,7 @@ def load_hyperparams(
         raise ValueError(f"{path}: no entry for env id {env_id!r} (has {sorted(doc or {})})")
     hp = dict(doc[env_id])
     for key, value in (overrides or {}).items():
-        if key in ("env_kwargs", "policy_kwargs") and isinstance(value, dict):
+        if key in ("env_kwargs", "eval_env_kwargs", "policy_kwargs") and isinstance(value, dict):
             hp[key] = {**(hp.get(key) or {}), **value}
         else:
             hp[key] = value
@@ -649,8 +650,11 @@ def train(
         kw["policy_kwargs"]["model"] = dataclasses.asdict(init_model.cfg)
     env_kw.setdefault("window", ModelConfig(**kw["policy_kwargs"].get("model", {})).window)
 
+    # the held-out env: the training env's kwargs, then eval_env_kwargs (e.g. the validation
+    # split of the training distribution, so that evaluation also holds out the paths)
+    eval_kw = {**env_kw, **dict(hp.get("eval_env_kwargs") or {})}
     venv = make_venv(env_kw, n_envs, seed, str(out / "train_monitor"))
-    eval_env = make_venv(env_kw, n_eval, eval_seed, str(out / "eval_monitor"))
+    eval_env = make_venv(eval_kw, n_eval, eval_seed, str(out / "eval_monitor"))
     model = make_ppo(venv, kw, seed, init_model, verbose)
     fmt = ["csv"]
     try:
@@ -685,6 +689,7 @@ def train(
     config = {
         "env_id": env_id,
         "env_kwargs": env_kw,
+        "eval_env_kwargs": eval_kw,
         "hyperparams": hp,
         "seed": seed,
         "train_seeds": [seed, seed + n_envs],
@@ -712,7 +717,7 @@ def train(
         "wall_s": wall,
         "steps_per_s": model.num_timesteps / wall,
     }
-    return heldout_report(out, env_kw, eval_seed, n_eval, n_heldout, summary)
+    return heldout_report(out, eval_kw, eval_seed, n_eval, n_heldout, summary)
 
 
 def heldout_report(
@@ -802,7 +807,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.heldout_only:
         out = pathlib.Path(args.out)
         cfg = json.loads((out / "config.json").read_text())
-        env_kw = dict(cfg["env_kwargs"])
+        env_kw = dict(cfg.get("eval_env_kwargs") or cfg["env_kwargs"])
         if isinstance(env_kw.get("wind_scale"), list):
             env_kw["wind_scale"] = tuple(env_kw["wind_scale"])
         old = (

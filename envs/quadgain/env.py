@@ -63,6 +63,7 @@ def build_config(
     reward: dict | None,
     max_episode_steps: int | None = None,
     mpc_time_budget_us: float | None = None,
+    distribution: str | Mapping | None = None,
 ) -> str:
     """The JSON ``EnvConfig`` the Rust core is built from.
 
@@ -70,7 +71,21 @@ def build_config(
     (and the key path inside ``reward`` / ``scenario_json``); ranges are checked by the core,
     which names the field too.
     """
-    if scenario_json is not None:
+    if distribution is not None:
+        if scenario_json is not None or scenarios is not None:
+            given = "scenario_json" if scenario_json is not None else "scenarios"
+            raise ConfigError(f"{given} and distribution are both given; the distribution draws every episode's path")
+        scenario = None
+        scenario_json = None
+        if isinstance(distribution, str):
+            distribution = {"split": distribution}
+        if not isinstance(distribution, Mapping):
+            raise ConfigError(
+                f"distribution must be a split name ('train', 'validation', 'test') or a dict "
+                f"{{'split': ..., 'spec': {{...}}}}, got {type(distribution).__name__}"
+            )
+        names: list[str] = []
+    elif scenario_json is not None:
         if scenario is not None or scenarios is not None:
             given = "scenario" if scenario is not None else "scenarios"
             raise ConfigError(
@@ -107,6 +122,8 @@ def build_config(
         cfg["max_episode_steps"] = check_int("max_episode_steps", max_episode_steps, minimum=1, maximum=U64 - 1)
     if mpc_time_budget_us is not None:
         cfg["mpc_time_budget_us"] = check_float("mpc_time_budget_us", mpc_time_budget_us)
+    if distribution is not None:
+        cfg["distribution"] = plain("distribution", distribution)
     return json.dumps(cfg, allow_nan=False)
 
 
@@ -173,7 +190,7 @@ class QuadgainEnv(gym.Env):
 
     ## Info
 
-    ``reset``: ``scenario``, ``seed`` (the core's seed). ``step``: ``t`` (s), ``position`` and
+    ``reset``: ``scenario``, ``seed`` (the core's seed), and with ``distribution`` ``distribution_episode`` (the index in its split). ``step``: ``t`` (s), ``position`` and
     ``position_ref`` (m), ``position_error_m``, ``mpc_status`` (``fast_path``, ``active_set``,
     ``solved``, ``almost_solved``, ``budget_exceeded``, ``infeasible``, ``max_iterations``,
     ``numerical_error``), ``mpc_fallback`` (this period's command came from the fallback),
@@ -201,6 +218,7 @@ class QuadgainEnv(gym.Env):
     | reward        | dict or None      | None             | override reward weights (``error_scale_m``, ...) |
     | report_timing | bool              | False            | add the MPC's wall time ``mpc_solve_time_us`` to ``info`` (off by default: it is the one non-deterministic value) |
     | mpc_time_budget_us | float or None | None          | the MPC's hard time budget per solve, us: a solve that would exceed it flies the shifted previous plan (``mpc_status`` ``budget_exceeded``). None (default) keeps seeded episodes bit-identical whatever the machine's load; 500 is the real-time setting |
+    | distribution  | str, dict or None | None             | draw every episode from a split of the regulator's training distribution (``training/README.md``): ``"train"``, ``"validation"``, ``"test"``, or ``{"split": ..., "spec": {...}}`` (default spec: ``_core.default_distribution()``). Episode ``k`` of a split is the one ``training/label.py`` and ``training/evaluate.py`` fly for index ``k`` (path, perturbation, wind, fault, seed). Refused with ``scenarios``, ``scenario_json``, ``perturbation`` or ``wind_scale`` (the distribution draws them); ``scenario`` is ignored |
     | render_mode   | str or None       | None             | ``"rgb_array"`` or ``"human"`` (with no display, ``"human"`` warns once and draws nothing) |
 
     Unknown keyword arguments raise ``TypeError`` naming them; bad values (wrong type, NaN or
@@ -264,6 +282,7 @@ class QuadgainEnv(gym.Env):
         report_timing: bool = False,
         render_mode: str | None = None,
         mpc_time_budget_us: float | None = None,
+        distribution: str | dict | None = None,
     ) -> None:
         """Build the environment (see the class docstring for the arguments)."""
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -278,6 +297,7 @@ class QuadgainEnv(gym.Env):
             wind_scale,
             reward,
             mpc_time_budget_us=mpc_time_budget_us,
+            distribution=distribution,
         )
         self._core = _core.Env(self._config_json, 0)
         self.window = int(window)
@@ -315,6 +335,8 @@ class QuadgainEnv(gym.Env):
         self._stream_seeded = True
         self._needs_reset = False
         info = {"scenario": self._core.scenario_name, "seed": self._core.episode_seed}
+        if self._core.distribution_episode is not None:
+            info["distribution_episode"] = self._core.distribution_episode
         if self._draw_human:
             self.render()
         return obs, info

@@ -6,7 +6,7 @@ The network (the Table-2 Transformer of Zhou et al. 2026, Eqs. 9-12) is evaluate
 
     >>> from quadgain import load_regulator
     >>> from quadgain.env import QuadgainEnv
-    >>> regulator = load_regulator("rust/nn/tests/fixtures/model.json")
+    >>> regulator = load_regulator()          # the shipped regulator (or load_regulator("DIR"))
     >>> env = QuadgainEnv(scenario="V1_02_medium", window=regulator.window)
     >>> obs, info = env.reset(seed=0)
     >>> obs, reward, terminated, truncated, info = env.step(regulator(obs))
@@ -14,6 +14,7 @@ The network (the Table-2 Transformer of Zhou et al. 2026, Eqs. 9-12) is evaluate
 
 from __future__ import annotations
 
+import json
 import os
 
 import numpy as np
@@ -36,26 +37,37 @@ class RustRegulator:
         window: The observation window ``W`` the network was exported for.
         features: Features per step ``F`` (20).
         output_names: The 12 outputs in order (``kp_roll``, ..., ``kd_thrust``).
-        weights_path: The ``.safetensors`` file loaded.
-        manifest_path: The ``.json`` manifest loaded.
+        weights_path: The ``.safetensors`` file loaded (``None`` for the shipped regulator).
+        manifest_path: The ``.json`` manifest loaded (``None`` for the shipped regulator).
+        shipped: Whether this is the shipped regulator (embedded in the extension).
+        provenance: The shipped regulator's record (command, seeds, budget, evaluation, git
+            revision), or the ``provenance`` field of a loaded manifest (``None`` if absent).
     """
 
-    def __init__(self, path: str | os.PathLike[str]) -> None:
-        """Load an export.
+    def __init__(self, path: str | os.PathLike[str] | None = None) -> None:
+        """Load an export, or the shipped regulator.
 
         Args:
             path: The export's ``.json`` manifest or ``.safetensors`` weights (the other file
-                is found beside it), or their common stem.
+                is found beside it), or their common stem; ``None`` for the shipped regulator
+                (``tuned/regulator.*``, embedded in the extension as in the binary).
 
         Raises:
             RegulatorError: The files cannot be read or do not form a valid export.
         """
-        self._core = _core.Regulator(os.fspath(path))
+        self._core = _core.Regulator(None if path is None else os.fspath(path))
         self.window: int = self._core.window
         self.features: int = self._core.features
         self.output_names: list[str] = list(self._core.output_names)
-        self.weights_path: str = os.fspath(self._core.weights_path)
-        self.manifest_path: str = os.fspath(self._core.manifest_path)
+        self.shipped: bool = bool(self._core.shipped)
+        self.weights_path: str | None = None if self.shipped else os.fspath(self._core.weights_path)
+        self.manifest_path: str | None = None if self.shipped else os.fspath(self._core.manifest_path)
+        if self.shipped:
+            manifest = json.loads(self._core.shipped_manifest)
+        else:
+            with open(self.manifest_path, encoding="utf-8") as f:
+                manifest = json.load(f)
+        self.provenance: dict | None = manifest.get("provenance")
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         """Gain-adjustment factors ``alpha`` for one observation window or a batch of them.
@@ -76,17 +88,21 @@ class RustRegulator:
         return self._core(obs)
 
     def __repr__(self) -> str:
-        """The manifest path and window."""
+        """The manifest path (or ``shipped``) and window."""
+        if self.shipped:
+            return f"RustRegulator(shipped, window={self.window})"
         return f"RustRegulator(manifest={self.manifest_path!r}, window={self.window})"
 
 
-def load_regulator(path: str | os.PathLike[str]) -> RustRegulator:
-    """Load an export of ``training/export.py`` for pure-Rust inference (no torch needed).
+def load_regulator(path: str | os.PathLike[str] | None = None) -> RustRegulator:
+    """Load the shipped regulator, or an export of ``training/export.py``, for pure-Rust inference.
 
     Args:
-        path: The export: the folder ``training/export.py --out DIR`` writes, its ``.json``
-            manifest, its ``.safetensors`` weights, or their stem. The weights file read is the
-            one the manifest's ``weights_file`` names.
+        path: ``None`` (default): the shipped regulator (``tuned/regulator.*``, made by
+            ``make regulator``; its record is ``.provenance``). Otherwise the export: the folder
+            ``training/export.py --out DIR`` writes, its ``.json`` manifest, its
+            ``.safetensors`` weights, or their stem. The weights file read is the one the
+            manifest's ``weights_file`` names.
 
     Returns:
         A callable mapping ``(W, 20)`` float32 windows to ``(12,)`` float64 ``alpha``

@@ -71,6 +71,7 @@ class QuadgainVecEnv(BatchOwner, VecEnv):
         seed: int | None = None,
         report_timing: bool = False,
         mpc_time_budget_us: float | None = None,
+        distribution: str | dict | None = None,
     ) -> None:
         """Build the batch (seeded as :meth:`seed` ``(seed)`` when given)."""
         s = check_seed("seed", seed)
@@ -78,7 +79,7 @@ class QuadgainVecEnv(BatchOwner, VecEnv):
             num_envs,
             num_threads,
             None if s is None else s % U64,
-            (scenario, scenarios, scenario_json, controller, window, perturbation, wind_scale, reward, max_episode_steps, mpc_time_budget_us),
+            (scenario, scenarios, scenario_json, controller, window, perturbation, wind_scale, reward, max_episode_steps, mpc_time_budget_us, distribution),
         )
         self._actions: np.ndarray | None = None
         self._needs_reset = True

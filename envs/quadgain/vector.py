@@ -72,6 +72,7 @@ class QuadgainVectorEnv(BatchOwner, VectorEnv):
         num_threads: int | None = None,
         report_timing: bool = False,
         mpc_time_budget_us: float | None = None,
+        distribution: str | dict | None = None,
         render_mode: str | None = None,
     ) -> None:
         """Build ``num_envs`` envs of one configuration."""
@@ -81,7 +82,7 @@ class QuadgainVectorEnv(BatchOwner, VectorEnv):
             num_envs,
             num_threads,
             None,
-            (scenario, scenarios, scenario_json, controller, window, perturbation, wind_scale, reward, max_episode_steps, mpc_time_budget_us),
+            (scenario, scenarios, scenario_json, controller, window, perturbation, wind_scale, reward, max_episode_steps, mpc_time_budget_us, distribution),
         )
         self.window = int(window)
         self.report_timing = bool(report_timing)

@@ -14,13 +14,16 @@ quadgain/Track-v0:
   policy: GainTransformerPolicy
   n_envs: 8
   n_timesteps: 122880        # 60 updates; the measured run of benchmarks/RESULTS.md
-  # the training distribution where adaptation has headroom (issue 12's probe: RMSE ratio of a
-  # CEM oracle 0.68-0.72 under perturbation 0.25 and wind 4x, 0.89-0.92 nominal)
+  # the regulator's training distribution (rust/env/src/distribution.rs, training/README.md):
+  # EuRoC + synthetic paths, perturbation +-25 %, wind 0.5-4x, motor faults; PPO learns on the
+  # training split and is evaluated (EvalCallback, heldout.json) on the validation split, whose
+  # paths and seeds it never flies; the test split is left to training/evaluate.py, where the
+  # oracle flies the same episodes.
   env_kwargs:
-    scenarios: [MH_01_easy, V1_01_easy, V1_02_medium, V2_02_medium, V2_03_difficult]
-    perturbation: 0.25        # U(0.75, 1.25) on mass, inertia, k_f, k_m
-    wind_scale: [0.5, 4.0]    # disturbance intensity factor, U(lo, hi) per episode
-    max_episode_steps: 400    # 20 s of flight per episode (20 steps/s)
+    distribution: train
+    max_episode_steps: 400    # the distribution's episodes are 12 s (240 steps): they end first
+  eval_env_kwargs:
+    distribution: validation
   n_steps: 256                # per env: 2048 samples per update with 8 envs
   batch_size: 256
   n_epochs: 5

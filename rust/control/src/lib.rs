@@ -14,6 +14,7 @@ pub mod metrics;
 pub mod mpc;
 pub mod pid;
 pub mod regulator;
+pub mod regulators;
 pub mod smdob;
 pub mod tuned;
 

@@ -33,6 +33,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::cache;
+use crate::distribution::{DistributionSpec, Split};
 use crate::error::{EnvError, SnapshotError};
 
 /// Stream id of the env's randomisation generator (the flight itself uses the world's streams).
@@ -133,6 +134,12 @@ pub struct EnvConfig {
     /// = 500 for real-time use). A solve that would exceed it flies the shifted previous plan
     /// (`mpc_status` `budget_exceeded`).
     pub mpc_time_budget_us: Option<f64>,
+    /// draw every episode from a split of the regulator's training distribution
+    /// ([`DistributionSpec`]) instead of from `scenarios`: the episode index is drawn uniformly
+    /// over the split's seed range and the episode (path, perturbation, wind, fault, flight
+    /// seed) is exactly the one `label.py` and `evaluate.py` fly for that index. Excludes
+    /// `perturbation > 0`, a `wind_scale` other than `[1, 1]` and `scenario_json`.
+    pub distribution: Option<EnvDistribution>,
 }
 
 impl Default for EnvConfig {
@@ -148,8 +155,21 @@ impl Default for EnvConfig {
             wind_scale: [1.0, 1.0],
             reward: RewardConfig::default(),
             mpc_time_budget_us: None,
+            distribution: None,
         }
     }
+}
+
+/// [`EnvConfig::distribution`]: a split of a training-distribution spec.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EnvDistribution {
+    /// the spec (default: [`DistributionSpec::default`], the one `label.py` uses)
+    #[serde(default)]
+    pub spec: DistributionSpec,
+    /// the split episodes are drawn from (`train` to learn on; `validation` / `test` to
+    /// evaluate)
+    pub split: Split,
 }
 
 impl EnvConfig {
@@ -169,7 +189,7 @@ impl EnvConfig {
         if !self.controller.adapts_gains() {
             return Err(EnvError::NotAdaptive(self.controller));
         }
-        if self.scenario_json.is_none() && self.scenarios.is_empty() {
+        if self.scenario_json.is_none() && self.scenarios.is_empty() && self.distribution.is_none() {
             return Err(EnvError::NoScenario);
         }
         for name in &self.scenarios {
@@ -191,6 +211,23 @@ impl EnvConfig {
                 reason: format!("must be [lo, hi] with 0 <= lo <= hi, got [{lo}, {hi}]"),
             }
             .into());
+        }
+        if let Some(d) = &self.distribution {
+            d.spec.validate()?;
+            let conflict = if self.perturbation != 0.0 {
+                Some("perturbation")
+            } else if self.wind_scale != [1.0, 1.0] {
+                Some("wind_scale")
+            } else if self.scenario_json.is_some() {
+                Some("scenario_json")
+            } else {
+                None
+            };
+            if let Some(field) = conflict {
+                return Err(EnvError::Distribution(format!(
+                    "{field}: the distribution draws every episode's scenario, perturbation and wind; leave {field} at its default"
+                )));
+            }
         }
         if self.max_episode_steps == Some(0) {
             return Err(ControlError::InvalidParameter { name: "max_episode_steps", value: 0.0, reason: "must be at least 1".into() }.into());
@@ -260,6 +297,9 @@ pub struct EnvSnapshot {
     version: u32,
     config_fingerprint: u64,
     scenario: Scenario,
+    /// the distribution episode being flown ([`EnvConfig::distribution`])
+    #[serde(default)]
+    distribution_episode: Option<u64>,
     flight: FlightSnapshot,
     rng: ChaCha8Rng,
     episodes: ChaCha8Rng,
@@ -354,6 +394,7 @@ pub struct Env {
     episodes: ChaCha8Rng,
     /// the core seed of the current episode
     episode_seed: u64,
+    distribution_episode: Option<u64>,
     steps: u64,
     done: bool,
 }
@@ -368,9 +409,10 @@ impl Env {
     pub fn new(config: EnvConfig, seed: u64) -> Result<Self, EnvError> {
         config.validate()?;
         let flight_config = config.flight_config();
-        let bases = match &config.scenario_json {
-            Some(s) => vec![s.clone()],
-            None => config
+        let bases = match (&config.scenario_json, &config.distribution) {
+            (Some(s), _) => vec![s.clone()],
+            (None, Some(d)) => vec![d.spec.episode(d.split, 0)?.scenario],
+            (None, None) => config
                 .scenarios
                 .iter()
                 .map(|n| Scenario::builtin(n))
@@ -395,6 +437,7 @@ impl Env {
             rng: randomisation_rng(seed),
             episodes: episode_stream(seed),
             episode_seed: seed,
+            distribution_episode: None,
             steps: 0,
             done: false,
         };
@@ -425,11 +468,20 @@ impl Env {
     /// An unknown scenario name in `options`, or invalid pinned values.
     pub fn reset(&mut self, seed: u64, options: &ResetOptions) -> Result<(), EnvError> {
         let mut rng = randomisation_rng(seed);
+        let mut flight_seed = seed;
+        let mut distribution_episode = None;
         let mut scenario = if let Some(name) = &options.scenario {
             match self.bases.iter().find(|s| &s.name == name) {
                 Some(s) => s.clone(),
                 None => Scenario::builtin(name)?,
             }
+        } else if let Some(d) = &self.config.distribution {
+            let [lo, hi] = d.spec.split(d.split).seeds;
+            let index = rng.random_range(0..hi - lo);
+            let episode = d.spec.episode(d.split, index)?;
+            flight_seed = episode.seed;
+            distribution_episode = Some(index);
+            episode.scenario
         } else {
             let i = if self.bases.len() > 1 { rng.random_range(0..self.bases.len()) } else { 0 };
             self.bases[i].clone()
@@ -453,7 +505,7 @@ impl Env {
         scenario.perturbation = compose(&scenario.perturbation, &perturbation);
         scenario.disturbance.intensity_scale *= wind;
         if scenario == self.scenario {
-            self.flight.reset(seed)?;
+            self.flight.reset(flight_seed)?;
         } else {
             let path = cache::path(&scenario)?;
             self.flight = FlightLoop::with_shared_mpc(
@@ -461,13 +513,14 @@ impl Env {
                 path,
                 self.config.controller,
                 self.flight_config.clone(),
-                seed,
+                flight_seed,
                 &cache::mpc,
             )?;
             self.scenario = scenario;
         }
         self.rng = rng;
         self.episode_seed = seed;
+        self.distribution_episode = distribution_episode;
         self.steps = 0;
         self.done = false;
         Ok(())
@@ -546,6 +599,13 @@ impl Env {
         self.episode_seed
     }
 
+    /// The index in its split of the distribution episode being flown (`None` without
+    /// [`EnvConfig::distribution`], or when `reset` options named a scenario).
+    #[must_use]
+    pub fn distribution_episode(&self) -> Option<u64> {
+        self.distribution_episode
+    }
+
     /// The episode's step limit: the scenario's periods, or `max_episode_steps` if fewer.
     #[must_use]
     pub fn step_limit(&self) -> u64 {
@@ -560,6 +620,7 @@ impl Env {
             version: EnvSnapshot::VERSION,
             config_fingerprint: self.fingerprint,
             scenario: self.scenario.clone(),
+            distribution_episode: self.distribution_episode,
             flight: self.flight.snapshot(),
             rng: self.rng.clone(),
             episodes: self.episodes.clone(),
@@ -617,6 +678,7 @@ impl Env {
         self.rng = snapshot.rng.clone();
         self.episodes = snapshot.episodes.clone();
         self.episode_seed = snapshot.episode_seed;
+        self.distribution_episode = snapshot.distribution_episode;
         self.steps = snapshot.steps;
         self.done = snapshot.done;
         if self.flight.period() != snapshot.steps {

@@ -18,7 +18,7 @@ pub mod oracle;
 pub mod tune;
 
 pub use batch::{AutoReset, BatchEnv, BatchOutput, MAX_BATCH_OBS_FLOATS, MAX_NUM_ENVS, MAX_NUM_THREADS};
-pub use env::{Env, EnvConfig, EnvSnapshot, ResetOptions, RewardConfig, Transition};
+pub use env::{Env, EnvConfig, EnvDistribution, EnvSnapshot, ResetOptions, RewardConfig, Transition};
 pub use distribution::{DistributionSpec, Episode, Split};
 pub use error::{EnvError, SnapshotError};
 pub use eval::{EvalRow, RegulatorFactory};

@@ -163,6 +163,13 @@ impl PyEnv {
         self.inner.scenario().name.clone()
     }
 
+    /// Index in its split of the distribution episode being flown (`None` without a
+    /// `distribution`).
+    #[getter]
+    fn distribution_episode(&self) -> Option<u64> {
+        self.inner.distribution_episode()
+    }
+
     /// Steps in a full episode of the current scenario.
     #[getter]
     fn episode_periods(&self) -> u64 {

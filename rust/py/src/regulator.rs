@@ -4,6 +4,7 @@ use std::path::PathBuf;
 
 use numpy::{PyArray1, PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::prelude::*;
+use quadgain_control::regulators;
 use quadgain_nn::{BatchWorkspace, Transformer, Workspace, OUTPUTS};
 
 use crate::errors::{raise, IntoPy};
@@ -19,8 +20,10 @@ pub struct PyRegulator {
     batch_ws: BatchWorkspace,
     input: Vec<f32>,
     out: Vec<f32>,
-    weights: PathBuf,
-    manifest: PathBuf,
+    /// `None` for the shipped (embedded) regulator
+    weights: Option<PathBuf>,
+    /// `None` for the shipped (embedded) regulator
+    manifest: Option<PathBuf>,
 }
 
 fn shape_str(shape: &[usize]) -> String {
@@ -36,10 +39,21 @@ fn shape_str(shape: &[usize]) -> String {
 impl PyRegulator {
     /// Load the export named by `path`: the folder `training/export.py --out DIR` writes, its
     /// `.json` manifest, its `.safetensors` weights or their stem (the weights file is the one
-    /// the manifest's `weights_file` names).
+    /// the manifest's `weights_file` names). `None`: the shipped regulator embedded in the
+    /// extension (`tuned/regulator.*`, the `quadgain` binary's default for `hybrid`).
     #[new]
-    fn new(py: Python<'_>, path: PathBuf) -> PyResult<Self> {
-        let (net, weights, manifest) = py.allow_threads(|| Transformer::load_export_with_paths(&path)).py_err(py)?;
+    #[pyo3(signature = (path=None))]
+    fn new(py: Python<'_>, path: Option<PathBuf>) -> PyResult<Self> {
+        let (net, weights, manifest) = match path {
+            Some(path) => {
+                let (net, w, m) = py.allow_threads(|| Transformer::load_export_with_paths(&path)).py_err(py)?;
+                (net, Some(w), Some(m))
+            }
+            None => {
+                let net = Transformer::from_bytes(regulators::SHIPPED_WEIGHTS, regulators::SHIPPED_MANIFEST).py_err(py)?;
+                (net, None, None)
+            }
+        };
         let ws = Workspace::new(&net);
         let batch_ws = BatchWorkspace::new(&net, BATCH_CAPACITY);
         Ok(Self { ws, batch_ws, input: Vec::new(), out: Vec::new(), weights, manifest, net })
@@ -115,19 +129,35 @@ impl PyRegulator {
         self.net.manifest().output_names.clone()
     }
 
-    /// The weights file loaded.
+    /// The weights file loaded (`None`: the shipped regulator, embedded).
     #[getter]
-    fn weights_path(&self) -> PathBuf {
+    fn weights_path(&self) -> Option<PathBuf> {
         self.weights.clone()
     }
 
-    /// The manifest file loaded.
+    /// The manifest file loaded (`None`: the shipped regulator, embedded).
     #[getter]
-    fn manifest_path(&self) -> PathBuf {
+    fn manifest_path(&self) -> Option<PathBuf> {
         self.manifest.clone()
     }
 
+    /// Whether this is the shipped (embedded) regulator.
+    #[getter]
+    fn shipped(&self) -> bool {
+        self.manifest.is_none()
+    }
+
+    /// The shipped regulator's manifest (JSON text, with its `provenance`: the command, seeds,
+    /// budget and evaluation that made it); `None` for a regulator loaded from a file.
+    #[getter]
+    fn shipped_manifest(&self) -> Option<&'static str> {
+        self.manifest.is_none().then_some(regulators::SHIPPED_MANIFEST)
+    }
+
     fn __repr__(&self) -> String {
-        format!("Regulator(manifest={:?}, window={})", self.manifest.display().to_string(), self.window())
+        match &self.manifest {
+            Some(m) => format!("Regulator(manifest={:?}, window={})", m.display().to_string(), self.window()),
+            None => format!("Regulator(shipped, window={})", self.window()),
+        }
     }
 }

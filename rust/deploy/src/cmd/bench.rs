@@ -13,7 +13,7 @@ use quadgain_control::ControllerKind;
 use quadgain_nn::{Transformer, Workspace};
 use quadgain_sim::Scenario;
 
-use super::common::RegulatorSource;
+use super::common;
 use crate::error::CliError;
 
 /// Benchmarks (one thread; medians over repeats).
@@ -30,8 +30,7 @@ pub enum BenchCommand {
         /// repeats per controller (the median is reported), 1 to 1000
         #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u64).range(1..=1000))]
         repeats: u64,
-        /// exported regulator for the adaptive controllers (required for `hybrid`: naming
-        /// hybrid without it is an error; `all` then skips it with a note)
+        /// exported regulator for the adaptive controllers (default: the shipped one, embedded)
         #[arg(long)]
         regulator: Option<PathBuf>,
     },
@@ -79,10 +78,10 @@ pub fn run(cmd: &BenchCommand) -> Result<(), CliError> {
         BenchCommand::Loop { scenario, controllers, repeats, regulator } => {
             let sc = Scenario::builtin(scenario)?;
             let path = Arc::new(sc.path.build(&sc.path_options)?);
-            let regs = RegulatorSource::load(regulator.as_ref())?;
+            let regs = common::regulators(regulator.as_ref())?;
             let mut rtf = serde_json::Map::new();
             let mut sim_s = 0.0;
-            for kind in regs.flyable(controllers)? {
+            for kind in common::controllers(controllers)? {
                 let mut rates = Vec::new();
                 for _ in 0..*repeats {
                     let config = quadgain_control::config_for(kind);

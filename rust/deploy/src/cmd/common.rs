@@ -1,11 +1,8 @@
 //! Pieces shared by the flying subcommands: scenario, controller and regulator selection.
 use std::path::PathBuf;
-use std::sync::Arc;
 
-use quadgain_control::learned::LearnedRegulator;
-use quadgain_control::regulator::{Regulator, ZeroRegulator};
-use quadgain_control::{ControlError, ControllerKind};
-use quadgain_nn::Transformer;
+use quadgain_control::regulators::RegulatorSource;
+use quadgain_control::ControllerKind;
 use quadgain_sim::limits::MAX_DURATION_S;
 use quadgain_sim::path::PathSpec;
 use quadgain_sim::Scenario;
@@ -74,64 +71,11 @@ pub fn controllers(list: &str) -> Result<Vec<ControllerKind>, CliError> {
     list.split(',').map(|n| ControllerKind::from_name(n.trim()).map_err(CliError::from)).collect()
 }
 
-/// A loaded regulator network, shared by the runs that fly it.
-#[derive(Clone)]
-pub struct RegulatorSource {
-    net: Option<Arc<Transformer>>,
-}
-
-impl RegulatorSource {
-    /// Load `--regulator PATH`: the folder `training/export.py --out DIR` writes, its `.json`
-    /// manifest, its `.safetensors` file or their stem ([`Transformer::load_export`]).
-    ///
-    /// # Errors
-    /// A missing file or an invalid export (naming the file and the tensor or field).
-    pub fn load(file: Option<&PathBuf>) -> Result<Self, CliError> {
-        let net = match file {
-            None => None,
-            Some(f) => Some(Arc::new(Transformer::load_export(f)?)),
-        };
-        Ok(Self { net })
-    }
-
-    /// The controllers of `list` this source can fly. Without a network, `hybrid` is dropped
-    /// with a note when it came from `all`, and refused (an error, exit status 2) when it was
-    /// named.
-    ///
-    /// # Errors
-    /// An unknown name; `hybrid` named without a network.
-    pub fn flyable(&self, list: &str) -> Result<Vec<ControllerKind>, CliError> {
-        let mut kinds = controllers(list)?;
-        if !self.is_some() && kinds.contains(&ControllerKind::Hybrid) {
-            if list == "all" {
-                eprintln!("note: no --regulator given: skipping `hybrid` (the ablations fly alpha = 0)");
-                kinds.retain(|k| *k != ControllerKind::Hybrid);
-            } else {
-                self.make(ControllerKind::Hybrid)?;
-            }
-        }
-        Ok(kinds)
-    }
-
-    /// Whether a network was given.
-    #[must_use]
-    pub fn is_some(&self) -> bool {
-        self.net.is_some()
-    }
-
-    /// A fresh regulator for one run of `kind`: none (`alpha = 0`) for the fixed-gain
-    /// controllers; the network for the adaptive ones. Without a network the ablations
-    /// (`hybrid-no-smdob`, `hybrid-no-hinf`) fly `alpha = 0` (their rows say so), and `hybrid`
-    /// itself is refused, since it would be `hybrid-fixed` under another name.
-    ///
-    /// # Errors
-    /// `hybrid` without a network.
-    pub fn make(&self, kind: ControllerKind) -> Result<Box<dyn Regulator>, ControlError> {
-        match (&self.net, kind) {
-            (_, k) if !k.adapts_gains() => Ok(Box::new(ZeroRegulator)),
-            (Some(net), _) => Ok(Box::new(LearnedRegulator::new(Arc::clone(net))?)),
-            (None, ControllerKind::Hybrid) => Err(ControlError::MissingRegulator { controller: ControllerKind::Hybrid.name() }),
-            (None, _) => Ok(Box::new(ZeroRegulator)),
-        }
-    }
+/// The regulator of the adaptive controllers: `--regulator FILE` if given, else the shipped one
+/// (embedded in the binary; see `quadgain_control::regulators`).
+///
+/// # Errors
+/// A missing file or an invalid export (naming the file and the tensor or field).
+pub fn regulators(file: Option<&PathBuf>) -> Result<RegulatorSource, CliError> {
+    Ok(RegulatorSource::load(file.map(PathBuf::as_path))?)
 }

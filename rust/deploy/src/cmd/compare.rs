@@ -13,7 +13,7 @@ use quadgain_sim::path::Path;
 use quadgain_sim::Scenario;
 use rayon::prelude::*;
 
-use super::common::RegulatorSource;
+use super::common;
 use crate::error::CliError;
 
 /// Most `--seeds` per scenario.
@@ -40,8 +40,9 @@ pub struct CompareArgs {
     /// seeds per scenario, 1 to 1000 (run i uses the scenario's seed + i)
     #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u64).range(1..=MAX_SEEDS))]
     pub seeds: u64,
-    /// exported regulator for the adaptive controllers (without it `hybrid` is skipped and the
-    /// ablations fly alpha = 0)
+    /// exported regulator for the adaptive controllers (default: the shipped one,
+    /// tuned/regulator.*, embedded in the binary): an export folder, its manifest .json,
+    /// its .safetensors or their stem
     #[arg(long)]
     pub regulator: Option<PathBuf>,
     /// worker threads, 1 to 256 (default: one per core)
@@ -74,8 +75,8 @@ pub fn run(args: &CompareArgs) -> Result<(), CliError> {
         let path = Arc::new(s.path.build(&s.path_options)?);
         scenarios.push((s, path));
     }
-    let regulators = RegulatorSource::load(args.regulator.as_ref())?;
-    let kinds = regulators.flyable(&args.controllers)?;
+    let regulators = common::regulators(args.regulator.as_ref())?;
+    let kinds = common::controllers(&args.controllers)?;
     let jobs: Vec<(usize, ControllerKind, u64)> = (0..scenarios.len())
         .flat_map(|i| kinds.iter().flat_map(move |&k| (0..args.seeds).map(move |s| (i, k, s))))
         .collect();
@@ -88,7 +89,8 @@ pub fn run(args: &CompareArgs) -> Result<(), CliError> {
         let (scenario, path): &(Scenario, Arc<Path>) = &scenarios[i];
         let factory = || regulators.make(kind);
         let seed = scenario.seed.wrapping_add(s);
-        let r = eval::evaluate(scenario, Arc::clone(path), kind, seed, &factory).map(|(row, _)| row);
+        let r = eval::evaluate(scenario, Arc::clone(path), kind, seed, &factory)
+            .map(|(row, _)| EvalRow { regulator: regulators.label(kind), ..row });
         bar.inc(1);
         r
     };

@@ -7,7 +7,7 @@ use clap::Args;
 use quadgain_env::eval;
 use quadgain_control::ControllerKind;
 
-use super::common::{self, RegulatorSource};
+use super::common;
 use crate::error::CliError;
 use crate::output::AtomicFile;
 
@@ -36,8 +36,9 @@ pub struct FlyArgs {
     /// flight length, s, at most 3600 (default: the scenario's duration_s, else the path's)
     #[arg(long, value_name = "S", value_parser = common::parse_duration)]
     pub duration: Option<f64>,
-    /// exported regulator for hybrid: the folder training/export.py --out wrote, its manifest
-    /// .json, its .safetensors or their stem
+    /// exported regulator for the adaptive controllers (default: the shipped one,
+    /// tuned/regulator.*, embedded in the binary): an export folder, its manifest .json,
+    /// its .safetensors or their stem
     #[arg(long)]
     pub regulator: Option<PathBuf>,
     /// print one JSON object
@@ -78,11 +79,12 @@ pub fn run(args: &FlyArgs) -> Result<(), CliError> {
         None => None,
     };
     let kind = ControllerKind::from_name(&args.controller)?;
-    let regulators = RegulatorSource::load(args.regulator.as_ref())?;
+    let regulators = common::regulators(args.regulator.as_ref())?;
     let seed = args.seed.unwrap_or(scenario.seed);
     let path = Arc::new(scenario.path.build(&scenario.path_options)?);
     let factory = || regulators.make(kind);
-    let (row, log) = eval::evaluate(&scenario, path, kind, seed, &factory)?;
+    let (mut row, log) = eval::evaluate(&scenario, path, kind, seed, &factory)?;
+    row.regulator = regulators.label(kind);
     if let Some(file) = log_file {
         file.commit(|mut w| log.write_csv(&mut w))?;
     }

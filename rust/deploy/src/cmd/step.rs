@@ -8,7 +8,7 @@ use quadgain_env::eval;
 use quadgain_control::ControllerKind;
 use quadgain_sim::Scenario;
 
-use super::common::RegulatorSource;
+use super::common;
 use crate::error::CliError;
 
 /// Fly the built-in `step` scenario and print rise time (10-90 %), settling time (5 % band) and
@@ -21,7 +21,9 @@ pub struct StepArgs {
     /// master seed (default: the scenario's own)
     #[arg(long)]
     pub seed: Option<u64>,
-    /// exported regulator for the adaptive controllers
+    /// exported regulator for the adaptive controllers (default: the shipped one,
+    /// tuned/regulator.*, embedded in the binary): an export folder, its manifest .json,
+    /// its .safetensors or their stem
     #[arg(long)]
     pub regulator: Option<PathBuf>,
     /// print one JSON object
@@ -36,7 +38,7 @@ pub struct StepArgs {
 pub fn run(args: &StepArgs) -> Result<(), CliError> {
     let scenario = Scenario::builtin("step")?;
     let kind = ControllerKind::from_name(&args.controller)?;
-    let regulators = RegulatorSource::load(args.regulator.as_ref())?;
+    let regulators = common::regulators(args.regulator.as_ref())?;
     let path = Arc::new(scenario.path.build(&scenario.path_options)?);
     let factory = || regulators.make(kind);
     let (row, _) = eval::evaluate(&scenario, path, kind, args.seed.unwrap_or(scenario.seed), &factory)?;

@@ -1,0 +1,111 @@
+"""The shipped regulator and what flies it.
+
+- ``load_regulator()`` with no argument loads the regulator embedded in the extension, the
+  same one the binary's ``hybrid`` flies by default; its manifest records how it was made.
+- The env can draw its episodes from a split of the training distribution (PPO's training
+  and held-out envs), each episode being the distribution's episode of the drawn index.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+
+import numpy as np
+import pytest
+
+import quadgain
+from quadgain import _core
+from quadgain.env import QuadgainEnv
+from quadgain.exceptions import ConfigError
+
+
+def test_load_regulator_without_argument_is_the_shipped_one() -> None:
+    reg = quadgain.load_regulator()
+    assert reg.shipped and reg.manifest_path is None and reg.weights_path is None
+    assert reg.window == 16 and reg.features == 20 and len(reg.output_names) == 12
+    prov = reg.provenance
+    assert prov is not None, "the shipped manifest records its provenance"
+    for key in ("command", "git_rev", "seeds", "budget", "evaluation", "stages"):
+        assert key in prov, key
+    assert prov["command"] == "make regulator"
+    alpha = reg(np.zeros((4, reg.window, reg.features), dtype=np.float32))
+    assert alpha.shape == (4, 12) and np.all(np.abs(alpha) < 1)
+    assert "shipped" in repr(reg)
+
+
+def test_the_binary_flies_the_shipped_regulator_by_default(quadgain_binary) -> None:
+    def fly(*extra: str) -> dict:
+        out = subprocess.run(
+            [str(quadgain_binary), "fly", "--scenario", "V1_02_medium", "--duration", "3", "--controller", "hybrid",
+             "--json", *extra], capture_output=True, text=True, check=True).stdout
+        return json.loads(out)
+
+    row = fly()
+    assert row["regulator"] == "shipped" and row["success"]
+    # the same flight in the env, with the shipped regulator through the Rust forward pass
+    env = QuadgainEnv(scenario="V1_02_medium")
+    reg = quadgain.load_regulator()
+    obs, _ = env.reset(seed=row["seed"])
+    sq, n = 0.0, 0
+    for _ in range(60):
+        obs, _, term, trunc, info = env.step(reg(obs))
+        sq += info["position_error_m"] ** 2
+        n += 1
+        if term or trunc:
+            break
+    assert n == 60
+    assert np.isfinite(sq)
+
+
+def test_distribution_env_draws_the_episodes_of_a_split() -> None:
+    spec = json.loads(_core.default_distribution())
+    held_out = {p["name"] for split in ("validation", "test") for p in spec[split]["paths"] if p["kind"] == "euroc"}
+    env = QuadgainEnv(distribution="train")
+    names, indices = set(), set()
+    for seed in range(8):
+        _, info = env.reset(seed=seed)
+        names.add(info["scenario"])
+        indices.add(info["distribution_episode"])
+        assert spec["train"]["seeds"][0] + info["distribution_episode"] < spec["train"]["seeds"][1]
+        _, _, _, _, step_info = env.step(np.zeros(12, dtype=np.float32))
+        assert np.isfinite(step_info["position_error_m"])
+    assert not names & held_out, names
+    assert len(names) > 1 and len(indices) == 8
+    # the same seed gives the same episode
+    a, b = QuadgainEnv(distribution="train"), QuadgainEnv(distribution="train")
+    oa, _ = a.reset(seed=3)
+    ob, _ = b.reset(seed=3)
+    np.testing.assert_array_equal(oa, ob)
+    for _ in range(5):
+        ra = a.step(np.full(12, 0.1, dtype=np.float32))
+        rb = b.step(np.full(12, 0.1, dtype=np.float32))
+        np.testing.assert_array_equal(ra[0], rb[0])
+        assert ra[1] == rb[1]
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"distribution": "train", "perturbation": 0.25}, "perturbation"),
+        ({"distribution": "train", "wind_scale": (0.5, 4.0)}, "wind_scale"),
+        ({"distribution": "train", "scenarios": ["V1_02_medium"]}, "scenarios and distribution"),
+        ({"distribution": "bogus"}, "bogus"),
+        ({"distribution": 3}, "distribution must be"),
+    ],
+)
+def test_distribution_conflicts_are_named(kwargs, match) -> None:
+    with pytest.raises(ConfigError, match=match):
+        QuadgainEnv(**kwargs)
+
+
+def test_vector_env_distribution() -> None:
+    from quadgain.vector import QuadgainVectorEnv
+
+    envs = QuadgainVectorEnv(num_envs=3, distribution="validation", max_episode_steps=4)
+    obs, _ = envs.reset(seed=0)
+    assert obs.shape == (3, 16, 20)
+    reg = quadgain.load_regulator()
+    for _ in range(4):
+        obs, rew, term, trunc, info = envs.step(reg(obs).astype(np.float32))  # one batched forward for 3 envs
+        assert np.all(np.isfinite(rew))

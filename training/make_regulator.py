@@ -1,0 +1,182 @@
+"""The shipped regulator, end to end, with one command (``make regulator``).
+
+Stages (each a command of this folder, run as a subprocess and logged; a stage whose output
+exists and is complete is skipped, so an interrupted run continues where it stopped)::
+
+    1. labels      label.py --split train --episodes 0:T   and   --split validation --episodes 0:V
+    2. imitation   imitate.py (Eq. 16, weight decay, the epoch with the lowest validation loss)
+    3. ppo         train_sb3.py: PPO on the training split of the distribution, the actor
+                   initialised from the imitation export, held-out evaluation on the validation split
+    4. evaluate    evaluate.py on the test split (unseen paths and seeds; the oracle flies the
+                   same episodes) and on the nominal EuRoC episodes
+    5. install     the PPO export rewritten as tuned/regulator.{json,safetensors}, its manifest's
+                   ``provenance`` recording the commands, seeds, budgets, wall times, the git
+                   revision and the evaluation
+
+then ``cargo build --release`` embeds it (``quadgain fly --controller hybrid`` and
+``quadgain.load_regulator()`` fly it). ``--quick`` shrinks every budget (a smoke run: its
+regulator is not worth shipping, and it is not installed unless ``--install`` is given).
+
+    python training/make_regulator.py --out runs/regulator --install tuned
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import pathlib
+import shlex
+import subprocess
+import sys
+import time
+
+if __package__ in (None, ""):
+    sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent.parent))
+
+from training import export as export_mod  # noqa: E402
+
+HERE = pathlib.Path(__file__).resolve().parent
+ROOT = HERE.parent
+
+#: the budget of the shipped regulator (``--quick``: the smoke budget of the tests)
+BUDGETS = {
+    "full": {"train_episodes": 48, "val_episodes": 12, "epochs": 30, "ppo_steps": 122_880, "ppo_envs": 8,
+             "test_episodes": 32, "nominal_episodes": 5},
+    "quick": {"train_episodes": 2, "val_episodes": 1, "epochs": 1, "ppo_steps": 256, "ppo_envs": 2,
+              "test_episodes": 2, "nominal_episodes": 1},
+}
+#: imitation settings (weight decay and validation-loss model selection against the overfit
+#: measured in benchmarks/RESULTS.md)
+IMITATION = {"batch_size": 128, "lr": 1e-3, "weight_decay": 1e-2, "seed": 0}
+#: PPO settings beyond training/hyperparams/ppo.yml
+PPO_SEED = 0
+PPO_EVAL_SEED = 1_000_000
+
+
+def git_rev() -> str:
+    """The checkout's commit (with ``-dirty`` when files differ), or ``unknown``."""
+    try:
+        rev = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=ROOT, capture_output=True,
+                               text=True, check=True).stdout.strip()
+        return rev + ("-dirty" if dirty else "")
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+class Pipeline:
+    """Runs the stages into ``out``, logging each command and its wall time to ``out/stages.json``."""
+
+    def __init__(self, out: pathlib.Path, threads: int, progress: bool) -> None:
+        """Args: out: run folder; threads: Rust threads; progress: show the stages' bars."""
+        self.out = out
+        self.threads = threads
+        self.progress = progress
+        out.mkdir(parents=True, exist_ok=True)
+        self.log_path = out / "stages.json"
+        self.log = json.loads(self.log_path.read_text()) if self.log_path.exists() else {}
+
+    def run(self, name: str, script: str, args: list[str], done: pathlib.Path) -> None:
+        """Run ``script args`` unless ``done`` exists (then the logged record stands)."""
+        if done.exists() and name in self.log:
+            print(f"[{name}] done before ({done}), skipped", flush=True)
+            return
+        cmd = [sys.executable, str(HERE / script), *args]
+        if not self.progress and script in ("label.py", "imitate.py"):
+            cmd.append("--no-progress")
+        if not self.progress and script == "train_sb3.py":
+            cmd.append("--no-progress")
+        print(f"[{name}] {shlex.join(cmd)}", flush=True)
+        t0 = time.perf_counter()
+        subprocess.run(cmd, check=True, cwd=ROOT, env={**os.environ, "OMP_NUM_THREADS": "1"})
+        shown = [os.path.relpath(c, ROOT) if os.path.isabs(c) and c.startswith(str(ROOT)) else c for c in cmd[1:]]
+        self.log[name] = {"command": "python " + shlex.join(shown), "wall_s": round(time.perf_counter() - t0, 1)}
+        self.log_path.write_text(json.dumps(self.log, indent=2) + "\n")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command-line entry point."""
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--out", default="runs/regulator", help="run folder (stages resume from it)")
+    p.add_argument("--install", metavar="DIR", help="write DIR/regulator.{json,safetensors} (the shipped files: tuned)")
+    p.add_argument("--quick", action="store_true", help="smoke budget (tests); never installed without --install")
+    p.add_argument("--no-init", dest="init", action="store_false", help="PPO from scratch instead of from imitation")
+    p.add_argument("--threads", type=int, default=2, help="Rust threads for labels and evaluation")
+    p.add_argument("--no-progress", dest="progress", action="store_false")
+    args = p.parse_args(argv)
+    budget = BUDGETS["quick" if args.quick else "full"]
+    out = pathlib.Path(args.out).resolve()
+    pipe = Pipeline(out, args.threads, args.progress)
+    t_all = time.perf_counter()
+
+    labels = out / "labels"
+    labels.mkdir(parents=True, exist_ok=True)
+    train, val = labels / "train.npz", labels / "val.npz"
+    pipe.run("labels_train", "label.py", ["--split", "train", "--episodes", f"0:{budget['train_episodes']}",
+                                          "--out", str(train), "--threads", str(args.threads)], train)
+    pipe.run("labels_val", "label.py", ["--split", "validation", "--episodes", f"0:{budget['val_episodes']}",
+                                        "--out", str(val), "--threads", str(args.threads)], val)
+
+    imit = out / "imitation"
+    pipe.run("imitation", "imitate.py", [
+        "--train", str(train), "--val", str(val), "--out", str(imit), "--epochs", str(budget["epochs"]),
+        "--batch-size", str(IMITATION["batch_size"]), "--lr", str(IMITATION["lr"]),
+        "--weight-decay", str(IMITATION["weight_decay"]), "--select", "val", "--seed", str(IMITATION["seed"]),
+        "--overwrite"], imit / "imitation.json")
+
+    ppo = out / "ppo"
+    ppo_args = ["--out", str(ppo), "--seed", str(PPO_SEED), "--eval-seed", str(PPO_EVAL_SEED),
+                "--hyperparams", f"n_timesteps:{budget['ppo_steps']}", f"n_envs:{budget['ppo_envs']}"]
+    if args.quick:
+        ppo_args += ["n_steps:64", "batch_size:64", "n_epochs:1", "eval_freq:128", "n_eval_episodes:1",
+                     "n_heldout_episodes:2", "checkpoint_freq:1000000"]
+    if args.init:
+        ppo_args += ["--init", str(imit)]
+    pipe.run("ppo", "train_sb3.py", ppo_args, ppo / "heldout.json")
+
+    evals = {}
+    for split, n in (("test", budget["test_episodes"]), ("nominal", budget["nominal_episodes"])):
+        path = out / f"evaluate_{split}.json"
+        pipe.run(f"evaluate_{split}", "evaluate.py", [
+            "--split", split, "--episodes", f"0:{n}", "--regulator", f"imitation={imit}",
+            "--regulator", f"shipped={ppo / 'regulator'}", "--threads", str(args.threads), "--out", str(path)], path)
+        evals[split] = summarise(json.loads(path.read_text()))
+
+    provenance = {
+        "command": "make regulator" if not args.quick else "python training/make_regulator.py --quick",
+        "pipeline": "training/make_regulator.py",
+        "git_rev": git_rev(),
+        "seeds": {"imitation_init": IMITATION["seed"], "ppo": [PPO_SEED, PPO_SEED + budget["ppo_envs"]],
+                  "ppo_eval": PPO_EVAL_SEED,
+                  "labels": "training split episodes 0:{} and validation 0:{} of the default distribution".format(
+                      budget["train_episodes"], budget["val_episodes"])},
+        "budget": {**budget, "imitation": IMITATION, "ppo_init": "imitation" if args.init else None},
+        "stages": pipe.log,
+        "evaluation": evals,
+        "wall_s": round(time.perf_counter() - t_all, 1),
+    }
+    (out / "provenance.json").write_text(json.dumps(provenance, indent=2) + "\n")
+    print(json.dumps(evals, indent=2))
+    if args.install:
+        model = export_mod.load(ppo / "regulator")
+        w, m = export_mod.export(model, pathlib.Path(args.install), name="regulator", provenance=provenance)
+        print(f"installed {w} and {m}; rebuild (cargo build --release) to embed it", flush=True)
+    return 0
+
+
+def summarise(result: dict) -> dict:
+    """The evaluation's headline figures per behaviour (the per-episode ratios stay in the JSON)."""
+    return {
+        "episodes": len(result["episodes"]),
+        "alpha0_rmse_m": round(result["zero_rmse_m"], 5),
+        "alpha0_crashes": result["zero_crashes"],
+        "behaviours": {
+            name: {k: (round(v, 4) if isinstance(v, float) else v) for k, v in b.items() if k != "per_episode"}
+            for name, b in result["behaviours"].items()
+        },
+    }
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
