@@ -12,10 +12,10 @@ Commands::
     python training/study.py --out runs/study --quick                          # one process
     python training/study.py --out runs/study --quick --ray                    # local Ray
     python training/study.py --out runs/study --spec study.json --ray auto --flights-per-task 8
-    python training/study.py --out runs/study --quick --regulator runs/imit    # hybrid too
+    python training/study.py --out runs/study --quick --regulator runs/imit    # another regulator
 
-Without ``--regulator`` the ``hybrid`` jobs are left out (as ``quadgain evaluate`` does); the
-ablations fly alpha = 0.
+Without ``--regulator`` the adaptive controllers fly the shipped regulator (as
+``quadgain evaluate`` does).
 
 With ``--ray`` each task flies ``--flights-per-task`` jobs on one thread and returns their rows;
 the driver writes each task's rows to ``--shards`` (default ``OUT/shards/``) as soon as they are
@@ -161,7 +161,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", required=True, help="report folder (rows.json, tables)")
     parser.add_argument("--spec", help="study spec JSON file (default: the built-in study)")
     parser.add_argument("--quick", action="store_true", help="the quick preset (without --spec)")
-    parser.add_argument("--regulator", help="export of the regulator flown by the adaptive controllers")
+    parser.add_argument("--regulator", help="export of the regulator flown by the adaptive controllers "
+                        "(default: the shipped one)")
     parser.add_argument("--threads", type=int, default=2, help="Rust threads (single process)")
     parser.add_argument("--no-progress", action="store_true")
     ray = parser.add_argument_group("Ray (pip install 'quadgain[ray]')")
@@ -179,10 +180,6 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("--spec and --quick are exclusive")
     spec = json.loads(pathlib.Path(args.spec).read_text()) if args.spec else None
     jobs = plan(spec, args.quick)
-    skipped = 0
-    if args.regulator is None:  # as `quadgain evaluate`: without a regulator, `hybrid` is not flown
-        kept = [j for j in jobs if json.loads(j)["controller"] != "hybrid"]
-        skipped, jobs = len(jobs) - len(kept), kept
     out = pathlib.Path(args.out)
     run = None
     if args.ray is not None:
@@ -192,7 +189,7 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     _core.write_study_report(rows, str(out))
     atomic_write(out / "rows.jsonl", lambda f: f.write("".join(r + "\n" for r in rows).encode()))
-    summary = {"flights": len(rows), "skipped_hybrid_without_regulator": skipped, "out": str(out)}
+    summary = {"flights": len(rows), "regulator": args.regulator or "shipped", "out": str(out)}
     if run is not None and run.stats is not None:
         summary["ray"] = run.stats.summary()
     print(json.dumps(summary))

@@ -2,14 +2,11 @@
 //! as JSON strings (a job or a row per string), so a driver (the CLI, a Ray cluster) can split
 //! the jobs any way and still get identical rows. The GIL is released while jobs fly.
 use std::path::PathBuf;
-use std::sync::Arc;
 
 use pyo3::prelude::*;
-use quadgain_control::learned::LearnedRegulator;
-use quadgain_control::regulator::{Regulator, ZeroRegulator};
-use quadgain_control::{ControlError, ControllerKind};
+use quadgain_control::regulators::RegulatorSource;
+use quadgain_control::ControllerKind;
 use quadgain_env::study::{self, FlightJob, StudyRow, StudySpec};
-use quadgain_nn::{export_paths, Transformer};
 
 use crate::errors::{raise, study as study_err, IntoPy};
 
@@ -28,8 +25,8 @@ pub fn study_plan(py: Python<'_>, spec_json: Option<&str>, quick: bool) -> PyRes
 }
 
 /// Fly `jobs` (JSON strings from `study_plan`) on `threads` threads, with the exported
-/// `regulator` for the adaptive controllers (without it `hybrid` is refused and the ablations
-/// fly alpha = 0); returns one JSON row per job, in job order, each carrying its `id`.
+/// `regulator` for the adaptive controllers (`None`: the shipped regulator, as the binary);
+/// returns one JSON row per job, in job order, each carrying its `id`.
 #[pyfunction]
 #[pyo3(signature = (jobs, regulator=None, threads=1))]
 #[allow(clippy::needless_pass_by_value)] // PyO3 extracts by value
@@ -42,21 +39,8 @@ pub fn fly_study_jobs(py: Python<'_>, jobs: Vec<String>, regulator: Option<PathB
         .enumerate()
         .map(|(i, j)| serde_json::from_str(j).map_err(|e| raise(py, "ConfigError", format!("jobs[{i}]: {e}"))))
         .collect::<PyResult<_>>()?;
-    let net = match regulator {
-        Some(path) => {
-            let (weights, manifest) = export_paths(&path);
-            Some(Arc::new(py.allow_threads(|| Transformer::load(&weights, &manifest)).py_err(py)?))
-        }
-        None => None,
-    };
-    let make = |kind: ControllerKind| -> Result<Box<dyn Regulator>, ControlError> {
-        match (&net, kind) {
-            (_, k) if !k.adapts_gains() => Ok(Box::new(ZeroRegulator)),
-            (Some(n), _) => Ok(Box::new(LearnedRegulator::new(Arc::clone(n))?)),
-            (None, ControllerKind::Hybrid) => Err(ControlError::MissingRegulator { controller: ControllerKind::Hybrid.name() }),
-            (None, _) => Ok(Box::new(ZeroRegulator)),
-        }
-    };
+    let source = py.allow_threads(|| RegulatorSource::load(regulator.as_deref())).py_err(py)?;
+    let make = |kind: ControllerKind| source.make(kind);
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(|e| raise(py, "ConfigError", e.to_string()))?;
     let rows = py.allow_threads(|| pool.install(|| study::fly_jobs(&parsed, &make, &|| {}))).py_err(py)?.0;
     rows.iter().map(|r| serde_json::to_string(r).map_err(|e| raise(py, "ConfigError", e.to_string()))).collect()

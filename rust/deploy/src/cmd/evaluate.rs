@@ -7,7 +7,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use quadgain_env::study::{self, StudySpec};
 use quadgain_sim::Perturbation;
 
-use super::common::{self, RegulatorSource};
+use super::common;
 use super::compare::MAX_THREADS;
 use crate::error::CliError;
 
@@ -62,8 +62,8 @@ pub struct EvaluateArgs {
     /// sweep intensities, a comma list of factors on intensity_scale (e.g. `0,1,2,4,6,8`)
     #[arg(long, value_name = "LIST", value_parser = common::parse_sweep)]
     pub sweep: Option<common::SweepList>,
-    /// exported regulator for the adaptive controllers (without it `hybrid` is skipped and the
-    /// ablations fly alpha = 0)
+    /// exported regulator for the adaptive controllers (default: the shipped one,
+    /// tuned/regulator.*, embedded in the binary)
     #[arg(long)]
     pub regulator: Option<PathBuf>,
     /// worker threads, 1 to 256 (default: one per core)
@@ -73,13 +73,13 @@ pub struct EvaluateArgs {
 
 impl EvaluateArgs {
     /// The spec these flags describe.
-    fn spec(&self, regulators: &RegulatorSource) -> Result<StudySpec, CliError> {
+    fn spec(&self) -> Result<StudySpec, CliError> {
         let mut spec = match (&self.spec, self.quick) {
             (Some(f), _) => StudySpec::from_file(f)?,
             (None, true) => StudySpec::quick(),
             (None, false) => StudySpec::default(),
         };
-        let kinds = regulators.flyable(&self.controllers)?;
+        let kinds = common::controllers(&self.controllers)?;
         if self.controllers != "all" || kinds.len() != quadgain_control::ControllerKind::ALL.len() {
             spec.controllers = kinds.iter().map(|k| k.name().to_string()).collect();
         }
@@ -123,8 +123,8 @@ impl EvaluateArgs {
 /// A bad spec, scenario, regulator or flag; an output file that cannot be written. A flight
 /// that crashes is a row with `success: false`, not an error.
 pub fn run(args: &EvaluateArgs) -> Result<(), CliError> {
-    let regulators = RegulatorSource::load(args.regulator.as_ref())?;
-    let spec = args.spec(&regulators)?;
+    let regulators = common::regulators(args.regulator.as_ref())?;
+    let spec = args.spec()?;
     let jobs = spec.plan()?;
     std::fs::create_dir_all(&args.out).map_err(|e| CliError::File(args.out.clone(), e))?;
     let spec_path = args.out.join("spec.json");
