@@ -1,12 +1,14 @@
 //! # quadgain-control
 //!
 //! The hybrid controller: robust (H-infinity) MPC, sliding-mode disturbance observer,
-//! adaptive PID, the regulator interface, and the multi-rate closed loop. The harness that
+//! adaptive PID, the regulator interface, and the multi-rate closed loop; and the baselines it
+//! is compared with (cascade PID, the geometric SE(3) controller of `geometric`). The harness that
 //! drives the loop (learning env, batch, evaluation, tuner) is the `quadgain-env` crate.
 #![deny(missing_docs)]
 
 pub mod error;
 pub mod features;
+pub mod geometric;
 pub mod learned;
 pub mod flight;
 pub mod log;
@@ -23,6 +25,7 @@ pub use features::{FeatureWindow, FEATURES_PER_STEP, FEATURE_NAMES};
 pub use log::{FlightLog, FlightRecord, MpcStepStatus};
 pub use mpc::{Mpc, MpcConfig, MpcCounters, MpcMemory, MpcSolution, MpcStatus, VehicleModel};
 pub use metrics::{Metrics, MetricsConfig, RunOutcome, StepSpec};
+pub use geometric::{Se3Controller, Se3Gains, Se3Output};
 pub use pid::{AdaptivePid, PidConfig, PidGains, PidInput, PidOutput};
 pub use regulator::{ConstantRegulator, ExternalRegulator, Regulator, ZeroRegulator};
 pub use tuned::{config_for, config_with};

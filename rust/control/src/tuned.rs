@@ -3,7 +3,8 @@
 //! `tuned/gains.json` at the repository root is embedded at compile time, so the binary and the
 //! Python env fly the same gains with no file at run time. It records the command that wrote it.
 //! A controller missing from the file flies the documented defaults
-//! ([`PidGains::default`], [`CascadeGains::default`], [`MpcConfig::default`]'s weights).
+//! ([`PidGains::default`], [`CascadeGains::default`], [`MpcConfig::default`]'s weights,
+//! [`Se3Gains::default`]).
 use std::collections::BTreeMap;
 use std::sync::OnceLock;
 
@@ -11,6 +12,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::ControlError;
 use crate::flight::{CascadeGains, ControllerGains, ControllerKind, FlightConfig};
+use crate::geometric::Se3Gains;
 use crate::mpc::MpcConfig;
 use crate::pid::PidGains;
 
@@ -46,6 +48,9 @@ impl TunedGains {
             if let Some(c) = &g.cascade {
                 c.validate().map_err(entry)?;
             }
+            if let Some(s) = &g.se3 {
+                s.validate().map_err(entry)?;
+            }
         }
         Ok(t)
     }
@@ -69,6 +74,7 @@ pub fn defaults(kind: ControllerKind) -> ControllerGains {
         pid: PidGains::default(),
         cascade: (kind == ControllerKind::CascadePid).then(CascadeGains::default),
         mpc_weights: kind.uses_mpc().then_some([m.q_pos_xy, m.q_pos_z, m.q_vel_xy, m.q_vel_z]),
+        se3: (kind == ControllerKind::Se3).then(Se3Gains::default),
     }
 }
 

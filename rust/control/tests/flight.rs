@@ -139,6 +139,14 @@ fn the_embedded_gains_file_parses() {
 }
 
 #[test]
+fn the_gains_file_round_trips_byte_for_byte() {
+    // `quadgain tune --controllers X` re-reads the file and rewrites it with X's entry replaced:
+    // the other entries keep their bytes only if parse + write is the identity on the file
+    let t = tuned::TunedGains::from_json(tuned::TUNED_JSON, "tuned/gains.json").unwrap();
+    assert_eq!(serde_json::to_string_pretty(&t).unwrap() + "\n", tuned::TUNED_JSON);
+}
+
+#[test]
 fn a_crash_is_a_status_with_a_reason() {
     let sc = Scenario::builtin("hover").unwrap();
     let mut c = config_for(ControllerKind::CascadePid);

@@ -10,6 +10,7 @@ use crate::pid::{PidConfig, PidGains};
 use crate::smdob::{AttitudeObserverConfig, TranslationalObserverConfig};
 
 use super::CascadeGains;
+use crate::geometric::Se3Gains;
 
 /// The controllers compared in the paper (section 10 of DESIGN) and their ablations.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -27,17 +28,21 @@ pub enum ControllerKind {
     HybridNoSmdob,
     /// ablation: the hybrid with the nominal MPC (gamma -> infinity)
     HybridNoHinf,
+    /// baseline: geometric tracking control on SE(3) (Lee et al. 2010, RotorPy's `SE3Control`)
+    /// at the inner rate; no MPC, no PID, no observer
+    Se3,
 }
 
 impl ControllerKind {
     /// Every controller, in the order of the comparison table.
-    pub const ALL: [ControllerKind; 6] = [
+    pub const ALL: [ControllerKind; 7] = [
         Self::CascadePid,
         Self::MpcPid,
         Self::HybridFixed,
         Self::Hybrid,
         Self::HybridNoSmdob,
         Self::HybridNoHinf,
+        Self::Se3,
     ];
 
     /// The command-line / JSON name (`cascade-pid`, `mpc-pid`, ...).
@@ -50,6 +55,7 @@ impl ControllerKind {
             Self::Hybrid => "hybrid",
             Self::HybridNoSmdob => "hybrid-no-smdob",
             Self::HybridNoHinf => "hybrid-no-hinf",
+            Self::Se3 => "se3",
         }
     }
 
@@ -68,7 +74,14 @@ impl ControllerKind {
     /// Whether an MPC is the upper layer.
     #[must_use]
     pub fn uses_mpc(self) -> bool {
-        !matches!(self, Self::CascadePid)
+        !matches!(self, Self::CascadePid | Self::Se3)
+    }
+
+    /// Whether the lower layer is the adaptive PID (every controller but `se3`, whose SE(3)
+    /// law computes the thrust and moments itself).
+    #[must_use]
+    pub fn uses_pid(self) -> bool {
+        !matches!(self, Self::Se3)
     }
 
     /// Whether the SMDOB estimates are fed forward (PID) and predicted (MPC).
@@ -135,6 +148,8 @@ pub struct FlightConfig {
     pub pid: PidConfig,
     /// outer position loop of the cascade-PID baseline
     pub cascade: CascadeGains,
+    /// gains of the geometric SE(3) baseline (`se3` only)
+    pub se3: Se3Gains,
     /// SMDOB for the PID channels
     pub attitude_observer: AttitudeObserverConfig,
     /// SMDOB for the MPC's translational disturbance
@@ -177,6 +192,7 @@ impl FlightConfig {
             mpc,
             pid,
             cascade: CascadeGains::default(),
+            se3: Se3Gains::default(),
             attitude_observer,
             translational_observer,
             limits: SafetyLimits::default(),
@@ -225,16 +241,21 @@ impl FlightConfig {
         self.mpc.validate()?;
         self.pid.validate()?;
         self.cascade.validate()?;
+        self.se3.validate()?;
         self.attitude_observer.validate()?;
         self.translational_observer.validate()?;
         Ok(())
     }
 
-    /// Apply tuned gains (see `tune`): the PID base gains and the controller's outer settings.
+    /// Apply tuned gains (see `tune`): the PID base gains and the controller's outer settings
+    /// (cascade loop, MPC weights or SE(3) gains, where the entry has them).
     pub fn apply_gains(&mut self, gains: &ControllerGains) {
         self.pid.base = gains.pid;
         if let Some(c) = gains.cascade {
             self.cascade = c;
+        }
+        if let Some(s) = gains.se3 {
+            self.se3 = s;
         }
         if let Some(m) = gains.mpc_weights {
             self.mpc.q_pos_xy = m[0];
@@ -249,7 +270,9 @@ impl FlightConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ControllerGains {
-    /// PID base gains `Kp0, Ki0, Kd0` (roll, pitch, yaw, thrust)
+    /// PID base gains `Kp0, Ki0, Kd0` (roll, pitch, yaw, thrust); absent in the file = the
+    /// defaults, and not written when equal to them (`se3` has no PID, so its entry has none)
+    #[serde(default, skip_serializing_if = "is_default_pid")]
     pub pid: PidGains,
     /// cascade outer position loop (cascade-pid only)
     #[serde(default)]
@@ -257,5 +280,14 @@ pub struct ControllerGains {
     /// MPC tracking weights `[q_pos_xy, q_pos_z, q_vel_xy, q_vel_z]` (MPC controllers only)
     #[serde(default)]
     pub mpc_weights: Option<[f64; 4]>,
+    /// gains of the geometric SE(3) law (`se3` only; not written when absent, so the other
+    /// entries of a gains file keep their form)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub se3: Option<Se3Gains>,
 }
 
+
+/// Whether PID gains are the defaults (then the gains file leaves them out).
+fn is_default_pid(g: &PidGains) -> bool {
+    *g == PidGains::default()
+}

@@ -25,6 +25,17 @@
 //! Omega  = Mixer^-1(T_ref + dT, tau)           clipped to [0, Omega_max]
 //! ```
 //!
+//! # The SE(3) baseline (`se3`)
+//!
+//! [`ControllerKind::Se3`] replaces the upper layer and the PID by the geometric law of
+//! [`crate::geometric`], run whole at the inner rate (500 Hz): every inner step reads the
+//! measurement and the reference at that instant and computes the thrust and moments, which the
+//! mixer turns into rotor commands. The outer period only paces the log and the crash rules.
+//! It has no observer; the PID and the observers are not stepped, so the regulator's features
+//! stay zero (the controller adapts nothing). Its "PID outputs" (log, chattering, inner stats)
+//! are the commanded moments and the thrust's deviation from the nominal weight,
+//! `[M_x, M_y, M_z (N m), f - m g (N)]`, the quantities the PID's `[tau, dT]` stand for.
+//!
 //! # Where each disturbance estimate is compensated (exactly once)
 //!
 //! Both observers model what the MPC's prediction models (gravity, thrust, the vehicle's own
@@ -80,6 +91,7 @@ pub use status::{CrashReason, FlightStatus, StepInfo};
 
 use crate::error::ControlError;
 use crate::features::FeatureWindow;
+use crate::geometric::Se3Controller;
 use crate::log::{FlightLog, FlightRecord};
 use crate::metrics::{Metrics, MetricsConfig, RunOutcome, StepSpec};
 use crate::mpc::{Mpc, MpcConfig, MpcMemory, MpcShared, MpcStatus, VehicleModel};
@@ -137,6 +149,8 @@ pub struct FlightSnapshot {
     attitude_observer: AttitudeObserver,
     translational_observer: TranslationalObserver,
     cascade: CascadeOuter,
+    /// the geometric law (integral, last output); stepped by `se3` only
+    se3: Se3Controller,
     features: FeatureWindow,
     mpc: Option<MpcMemory>,
     /// `[phi_ref, theta_ref, psi_ref (rad), T_ref (N)]` of the current period
@@ -286,6 +300,7 @@ impl FlightLoop {
             attitude_observer: AttitudeObserver::new(config.attitude_observer)?,
             translational_observer: TranslationalObserver::new(config.translational_observer)?,
             cascade: CascadeOuter::default(),
+            se3: Se3Controller::new(config.se3, &setup.nominal)?,
             features: FeatureWindow::new(config.window)?,
             mpc: None,
             u_ref: [0.0, 0.0, start.yaw, hover],
@@ -326,6 +341,7 @@ impl FlightLoop {
         self.s.attitude_observer = AttitudeObserver::new(self.config.attitude_observer)?;
         self.s.translational_observer = TranslationalObserver::new(self.config.translational_observer)?;
         self.s.cascade = CascadeOuter::default();
+        self.s.se3.reset();
         self.s.features.clear();
         if let Some(m) = self.mpc.as_mut() {
             m.reset();
@@ -405,10 +421,31 @@ impl FlightLoop {
         &self.s.features
     }
 
-    /// The lower layer (its effective gains and internal signals).
+    /// The lower layer (its effective gains and internal signals); not stepped by `se3`.
     #[must_use]
     pub fn pid(&self) -> &AdaptivePid {
         &self.s.pid
+    }
+
+    /// The geometric SE(3) law's state (integral, last output); stepped by `se3` only.
+    #[must_use]
+    pub fn se3(&self) -> &Se3Controller {
+        &self.s.se3
+    }
+
+    /// The lower layer's outputs of the last inner step, `[tau_x, tau_y, tau_z (N m), dT (N)]`:
+    /// the PID's torques and thrust correction, or for `se3` its moments and `f - m g` (module
+    /// docs). What the log's `pid` column, the chattering and the inner stats are made of.
+    #[must_use]
+    pub fn lower_outputs(&self) -> [f64; 4] {
+        if self.kind.uses_pid() {
+            let pid = self.s.pid.signals();
+            [pid[0].output, pid[1].output, pid[2].output, pid[3].output]
+        } else {
+            let o = self.s.se3.last();
+            let weight = self.setup.nominal.mass * self.setup.nominal.gravity;
+            [o.moment[0], o.moment[1], o.moment[2], o.thrust - weight]
+        }
     }
 
     /// Where the run stands.
@@ -486,7 +523,6 @@ impl FlightLoop {
     #[must_use]
     pub fn record(&self, info: &StepInfo) -> FlightRecord {
         let x = self.s.world.true_state();
-        let pid = self.s.pid.signals();
         FlightRecord {
             t: info.t,
             p: x.p.into(),
@@ -495,7 +531,7 @@ impl FlightLoop {
             euler: x.euler.into(),
             omega: x.omega.into(),
             u_ref: self.s.u_ref,
-            pid: [pid[0].output, pid[1].output, pid[2].output, pid[3].output],
+            pid: self.lower_outputs(),
             rotor: self.s.rotor_cmd,
             alpha: self.s.alpha,
             d_hat: self.s.attitude_observer.estimate(),

@@ -60,9 +60,9 @@ impl FlightLoop {
                 Err(e) => return Err(e),
             }
             let mut change = 0.0;
-            let out = self.s.pid.signals();
+            let out = self.lower_outputs();
             for c in 0..4 {
-                let n = out[c].output / PID_OUTPUT_SCALE[c];
+                let n = out[c] / PID_OUTPUT_SCALE[c];
                 change += (n - self.s.pid_out_norm[c]).abs();
                 self.s.pid_out_norm[c] = n;
             }
@@ -123,6 +123,9 @@ impl FlightLoop {
             let next = plan.states.first().copied().unwrap_or(x0);
             self.s.z_plan = [[y.p.z, y.v.z], [next[2], next[5]]];
             (Some(sol.status), sol.solve_time_us, sol.fallback)
+        } else if !self.kind.uses_pid() {
+            // se3: the whole law runs at the inner rate (inner_step); nothing to plan here
+            (None, 0.0, false)
         } else {
             let (phi, theta, thrust) =
                 self.s.cascade.update(&self.config.cascade, y, r0, &self.setup.nominal, self.config.mpc.tilt_max_rad, dt);
@@ -134,8 +137,11 @@ impl FlightLoop {
         }
     }
 
-    /// One PID + observer step followed by `physics_per_inner` physics steps.
-    fn inner_step(&mut self, y: &State, _t: f64, frac: f64, dt: f64) -> Result<(), ControlError> {
+    /// One PID + observer step (or one SE(3) step) followed by `physics_per_inner` physics steps.
+    fn inner_step(&mut self, y: &State, t: f64, frac: f64, dt: f64) -> Result<(), ControlError> {
+        if !self.kind.uses_pid() {
+            return self.se3_step(y, t, dt);
+        }
         let euler = [y.euler.x, y.euler.y, y.euler.z];
         let omega = [y.omega.x, y.omega.y, y.omega.z];
         let j_r = self.setup.nominal.j_r;
@@ -179,6 +185,26 @@ impl FlightLoop {
         let out = self.s.pid.update(&input, dt)?;
         let thrust_cmd = (self.s.u_ref[3] + out.thrust_correction).max(0.0);
         let cmd: Vector4<f64> = self.mixer.inverse(thrust_cmd, &Vector3::from(out.torque));
+        self.hold(cmd, out.as_array());
+        Ok(())
+    }
+
+    /// One step of the geometric SE(3) law at time `t` (reference sampled there), its thrust
+    /// and moments through the mixer, then the physics steps. `u_ref` records the desired
+    /// attitude (roll, pitch, yaw of `R_d`) and the collective thrust `f`.
+    fn se3_step(&mut self, y: &State, t: f64, dt: f64) -> Result<(), ControlError> {
+        let r = self.setup.path.sample(t);
+        let out = self.s.se3.update(y, &r, dt)?;
+        self.s.u_ref = [out.attitude_ref[0], out.attitude_ref[1], out.attitude_ref[2], out.thrust];
+        let cmd: Vector4<f64> = self.mixer.inverse(out.thrust.max(0.0), &Vector3::from(out.moment));
+        let outputs = self.lower_outputs();
+        self.hold(cmd, outputs);
+        Ok(())
+    }
+
+    /// Hold the rotor command `cmd` over `physics_per_inner` physics steps and record the inner
+    /// sample (`outputs`: the lower layer's `[tau, dT]` of the step).
+    fn hold(&mut self, cmd: Vector4<f64>, outputs: [f64; 4]) {
         self.s.rotor_cmd = cmd.into();
         for _ in 0..self.physics_per_inner {
             self.s.world.step(&cmd);
@@ -186,14 +212,13 @@ impl FlightLoop {
         let sample = InnerSample {
             t: self.s.world.time(),
             omega: self.s.world.true_state().omega.into(),
-            pid: out.as_array(),
+            pid: outputs,
             rotor: self.s.rotor_cmd,
         };
         self.s.stats.push(&sample);
         if let Some(trace) = self.inner_trace.as_mut() {
             trace.push(sample);
         }
-        Ok(())
     }
 
     fn judge(&self, x: &State, err: f64) -> FlightStatus {
