@@ -55,6 +55,20 @@ pub enum CliError {
     /// Neither `--scenario` nor `--scenario-file` was given.
     #[error("name a scenario with --scenario NAME or --scenario-file FILE")]
     NoScenario,
+    /// A partial tune into an existing gains file asked for another budget than the file's.
+    #[error(
+        "{}: its entries were tuned with the budget {file_budget}, this run asks for {budget}; every \
+         controller is tuned with the same budget: use the file's budget, tune --controllers all, or write elsewhere with --out",
+        path.display()
+    )]
+    TuneBudgetMismatch {
+        /// the gains file
+        path: PathBuf,
+        /// its `report.budget`, as JSON
+        file_budget: String,
+        /// the budget asked for, as JSON
+        budget: String,
+    },
     /// The worker thread pool could not be built.
     #[error("--threads: cannot build the thread pool: {0}")]
     ThreadPool(#[from] rayon::ThreadPoolBuildError),

@@ -15,6 +15,17 @@
 //! gain = default * exp(clamp(theta, -1.6, 1.6))
 //! ```
 //!
+//! `se3` has no PID: its nine are the geometric law's own gains (`geometric::Se3Gains`),
+//!
+//! ```text
+//! theta[0..4]  kx_xy, kx_z, kv_xy, kv_z      position / velocity
+//! theta[4..8]  kr_rp, kw_rp, kr_yaw, kw_yaw  attitude / rate
+//! theta[8]     ki                            position integral (i_max keeps its default)
+//! ```
+//!
+//! and candidates whose integral makes the translational loop unstable (`kv kx < 1.25 ki`)
+//! are refused by the loop and score as crashed, as the PID's unstable boxes do.
+//!
 //! Candidates a layer refuses (e.g. MPC weights large enough that the paper's `gamma = 1.5`
 //! becomes inadmissible for the H-infinity controllers, or PID gains for which a corner of the
 //! alpha box falls below the stability margin, `pid::ALPHA_BOX_MARGIN`) score as crashed
@@ -112,6 +123,18 @@ pub const TRAINING_SEEDS: [u64; 2] = [9001, 9002];
 pub fn gains_from_theta(kind: ControllerKind, theta: &[f64; DIM]) -> ControllerGains {
     let m = |i: usize| theta[i].clamp(-1.6, 1.6).exp();
     let mut g = tuned::defaults(kind);
+    if let Some(s) = g.se3.as_mut() {
+        s.kx_xy *= m(0);
+        s.kx_z *= m(1);
+        s.kv_xy *= m(2);
+        s.kv_z *= m(3);
+        s.kr_rp *= m(4);
+        s.kw_rp *= m(5);
+        s.kr_yaw *= m(6);
+        s.kw_yaw *= m(7);
+        s.ki *= m(8);
+        return g;
+    }
     for c in 0..2 {
         g.pid.kp[c] *= m(0);
         g.pid.ki[c] *= m(1);

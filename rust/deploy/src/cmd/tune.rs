@@ -1,6 +1,6 @@
 //! `quadgain tune`: tune every fixed-gain controller with one optimiser and one budget.
 use std::io::Write;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use clap::Args;
 use quadgain_env::tune::{self, TuneConfig};
@@ -13,6 +13,11 @@ use crate::output::AtomicFile;
 
 /// Tune the controllers' fixed gains (CEM, same budget for each) on the training scenarios
 /// and seeds, and write the gains file that the build embeds (tuned/gains.json).
+///
+/// Tuning some controllers into an existing file (`--controllers se3`) keeps the other
+/// controllers' entries as they are; this needs the file's budget to be the one asked for (the
+/// same budget for every controller), and the new entries record their command under
+/// `report.controllers.<name>.command`.
 #[derive(Debug, Args)]
 pub struct TuneArgs {
     /// controllers to tune (comma list or `all`; `hybrid` flies hybrid-fixed's gains)
@@ -51,6 +56,7 @@ pub fn run(args: &TuneArgs) -> Result<(), CliError> {
     };
     let kinds: Vec<ControllerKind> =
         common::controllers(&args.controllers)?.into_iter().filter(|k| *k != ControllerKind::Hybrid).collect();
+    let kept = kept_entries(&args.out, &config, &kinds)?;
     let mut controllers = std::collections::BTreeMap::new();
     let mut report = serde_json::Map::new();
     let mut err = std::io::stderr().lock();
@@ -81,13 +87,54 @@ pub fn run(args: &TuneArgs) -> Result<(), CliError> {
         args.seed,
         args.out.display()
     );
-    let file = TunedGains {
-        command,
-        report: serde_json::json!({"budget": config, "score": "mean over training flights of RMSE [m] + 10 * crashed", "controllers": report}),
-        controllers,
+    let file = match kept {
+        None => TunedGains {
+            command,
+            report: serde_json::json!({"budget": config, "score": SCORE, "controllers": report}),
+            controllers,
+        },
+        Some(mut old) => {
+            let mut old_report = old.report.get("controllers").and_then(serde_json::Value::as_object).cloned().unwrap_or_default();
+            for (name, mut entry) in report {
+                if let Some(e) = entry.as_object_mut() {
+                    e.insert("command".into(), serde_json::Value::String(command.clone()));
+                }
+                old_report.insert(name, entry);
+            }
+            old.controllers.extend(controllers);
+            old.report = serde_json::json!({"budget": config, "score": SCORE, "controllers": old_report});
+            old
+        }
     };
     let text = serde_json::to_string_pretty(&file)? + "\n";
     out.commit(|w| w.write_all(text.as_bytes()))?;
     writeln!(err, "wrote {} (rebuild to embed it)", args.out.display())?;
     Ok(())
+}
+
+/// What the score of a candidate is (written into the report).
+const SCORE: &str = "mean over training flights of RMSE [m] + 10 * crashed";
+
+/// The existing gains file at `out` when tuning `kinds` leaves some of its entries in place
+/// (`None` when there is no file or every entry is retuned).
+///
+/// # Errors
+/// The file cannot be read or parsed, or it was tuned with another budget than `config`
+/// ([`CliError::TuneBudgetMismatch`]: every controller is tuned with the same budget).
+fn kept_entries(out: &Path, config: &TuneConfig, kinds: &[ControllerKind]) -> Result<Option<TunedGains>, CliError> {
+    let text = match std::fs::read_to_string(out) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Err(CliError::File(out.to_path_buf(), e)),
+    };
+    let old = TunedGains::from_json(&text, &out.display().to_string())?;
+    if old.controllers.keys().all(|name| kinds.iter().any(|k| k.name() == name)) {
+        return Ok(None);
+    }
+    let budget = serde_json::to_value(config)?;
+    let file_budget = old.report.get("budget").cloned().unwrap_or(serde_json::Value::Null);
+    if file_budget != budget {
+        return Err(CliError::TuneBudgetMismatch { path: out.to_path_buf(), file_budget: file_budget.to_string(), budget: budget.to_string() });
+    }
+    Ok(Some(old))
 }
