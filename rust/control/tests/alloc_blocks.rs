@@ -3,6 +3,7 @@
 //! This binary holds this one test only: the allocation counter is process-wide, and other
 //! tests running on parallel threads of the same binary would be counted too.
 use quadgain_control::features::{step_features, FeatureWindow, DEFAULT_WINDOW};
+use quadgain_control::geometric::{Se3Controller, Se3Gains};
 use quadgain_control::log::{FlightLog, FlightRecord};
 use quadgain_control::pid::{AdaptivePid, PidConfig, PidInput};
 use quadgain_control::regulator::{ConstantRegulator, ExternalRegulator, Regulator, ZeroRegulator};
@@ -11,6 +12,9 @@ use quadgain_control::smdob::{
     TranslationalObserverConfig,
 };
 
+use nalgebra::Vector3;
+use quadgain_sim::path::Reference;
+use quadgain_sim::{QuadParams, State};
 use stats_alloc::{Region, StatsAlloc, INSTRUMENTED_SYSTEM};
 use std::alloc::System;
 
@@ -22,6 +26,8 @@ fn per_step_calls_allocate_nothing() {
     let mut att = AttitudeObserver::new(AttitudeObserverConfig::default()).unwrap();
     let mut tr = TranslationalObserver::new(TranslationalObserverConfig::default()).unwrap();
     let mut pid = AdaptivePid::new(PidConfig::default()).unwrap();
+    let mut se3 = Se3Controller::new(Se3Gains::default(), &QuadParams::default()).unwrap();
+    let hover = State::hover(Vector3::new(0.0, 0.0, 1.0), 0.1, &QuadParams::default());
     let mut window = FeatureWindow::new(DEFAULT_WINDOW).unwrap();
     let mut flat = vec![0.0f32; window.flat_len()];
     let mut regs: Vec<Box<dyn Regulator>> = vec![
@@ -58,6 +64,8 @@ fn per_step_calls_allocate_nothing() {
                 ..Default::default()
             };
             let out = pid.update(&pid_in, 0.01).unwrap();
+            let r = Reference { p: Vector3::new(0.01 * t, 0.0, 1.0), v: Vector3::new(0.01, 0.0, 0.0), a: Vector3::zeros(), yaw: 0.2, yaw_rate: 0.0 };
+            se3.update(&hover, &r, 0.01).unwrap();
             window.push(&step_features(&pid)).unwrap();
             window.as_slice_ordered(&mut flat).unwrap();
             log.push(FlightRecord {
@@ -73,6 +81,6 @@ fn per_step_calls_allocate_nothing() {
     }
     assert_eq!(
         least, 0,
-        "per-step observer/PID/regulator/feature/log calls allocated {least} times per 100 steps"
+        "per-step observer/PID/SE(3)/regulator/feature/log calls allocated {least} times per 100 steps"
     );
 }
