@@ -1,11 +1,11 @@
-//! Geometric tracking controller on SE(3) (Lee, Leok & McClamroch, CDC 2010), the baseline
-//! users compare against first (RotorPy ships it as `SE3Control`).
+//! Geometric tracking controller on SE(3) (Lee, Leok & `McClamroch`, CDC 2010), the baseline
+//! users compare against first (`RotorPy` ships it as `SE3Control`).
 //!
 //! # Law
 //!
 //! World frame `z` up, `e3 = (0, 0, 1)`; `R` body -> world; `W` the body rates; the reference
 //! gives `p_d, v_d, a_d` (acceleration fed forward), the yaw `psi_d` and its rate. The gains are
-//! normalised by the nominal mass `m` and inertia `J` (as RotorPy's are), so Lee's gains are
+//! normalised by the nominal mass `m` and inertia `J` (as `RotorPy`'s are), so Lee's gains are
 //! `k_x^Lee = m K_x`, `k_R^Lee = J K_R`, and the same numbers fly any vehicle size:
 //!
 //! ```text
@@ -25,7 +25,7 @@
 //! ([`quadgain_sim::Mixer::inverse`]) and its saturation policy (roll/pitch > thrust > yaw).
 //!
 //! **Feed-forward terms kept and dropped.** Kept: `m a_d`, `m g e3`, the yaw rate in `W_d`, and
-//! the gyroscopic `W x J W`. Dropped, as RotorPy does: Lee's `-J (hat(W) R^T R_d W_d - R^T R_d
+//! the gyroscopic `W x J W`. Dropped, as `RotorPy` does: Lee's `-J (hat(W) R^T R_d W_d - R^T R_d
 //! W_d')` and the part of `W_d` due to the rotation of `b3d` (it needs the jerk and snap of the
 //! reference, which the paths do not provide). The rotors' gyroscopic torque and the drag
 //! `k_d v` are not modelled (the integral removes a steady drag force). There is no disturbance
@@ -62,8 +62,8 @@ const DEGENERATE_HEADING: f64 = 1e-6;
 
 /// Gains of the SE(3) controller, normalised by mass and inertia (module docs).
 ///
-/// Defaults: RotorPy's `SE3Control` gains (`kp_pos = (6.5, 6.5, 15)`, `kd_pos = (4, 4, 9)`,
-/// `kp_att = 544`, `kd_att = 46.64`), which RotorPy multiplies by the vehicle's mass and
+/// Defaults: `RotorPy`'s `SE3Control` gains (`kp_pos = (6.5, 6.5, 15)`, `kd_pos = (4, 4, 9)`,
+/// `kp_att = 544`, `kd_att = 46.64`), which `RotorPy` multiplies by the vehicle's mass and
 /// inertia as here, so they carry over to our 1.2 kg vehicle unchanged. Roll/pitch then have
 /// `w = 23.3 rad/s`, `zeta = 1.0`; with our 25 ms motor lag the ideal loop
 /// `tau_m s^3 + s^2 + k_w s + k_r` keeps a Routh ratio `k_w / (tau_m k_r) = 3.4`. Yaw: our yaw

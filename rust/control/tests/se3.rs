@@ -1,7 +1,7 @@
 //! The geometric SE(3) baseline in the closed loop: it tracks a circle and the `EuRoC` paths
 //! with the gains it flies (`tuned/gains.json`), and its inner-rate figures are its moments.
 //!
-//! RMSE bounds. RotorPy's `SE3Control` tracks a 1 m circle at 1.26 m/s with 1.9 cm RMSE in still
+//! RMSE bounds. `RotorPy`'s `SE3Control` tracks a 1 m circle at 1.26 m/s with 1.9 cm RMSE in still
 //! air (shared/PEERS.md, its own simulator, 5 ms motor lag). Our flight of the same circle starts
 //! at rest on a reference already moving at 1.26 m/s (about 0.2 m of error in the first second),
 //! with a 25 ms motor lag and sensor noise. Measured with the tuned gains: se3 3.5 cm,

@@ -28,7 +28,7 @@ pub enum ControllerKind {
     HybridNoSmdob,
     /// ablation: the hybrid with the nominal MPC (gamma -> infinity)
     HybridNoHinf,
-    /// baseline: geometric tracking control on SE(3) (Lee et al. 2010, RotorPy's `SE3Control`)
+    /// baseline: geometric tracking control on SE(3) (Lee et al. 2010, `RotorPy`'s `SE3Control`)
     /// at the inner rate; no MPC, no PID, no observer
     Se3,
 }
