@@ -60,13 +60,13 @@ demo: install-demo build-bin
 	@echo "tables:  $(OUT)/summary.md $(OUT)/report.md (rows: $(OUT)/rows.json)"
 	@echo "figures: $(OUT)/figures/ ($$(ls $(OUT)/figures | tr '\n' ' '))"
 
-# The shipped regulator (tuned/regulator.*), end to end on 2 cores: oracle labels, imitation,
-# PPO initialised from it on the training split, evaluation on the test split beside the oracle
-# and on nominal EuRoC; then the binary and the extension are rebuilt to embed it. Stages resume
-# from runs/regulator (delete it to start afresh). Commands, seeds, budget, wall times and the
-# evaluation go to the manifest's "provenance" (and runs/regulator/provenance.json).
+# The shipped regulator (tuned/regulator.*), end to end on 2 cores: oracle labels, imitation
+# (the shipped network), PPO initialised from it (evaluated beside it, not shipped), evaluation
+# on the test split beside the oracle and on nominal EuRoC; then the binary and the extension
+# are rebuilt to embed it. Stages resume from runs/regulator (delete it to start afresh).
+# Commands, seeds, budget, wall times and the evaluation go to the manifest's "provenance".
 regulator: build
-	$(PY) training/make_regulator.py --out runs/regulator --install tuned
+	$(PY) training/make_regulator.py --out runs/regulator --ppo-from-imitation --install tuned
 	cargo build --release -p quadgain-deploy
 	$(VENV)/bin/maturin develop --release --quiet
 

@@ -28,7 +28,8 @@ def test_load_regulator_without_argument_is_the_shipped_one() -> None:
     assert prov is not None, "the shipped manifest records its provenance"
     for key in ("command", "git_rev", "seeds", "budget", "evaluation", "stages"):
         assert key in prov, key
-    assert prov["command"] == "make regulator"
+    assert prov["command"].startswith("python training/make_regulator.py")
+    assert prov["evaluation"]["test"]["behaviours"]["shipped"]["crashes"] == 0
     alpha = reg(np.zeros((4, reg.window, reg.features), dtype=np.float32))
     assert alpha.shape == (4, 12) and np.all(np.abs(alpha) < 1)
     assert "shipped" in repr(reg)

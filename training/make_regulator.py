@@ -4,20 +4,23 @@ Stages (each a command of this folder, run as a subprocess and logged; a stage w
 exists and is complete is skipped, so an interrupted run continues where it stopped)::
 
     1. labels      label.py --split train --episodes 0:T   and   --split validation --episodes 0:V
-    2. imitation   imitate.py (Eq. 16, weight decay, the epoch with the lowest validation loss)
-    3. ppo         train_sb3.py: PPO on the training split of the distribution, the actor
-                   initialised from the imitation export, held-out evaluation on the validation split
+    2. imitation   imitate.py (Eq. 16, weight decay, the epoch with the lowest validation loss):
+                   the shipped regulator
+    3. ppo         (only with --ppo-from-imitation) train_sb3.py: PPO on the training split,
+                   the actor initialised from the imitation export; evaluated beside it, not
+                   shipped (benchmarks/RESULTS.md: it drifted 2x worse on nominal flight)
     4. evaluate    evaluate.py on the test split (unseen paths and seeds; the oracle flies the
                    same episodes) and on the nominal EuRoC episodes
-    5. install     the PPO export rewritten as tuned/regulator.{json,safetensors}, its manifest's
-                   ``provenance`` recording the commands, seeds, budgets, wall times, the git
-                   revision and the evaluation
+    5. install     the imitation export rewritten as tuned/regulator.{json,safetensors}, its
+                   manifest's ``provenance`` recording the commands, seeds, budgets, wall
+                   times, the git revision and the evaluation
 
 then ``cargo build --release`` embeds it (``quadgain fly --controller hybrid`` and
 ``quadgain.load_regulator()`` fly it). ``--quick`` shrinks every budget (a smoke run: its
 regulator is not worth shipping, and it is not installed unless ``--install`` is given).
 
     python training/make_regulator.py --out runs/regulator --install tuned
+    python training/make_regulator.py --out runs/regulator --ppo-from-imitation   # + the PPO comparison
 """
 
 from __future__ import annotations
@@ -49,7 +52,7 @@ BUDGETS = {
 #: imitation settings (weight decay and validation-loss model selection against the overfit
 #: measured in benchmarks/RESULTS.md)
 IMITATION = {"batch_size": 128, "lr": 1e-3, "weight_decay": 1e-2, "seed": 0}
-#: PPO settings beyond training/hyperparams/ppo.yml
+#: PPO settings beyond training/hyperparams/ppo.yml (--ppo-from-imitation)
 PPO_SEED = 0
 PPO_EVAL_SEED = 1_000_000
 
@@ -101,7 +104,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", default="runs/regulator", help="run folder (stages resume from it)")
     p.add_argument("--install", metavar="DIR", help="write DIR/regulator.{json,safetensors} (the shipped files: tuned)")
     p.add_argument("--quick", action="store_true", help="smoke budget (tests); never installed without --install")
-    p.add_argument("--no-init", dest="init", action="store_false", help="PPO from scratch instead of from imitation")
+    p.add_argument("--ppo-from-imitation", action="store_true",
+                   help="also fine-tune the imitation export with PPO and evaluate it beside (not shipped)")
     p.add_argument("--threads", type=int, default=2, help="Rust threads for labels and evaluation")
     p.add_argument("--no-progress", dest="progress", action="store_false")
     args = p.parse_args(argv)
@@ -126,32 +130,36 @@ def main(argv: list[str] | None = None) -> int:
         "--overwrite"], imit / "imitation.json")
 
     ppo = out / "ppo"
-    ppo_args = ["--out", str(ppo), "--seed", str(PPO_SEED), "--eval-seed", str(PPO_EVAL_SEED),
-                "--hyperparams", f"n_timesteps:{budget['ppo_steps']}", f"n_envs:{budget['ppo_envs']}"]
-    if args.quick:
-        ppo_args += ["n_steps:64", "batch_size:64", "n_epochs:1", "eval_freq:128", "n_eval_episodes:1",
-                     "n_heldout_episodes:2", "checkpoint_freq:1000000"]
-    if args.init:
-        ppo_args += ["--init", str(imit)]
-    pipe.run("ppo", "train_sb3.py", ppo_args, ppo / "heldout.json")
+    if args.ppo_from_imitation:
+        ppo_args = ["--out", str(ppo), "--seed", str(PPO_SEED), "--eval-seed", str(PPO_EVAL_SEED),
+                    "--hyperparams", f"n_timesteps:{budget['ppo_steps']}", f"n_envs:{budget['ppo_envs']}"]
+        if args.quick:
+            ppo_args += ["n_steps:64", "batch_size:64", "n_epochs:1", "eval_freq:128", "n_eval_episodes:1",
+                         "n_heldout_episodes:2", "checkpoint_freq:1000000"]
+        pipe.run("ppo", "train_sb3.py", [*ppo_args, "--init", str(imit)], ppo / "heldout.json")
 
     evals = {}
     for split, n in (("test", budget["test_episodes"]), ("nominal", budget["nominal_episodes"])):
         path = out / f"evaluate_{split}.json"
+        regs = ["--regulator", f"shipped={imit}"]
+        if args.ppo_from_imitation:
+            regs += ["--regulator", f"ppo_from_imitation={ppo / 'regulator'}"]
         pipe.run(f"evaluate_{split}", "evaluate.py", [
-            "--split", split, "--episodes", f"0:{n}", "--regulator", f"imitation={imit}",
-            "--regulator", f"shipped={ppo / 'regulator'}", "--threads", str(args.threads), "--out", str(path)], path)
+            "--split", split, "--episodes", f"0:{n}", *regs, "--threads", str(args.threads), "--out", str(path)], path)
         evals[split] = summarise(json.loads(path.read_text()))
 
     provenance = {
-        "command": "make regulator" if not args.quick else "python training/make_regulator.py --quick",
+        "command": "python training/make_regulator.py " + shlex.join(sys.argv[1:] if argv is None else argv),
         "pipeline": "training/make_regulator.py",
         "git_rev": git_rev(),
-        "seeds": {"imitation_init": IMITATION["seed"], "ppo": [PPO_SEED, PPO_SEED + budget["ppo_envs"]],
-                  "ppo_eval": PPO_EVAL_SEED,
+        "shipped": "imitation (training/imitate.py, the epoch with the lowest validation loss)",
+        "seeds": {"imitation_init": IMITATION["seed"],
+                  **({"ppo": [PPO_SEED, PPO_SEED + budget["ppo_envs"]], "ppo_eval": PPO_EVAL_SEED}
+                     if args.ppo_from_imitation else {}),
                   "labels": "training split episodes 0:{} and validation 0:{} of the default distribution".format(
                       budget["train_episodes"], budget["val_episodes"])},
-        "budget": {**budget, "imitation": IMITATION, "ppo_init": "imitation" if args.init else None},
+        "budget": {**{k: v for k, v in budget.items() if args.ppo_from_imitation or not k.startswith("ppo")},
+                   "imitation": IMITATION},
         "stages": pipe.log,
         "evaluation": evals,
         "wall_s": round(time.perf_counter() - t_all, 1),
@@ -159,7 +167,7 @@ def main(argv: list[str] | None = None) -> int:
     (out / "provenance.json").write_text(json.dumps(provenance, indent=2) + "\n")
     print(json.dumps(evals, indent=2))
     if args.install:
-        model = export_mod.load(ppo / "regulator")
+        model = export_mod.load(imit)
         w, m = export_mod.export(model, pathlib.Path(args.install), name="regulator", provenance=provenance)
         print(f"installed {w} and {m}; rebuild (cargo build --release) to embed it", flush=True)
     return 0
