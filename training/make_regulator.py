@@ -112,7 +112,6 @@ def main(argv: list[str] | None = None) -> int:
     budget = BUDGETS["quick" if args.quick else "full"]
     out = pathlib.Path(args.out).resolve()
     pipe = Pipeline(out, args.threads, args.progress)
-    t_all = time.perf_counter()
 
     labels = out / "labels"
     labels.mkdir(parents=True, exist_ok=True)
@@ -162,7 +161,8 @@ def main(argv: list[str] | None = None) -> int:
                    "imitation": IMITATION},
         "stages": pipe.log,
         "evaluation": evals,
-        "wall_s": round(time.perf_counter() - t_all, 1),
+        # the stages' own wall times, summed (a resumed run adds only what it ran itself)
+        "wall_s": round(sum(v["wall_s"] for v in pipe.log.values()), 1),
     }
     (out / "provenance.json").write_text(json.dumps(provenance, indent=2) + "\n")
     print(json.dumps(evals, indent=2))
