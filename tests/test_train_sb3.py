@@ -54,7 +54,7 @@ TINY = [
     "eval_freq:128",
     "n_eval_episodes:2",
     "checkpoint_freq:128",
-    "env_kwargs:{scenarios: [V1_02_medium, V2_03_difficult], max_episode_steps: 48}",
+    "env_kwargs:{max_episode_steps: 48}",  # ppo.yml's training split of the distribution
 ]
 #: The same budget for SAC: 64 warm-up steps, then one batch-32 update per vec-env step.
 TINY_SAC = [
@@ -68,7 +68,7 @@ TINY_SAC = [
     "eval_freq:128",
     "n_eval_episodes:2",
     "checkpoint_freq:128",
-    "env_kwargs:{scenarios: [V1_02_medium, V2_03_difficult], max_episode_steps: 48}",
+    "env_kwargs:{max_episode_steps: 48}",
 ]
 TINY_BY_ALGO = {"ppo": TINY, "sac": TINY_SAC}
 
@@ -95,8 +95,9 @@ def test_yaml_parses_into_valid_kwargs() -> None:
     assert hp["policy"] == "GainTransformerPolicy"
     assert int(float(hp["n_timesteps"])) > 0 and int(hp["n_envs"]) > 0
     env_kw = env_kwargs_for(ENV_ID, hp)
-    assert env_kw["perturbation"] == 0.25 and env_kw["wind_scale"] == (0.5, 4.0)
-    assert "scenario" not in env_kw and len(env_kw["scenarios"]) >= 2
+    # the training split of the distribution; the held-out env flies the validation split
+    assert env_kw["distribution"] == "train" and "scenario" not in env_kw and "scenarios" not in env_kw
+    assert hp["eval_env_kwargs"] == {"distribution": "validation"}
     kw = ppo_kwargs(hp)
     venv = QuadgainVecEnv(num_envs=2, seed=0, num_threads=1, **env_kw)
     model = PPO(GainTransformerPolicy, venv, device="cpu", seed=0, **kw)

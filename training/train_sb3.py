@@ -311,7 +311,7 @@ def env_kwargs_for(env_id: str, hp: dict[str, Any]) -> dict[str, Any]:
     kw: dict[str, Any] = dict(spec.kwargs)
     kw["max_episode_steps"] = spec.max_episode_steps
     extra = dict(hp.get("env_kwargs") or {})
-    if "scenarios" in extra or "scenario_json" in extra:
+    if "scenarios" in extra or "scenario_json" in extra or "distribution" in extra:
         kw.pop("scenario", None)
     kw.update(extra)
     if isinstance(kw.get("wind_scale"), list):

@@ -18,11 +18,14 @@ quadgain/Track-v0:
   n_envs: 8
   n_timesteps: 40960        # the measured run of benchmarks/RESULTS.md (~20 min on 2 loaded cores)
   # the PPO entry's training distribution (ppo.yml), so the two held-out reports compare
+  # the PPO entry's distribution: the training split, held-out env on the validation split
+  # (the SAC runs of benchmarks/RESULTS.md predate it: they used the five EuRoC paths,
+  # perturbation 0.25, wind_scale [0.5, 4], 400-step episodes; RESULTS.md gives the override)
   env_kwargs:
-    scenarios: [MH_01_easy, V1_01_easy, V1_02_medium, V2_02_medium, V2_03_difficult]
-    perturbation: 0.25
-    wind_scale: [0.5, 4.0]
+    distribution: train
     max_episode_steps: 400
+  eval_env_kwargs:
+    distribution: validation
   learning_rate: !!float 3e-4
   buffer_size: 100000         # > n_timesteps: nothing is evicted in the measured run
   batch_size: 128            # 0.25 s per update on the shared 2 cores (256: 0.35 s)

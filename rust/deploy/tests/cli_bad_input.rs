@@ -137,7 +137,8 @@ fn regulator_folder_is_accepted_and_its_errors_name_the_file() {
     regulator_fixture(&dir);
     let d = dir.to_str().expect("utf-8");
     let row = json_of(&run(&["fly", "--scenario", "hover", "--controller", "hybrid", "--regulator", d, "--duration", "0.5", "--json"]));
-    assert_eq!(row["regulator"], "transformer", "{row}");
+    // rows name the export they flew (the shipped regulator's rows say `shipped`)
+    assert!(row["regulator"].as_str().is_some_and(|r| r.ends_with("model.json")), "{row}");
     let weights = dir.join("model.safetensors");
     let mut bytes = std::fs::read(&weights).expect("read");
     let last = bytes.len() - 1;
@@ -150,7 +151,7 @@ fn regulator_folder_is_accepted_and_its_errors_name_the_file() {
 
 #[test]
 fn bench_and_compare_refuse_meaningless_counts() {
-    assert_refused(&run(&["bench", "loop", "--controllers", "hybrid"]), &["--regulator"]);
+    assert_refused(&run(&["bench", "loop", "--controllers", "hybrid,nope"]), &["nope"]);
     assert_refused(&run(&["bench", "loop", "--repeats", "0"]), &["--repeats"]);
     assert_refused(&run(&["bench", "nn", "--regulator", "x", "--iterations", "0"]), &["--iterations"]);
     assert_refused(&run(&["compare", "--seeds", "0"]), &["--seeds"]);
