@@ -2,6 +2,8 @@
 
 - ``load_regulator()`` with no argument loads the regulator embedded in the extension, the
   same one the binary's ``hybrid`` flies by default; its manifest records how it was made.
+- ``training/make_regulator.py`` (``make regulator``) runs end to end on the smoke budget,
+  records its provenance and resumes without redoing a stage.
 - The env can draw its episodes from a split of the training distribution (PPO's training
   and held-out envs), each episode being the distribution's episode of the drawn index.
 """
@@ -9,6 +11,7 @@
 from __future__ import annotations
 
 import json
+import pathlib
 import subprocess
 
 import numpy as np
@@ -18,6 +21,8 @@ import quadgain
 from quadgain import _core
 from quadgain.env import QuadgainEnv
 from quadgain.exceptions import ConfigError
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
 
 
 def test_load_regulator_without_argument_is_the_shipped_one() -> None:
@@ -110,3 +115,29 @@ def test_vector_env_distribution() -> None:
     for _ in range(4):
         obs, rew, term, trunc, info = envs.step(reg(obs).astype(np.float32))  # one batched forward for 3 envs
         assert np.all(np.isfinite(rew))
+
+
+def test_make_regulator_pipeline_quick(tmp_path) -> None:
+    """``make regulator``'s pipeline on the smoke budget: every stage, the install, provenance."""
+    pytest.importorskip("torch")
+    import sys
+
+    root = tmp_path / "run"
+    subprocess.run(
+        [sys.executable, "training/make_regulator.py", "--quick", "--out", str(root), "--install", str(tmp_path / "inst"),
+         "--no-progress"], check=True, capture_output=True, text=True, cwd=ROOT)
+    stages = json.loads((root / "stages.json").read_text())
+    assert list(stages) == ["labels_train", "labels_val", "imitation", "evaluate_test", "evaluate_nominal"]
+    reg = quadgain.load_regulator(tmp_path / "inst" / "regulator.json")
+    prov = reg.provenance
+    assert prov["command"].startswith("python training/make_regulator.py --quick")
+    assert set(prov["evaluation"]) == {"test", "nominal"}
+    assert {"oracle", "shipped"} <= set(prov["evaluation"]["test"]["behaviours"])
+    assert prov["wall_s"] == pytest.approx(sum(s["wall_s"] for s in stages.values()), abs=0.2)
+    # a rerun skips every stage and installs the same weights
+    before = (tmp_path / "inst" / "regulator.safetensors").read_bytes()
+    out = subprocess.run(
+        [sys.executable, "training/make_regulator.py", "--quick", "--out", str(root), "--install", str(tmp_path / "inst"),
+         "--no-progress"], check=True, capture_output=True, text=True, cwd=ROOT).stdout
+    assert out.count("skipped") == 5
+    assert (tmp_path / "inst" / "regulator.safetensors").read_bytes() == before
