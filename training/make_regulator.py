@@ -71,10 +71,8 @@ def git_rev() -> str:
 class Pipeline:
     """Runs the stages into ``out``, logging each command and its wall time to ``out/stages.json``."""
 
-    def __init__(self, out: pathlib.Path, threads: int, progress: bool) -> None:
-        """Args: out: run folder; threads: Rust threads; progress: show the stages' bars."""
-        self.out = out
-        self.threads = threads
+    def __init__(self, out: pathlib.Path, progress: bool) -> None:
+        """Args: out: run folder; progress: show the stages' bars."""
         self.progress = progress
         out.mkdir(parents=True, exist_ok=True)
         self.log_path = out / "stages.json"
@@ -86,9 +84,7 @@ class Pipeline:
             print(f"[{name}] done before ({done}), skipped", flush=True)
             return
         cmd = [sys.executable, str(HERE / script), *args]
-        if not self.progress and script in ("label.py", "imitate.py"):
-            cmd.append("--no-progress")
-        if not self.progress and script == "train_sb3.py":
+        if not self.progress and script in ("label.py", "imitate.py", "train_sb3.py"):
             cmd.append("--no-progress")
         print(f"[{name}] {shlex.join(cmd)}", flush=True)
         t0 = time.perf_counter()
@@ -111,7 +107,7 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     budget = BUDGETS["quick" if args.quick else "full"]
     out = pathlib.Path(args.out).resolve()
-    pipe = Pipeline(out, args.threads, args.progress)
+    pipe = Pipeline(out, args.progress)
 
     labels = out / "labels"
     labels.mkdir(parents=True, exist_ok=True)
