@@ -11,7 +11,7 @@ use quadgain_sim::path::Path;
 use quadgain_sim::Scenario;
 use serde::{Deserialize, Serialize};
 
-use quadgain_control::flight::{ControllerKind, FlightConfig, FlightLoop, FlightStatus};
+use quadgain_control::flight::{ControllerKind, CrashReason, FlightConfig, FlightLoop, FlightStatus};
 use quadgain_control::log::FlightLog;
 use quadgain_control::mpc::MpcCounters;
 use quadgain_control::metrics::Metrics;
@@ -33,6 +33,10 @@ pub struct EvalRow {
     pub success: bool,
     /// why the run ended early, if it did
     pub crash_reason: Option<String>,
+    /// the same reason as a typed value (`tilt`, `floor`, `lost_track`, `non_finite_state`,
+    /// `geofence`; `null` when the whole duration was flown)
+    #[serde(default)]
+    pub crash: Option<CrashReason>,
     /// seconds flown
     pub flown_s: f64,
     /// position RMSE, m
@@ -145,8 +149,8 @@ pub fn calm_twin(scenario: &Scenario) -> Scenario {
 }
 
 fn row(scenario: &Scenario, kind: ControllerKind, seed: u64, flight: &FlightLoop, m: &Metrics, log: &FlightLog) -> EvalRow {
-    let crash_reason = match flight.status() {
-        FlightStatus::Crashed(r) => Some(r.describe().to_string()),
+    let crash = match flight.status() {
+        FlightStatus::Crashed(r) => Some(r),
         _ => None,
     };
     let fallbacks = log.records().iter().filter(|r| r.mpc_status.is_fallback()).count();
@@ -156,7 +160,8 @@ fn row(scenario: &Scenario, kind: ControllerKind, seed: u64, flight: &FlightLoop
         seed,
         regulator: String::new(),
         success: m.success,
-        crash_reason,
+        crash_reason: crash.map(|r| r.describe().to_string()),
+        crash,
         flown_s: flight.time(),
         rmse_m: m.position_rmse_m,
         rmse_pct_path: m.position_rmse_pct_path,

@@ -19,15 +19,19 @@ use crate::error::CliError;
 /// `report.md` (all tables), `spec.json` (the spec flown) and `traces/` (one flight per
 /// controller of the scenario table's last scenario and of the step, as `fly --log` CSV).
 /// `training/figures.py DIR` draws the figures from them. Flags override the spec (the
-/// built-in default, `--quick`, or `--spec FILE`).
+/// built-in default, `--quick`, `--full`, or `--spec FILE`).
 #[derive(Debug, Args)]
 pub struct EvaluateArgs {
     /// output folder (created if missing)
     #[arg(long, default_value = "out")]
     pub out: PathBuf,
-    /// the small preset (CI, a first look): 1 seed, a 4-point sweep, 20 Monte Carlo draws, 20 urban-canyon seeds
-    #[arg(long, conflicts_with = "spec")]
+    /// the small preset (CI, a first look): 1 seed, a 4-point sweep, 10 full-length Monte Carlo draws, 20 urban-canyon seeds
+    #[arg(long, conflicts_with_all = ["spec", "full"])]
     pub quick: bool,
+    /// the full preset (issue 18's goals; hours on 2 cores): 1000 full-length Monte Carlo draws
+    /// over the five EuRoC scenarios, 20 seeds per sweep intensity
+    #[arg(long, conflicts_with = "spec")]
+    pub full: bool,
     /// a study spec JSON file (fields in docs/CLI.md; unknown fields are refused)
     #[arg(long)]
     pub spec: Option<PathBuf>,
@@ -74,10 +78,11 @@ pub struct EvaluateArgs {
 impl EvaluateArgs {
     /// The spec these flags describe.
     fn spec(&self) -> Result<StudySpec, CliError> {
-        let mut spec = match (&self.spec, self.quick) {
-            (Some(f), _) => StudySpec::from_file(f)?,
-            (None, true) => StudySpec::quick(),
-            (None, false) => StudySpec::default(),
+        let mut spec = match (&self.spec, self.quick, self.full) {
+            (Some(f), _, _) => StudySpec::from_file(f)?,
+            (None, true, _) => StudySpec::quick(),
+            (None, false, true) => StudySpec::full(),
+            (None, false, false) => StudySpec::default(),
         };
         let kinds = common::controllers(&self.controllers)?;
         if self.controllers != "all" || kinds.len() != quadgain_control::ControllerKind::ALL.len() {
@@ -98,8 +103,9 @@ impl EvaluateArgs {
         if let Some(f) = &self.scenario_file {
             let f = f.display().to_string();
             spec.euroc.scenarios = vec![f.clone()];
-            spec.sweep.scenario = f.clone();
-            spec.monte_carlo.scenario = f;
+            spec.sweep.scenario.clone_from(&f);
+            spec.monte_carlo.scenarios = Some(vec![f]);
+            spec.monte_carlo.scenario = None;
         }
         if let Some(p) = &self.path_file {
             spec.overrides.path_file = Some(p.display().to_string());

@@ -6,13 +6,16 @@ use quadgain_sim::Perturbation;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::{FlightJob, Part};
+use super::{analysis, FlightJob, Part};
 use crate::error::EnvError;
 use crate::eval::{self, EvalRow};
 
 /// A fresh regulator for one run of a controller (`hybrid` needs a network; the fixed-gain
 /// controllers get `alpha = 0`). Called once per flight (and once more for the calm twin).
 pub type StudyRegulators<'a> = &'a (dyn Fn(ControllerKind) -> Result<Box<dyn Regulator>, ControlError> + Sync);
+
+/// The logs of the traced jobs, as `(job id, log)` in job order.
+pub type Traces = Vec<(String, FlightLog)>;
 
 /// One flown job: the evaluation row plus the job's id, part and coordinates.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -27,6 +30,14 @@ pub struct StudyRow {
     pub perturbation: Option<Perturbation>,
     /// Monte Carlo coordinate: the draw's index
     pub draw: Option<u64>,
+    /// Monte Carlo region: torque effectiveness `k_f / J` of the draw (relative to the model's;
+    /// [`analysis::torque_effectiveness`])
+    #[serde(default)]
+    pub torque_effectiveness: Option<f64>,
+    /// Monte Carlo region: thrust effectiveness `k_f / m` of the draw
+    /// ([`analysis::thrust_effectiveness`])
+    #[serde(default)]
+    pub thrust_effectiveness: Option<f64>,
     /// the evaluation (fields as `quadgain compare --json`)
     #[serde(flatten)]
     pub eval: EvalRow,
@@ -56,6 +67,8 @@ pub fn fly_job_traced(job: &FlightJob, regulators: StudyRegulators<'_>) -> Resul
         intensity: job.intensity,
         perturbation: job.perturbation,
         draw: job.draw,
+        torque_effectiveness: job.perturbation.as_ref().map(analysis::torque_effectiveness),
+        thrust_effectiveness: job.perturbation.as_ref().map(analysis::thrust_effectiveness),
         eval,
     };
     Ok((row, log))
@@ -70,7 +83,7 @@ pub fn fly_jobs(
     jobs: &[FlightJob],
     regulators: StudyRegulators<'_>,
     progress: &(dyn Fn() + Sync),
-) -> Result<(Vec<StudyRow>, Vec<(String, FlightLog)>), EnvError> {
+) -> Result<(Vec<StudyRow>, Traces), EnvError> {
     let results: Vec<Result<(StudyRow, Option<FlightLog>), EnvError>> = jobs
         .par_iter()
         .map(|job| {

@@ -7,8 +7,8 @@
 //! | part | what flies | reported |
 //! |---|---|---|
 //! | `euroc` | every controller on each scenario of `euroc.scenarios` x `euroc.seeds` (with the calm twin) | RMSE, success, DRR, attitude oscillation, chattering, ratios against the paper |
-//! | `sweep` | every controller on `sweep.scenario` with `intensity_scale` x each of `sweep.intensities`, `sweep.seeds` seeds | success rate and RMSE against intensity |
-//! | `monte_carlo` | every controller on `monte_carlo.scenario` with mass, inertia, k_f, k_m each drawn uniformly in `1 +- monte_carlo.range`, `monte_carlo.flights` draws | success rate (Wilson 95 %) and the RMSE spread |
+//! | `sweep` | every controller on `sweep.scenario` with `intensity_scale` x each of `sweep.intensities`, `sweep.seeds` seeds | success rate and RMSE against intensity, the 95 % limit, paired seeds against `hybrid-fixed` |
+//! | `monte_carlo` | every controller on draw `d`'s scenario (`monte_carlo.scenarios[d mod n]`, the five `EuRoC` scenarios at full length by default) with mass, inertia, `k_f`, `k_m` each drawn uniformly in `1 +- monte_carlo.range`, `monte_carlo.flights` draws | success (Wilson 95 %) overall and per scenario, failures by crash reason and by effectiveness region, oscillation of the successes, the paired per-draw comparison against `hybrid-fixed`, the RMSE spread |
 //! | `urban_canyon` | every controller on `urban_canyon.scenario` over `urban_canyon.seeds` seeds | success rate with a Wilson 95 % interval |
 //! | `step` | every controller on `step.scenario` (a position step), `step.seeds` seeds | rise, settling, overshoot |
 //!
@@ -21,6 +21,7 @@
 //!
 //! **Controllers.** An empty `controllers` list means every [`ControllerKind::ALL`], so a new
 //! controller kind joins the study without a change here.
+pub mod analysis;
 mod fly;
 pub mod report;
 
@@ -34,7 +35,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-pub use fly::{fly_job, fly_job_traced, fly_jobs, StudyRegulators, StudyRow};
+pub use fly::{fly_job, fly_job_traced, fly_jobs, StudyRegulators, StudyRow, Traces};
 pub use report::{wilson_interval, write_report, Report};
 
 /// Most seeds (or Monte Carlo flights) per part.
@@ -43,6 +44,15 @@ pub const MAX_SEEDS_PER_PART: u64 = 10_000;
 pub const MAX_JOBS: usize = 200_000;
 /// Largest sweep intensity (a factor on the scenario's `intensity_scale`).
 pub const MAX_INTENSITY: f64 = 100.0;
+/// Longest Monte Carlo flight cap, s (`monte_carlo.duration_s`).
+pub const MAX_DURATION_S: f64 = 3600.0;
+/// Monte Carlo draws of the default preset (what `make demo` flies; docs/CLI.md gives the
+/// timing behind it).
+pub const DEFAULT_MONTE_CARLO_DRAWS: u64 = 100;
+/// Monte Carlo draws of the `--full` preset (DESIGN.md section 12; issue 18's goals).
+pub const FULL_MONTE_CARLO_DRAWS: u64 = 1000;
+/// Sweep seeds per intensity of the `--full` preset.
+pub const FULL_SWEEP_SEEDS: u64 = 20;
 /// `ChaCha8` stream id of the Monte Carlo parameter draws.
 pub const STREAM_MONTE_CARLO: u64 = 0x4d43;
 
@@ -77,6 +87,12 @@ pub enum StudyError {
         /// what it must be
         requirement: &'static str,
     },
+    /// Two fields that mean the same thing were both given.
+    #[error("study spec: {} and {} are both given: give one", fields.0, fields.1)]
+    Conflict {
+        /// the two dotted field names
+        fields: (&'static str, &'static str),
+    },
     /// A scenario named by the spec cannot be loaded (names the field, and the scenario's error names its own).
     #[error("study spec: {field}: {source}")]
     Scenario {
@@ -101,7 +117,7 @@ pub enum StudyError {
 }
 
 impl StudyError {
-    fn invalid(field: impl Into<String>, value: impl ToString, requirement: &'static str) -> Self {
+    fn invalid(field: impl Into<String>, value: &impl ToString, requirement: &'static str) -> Self {
         Self::Invalid { field: field.into(), value: value.to_string(), requirement }
     }
 }
@@ -110,7 +126,7 @@ impl StudyError {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Part {
-    /// the scenario table (the five EuRoC scenarios by default)
+    /// the scenario table (the five `EuRoC` scenarios by default)
     Euroc,
     /// the disturbance-intensity sweep
     Sweep,
@@ -174,11 +190,22 @@ impl Default for SweepSpec {
 }
 
 /// The parameter Monte Carlo.
+///
+/// Draw `d` flies scenario `scenarios[d mod scenarios.len()]` (the five `EuRoC` scenarios by
+/// default, so 1000 draws give 200 per scenario) with mass, inertia, `k_f` and `k_m` each scaled
+/// by its own uniform factor in `1 +- range` ([`monte_carlo_factors`]); every controller flies
+/// the same draw.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct MonteCarloSpec {
-    /// built-in scenario name or scenario JSON file
-    pub scenario: String,
+    /// built-in scenario names or scenario JSON files; draw `d` flies entry `d mod len`
+    /// (absent: the five `EuRoC` scenarios, or `scenario` when that is given)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scenarios: Option<Vec<String>>,
+    /// the older single-scenario form (`"scenario": "V1_02_medium"` reads as
+    /// `"scenarios": ["V1_02_medium"]`); refused together with `scenarios`
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scenario: Option<String>,
     /// draws (flights per controller); 0 skips the part
     pub flights: u64,
     /// half-width of each factor's uniform range, in `(0, 0.9]` (0.25 = the paper's +-25 %)
@@ -187,14 +214,51 @@ pub struct MonteCarloSpec {
     pub seed: u64,
     /// fly each draw with the calm twin too (doubles the cost; gives the DRR)
     pub calm_twin: bool,
-    /// flight length, s (`None`: the scenario's own); the default keeps the first 40 s of the
-    /// path so that 200 draws per controller fit the demo's time
+    /// flight length cap, s, in `(0, 3600]` (`None`, the default: each scenario's whole path,
+    /// DESIGN.md section 12: the divergences start up to 110 s into a flight)
     pub duration_s: Option<f64>,
 }
 
 impl Default for MonteCarloSpec {
     fn default() -> Self {
-        Self { scenario: "V1_02_medium".into(), flights: 200, range: 0.25, seed: 2500, calm_twin: false, duration_s: Some(40.0) }
+        Self {
+            scenarios: Some(EUROC.iter().map(ToString::to_string).collect()),
+            scenario: None,
+            flights: DEFAULT_MONTE_CARLO_DRAWS,
+            range: 0.25,
+            seed: 2500,
+            calm_twin: false,
+            duration_s: None,
+        }
+    }
+}
+
+impl MonteCarloSpec {
+    /// The scenarios the draws cycle through: `scenarios`, else `[scenario]`, else [`EUROC`].
+    ///
+    /// # Errors
+    /// [`StudyError::Conflict`] when both `scenarios` and `scenario` are given,
+    /// [`StudyError::Invalid`] for an empty `scenarios`.
+    pub fn scenario_names(&self) -> Result<Vec<String>, StudyError> {
+        match (&self.scenarios, &self.scenario) {
+            (Some(_), Some(_)) => Err(StudyError::Conflict { fields: ("monte_carlo.scenarios", "monte_carlo.scenario") }),
+            (Some(v), None) if v.is_empty() => {
+                Err(StudyError::invalid("monte_carlo.scenarios", &"[]", "at least one scenario (set flights = 0 to skip the part)"))
+            }
+            (Some(v), None) => Ok(v.clone()),
+            (None, Some(s)) => Ok(vec![s.clone()]),
+            (None, None) => Ok(EUROC.iter().map(ToString::to_string).collect()),
+        }
+    }
+
+    /// Index into [`MonteCarloSpec::scenario_names`] of the scenario draw `d` flies: `d mod n`.
+    #[must_use]
+    pub fn scenario_index(draw: u64, n: usize) -> usize {
+        if n == 0 {
+            0
+        } else {
+            (draw % n as u64) as usize
+        }
     }
 }
 
@@ -213,7 +277,7 @@ pub struct SeedsSpec {
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Overrides {
-    /// trajectory file (our CSV, EuRoC ASL or TUM) replacing the path; flown to its end
+    /// trajectory file (our CSV, `EuRoC` ASL or TUM) replacing the path; flown to its end
     pub path_file: Option<String>,
     /// factor on `intensity_scale` of the `euroc` and `monte_carlo` scenarios (the sweep has its own axis)
     pub intensity: Option<f64>,
@@ -244,7 +308,7 @@ pub struct StudySpec {
     pub trace_seed_index: u64,
 }
 
-/// The five EuRoC scenarios of the paper's Table 5.
+/// The five `EuRoC` scenarios of the paper's Table 5.
 pub const EUROC: [&str; 5] = ["MH_01_easy", "V1_01_easy", "V1_02_medium", "V2_02_medium", "V2_03_difficult"];
 
 impl Default for StudySpec {
@@ -288,7 +352,7 @@ pub struct FlightJob {
     pub trace: bool,
 }
 
-/// Factors of Monte Carlo draw `index`: mass, inertia, k_f and k_m each uniform in
+/// Factors of Monte Carlo draw `index`: mass, inertia, `k_f` and `k_m` each uniform in
 /// `[1 - range, 1 + range]`, from `ChaCha8Rng::seed_from_u64(seed + index)` on stream
 /// [`STREAM_MONTE_CARLO`].
 #[must_use]
@@ -301,7 +365,8 @@ pub fn monte_carlo_factors(seed: u64, index: u64, range: f64) -> Perturbation {
 
 /// A scenario by built-in name or file (a name containing `/` or ending in `.json`).
 fn load_scenario(field: &str, name: &str) -> Result<Scenario, StudyError> {
-    let r = if name.contains('/') || name.ends_with(".json") {
+    let is_file = name.contains('/') || FsPath::new(name).extension().is_some_and(|e| e.eq_ignore_ascii_case("json"));
+    let r = if is_file {
         Scenario::from_file(name)
     } else {
         Scenario::builtin(name)
@@ -310,15 +375,27 @@ fn load_scenario(field: &str, name: &str) -> Result<Scenario, StudyError> {
 }
 
 impl StudySpec {
-    /// A small study for CI and a first look: 1 seed per scenario, a 4-point sweep, 20
-    /// Monte Carlo draws, 20 urban-canyon seeds, the step.
+    /// A small study for CI and a first look: 1 seed per scenario, a 4-point sweep, 10
+    /// full-length Monte Carlo draws (two per `EuRoC` scenario), 20 urban-canyon seeds, the step.
     #[must_use]
     pub fn quick() -> Self {
         Self {
             euroc: EurocSpec { seeds: 1, ..EurocSpec::default() },
             sweep: SweepSpec { intensities: vec![0.0, 2.0, 4.0, 8.0], seeds: 1, ..SweepSpec::default() },
-            monte_carlo: MonteCarloSpec { flights: 20, ..MonteCarloSpec::default() },
+            monte_carlo: MonteCarloSpec { flights: 10, ..MonteCarloSpec::default() },
             urban_canyon: SeedsSpec { scenario: "urban_canyon".into(), seeds: 20 },
+            ..Self::default()
+        }
+    }
+
+    /// The study behind issue 18's goals: [`FULL_MONTE_CARLO_DRAWS`] full-length Monte Carlo
+    /// draws over the five `EuRoC` scenarios, the 9-point sweep with [`FULL_SWEEP_SEEDS`] seeds
+    /// per point; the scenario table, urban canyon and step as the default.
+    #[must_use]
+    pub fn full() -> Self {
+        Self {
+            sweep: SweepSpec { seeds: FULL_SWEEP_SEEDS, ..SweepSpec::default() },
+            monte_carlo: MonteCarloSpec { flights: FULL_MONTE_CARLO_DRAWS, ..MonteCarloSpec::default() },
             ..Self::default()
         }
     }
@@ -367,21 +444,27 @@ impl StudySpec {
         ];
         for (field, n) in seeds {
             if n > MAX_SEEDS_PER_PART {
-                return Err(StudyError::invalid(field, n, "at most 10000 (MAX_SEEDS_PER_PART)"));
+                return Err(StudyError::invalid(field, &n, "at most 10000 (MAX_SEEDS_PER_PART)"));
             }
         }
         for (i, x) in self.sweep.intensities.iter().enumerate() {
             if !(x.is_finite() && (0.0..=MAX_INTENSITY).contains(x)) {
-                return Err(StudyError::invalid(format!("sweep.intensities[{i}]"), x, "finite, in [0, 100]"));
+                return Err(StudyError::invalid(format!("sweep.intensities[{i}]"), &x, "finite, in [0, 100]"));
             }
         }
         let r = self.monte_carlo.range;
         if !(r.is_finite() && r > 0.0 && r <= 0.9) {
-            return Err(StudyError::invalid("monte_carlo.range", r, "in (0, 0.9]"));
+            return Err(StudyError::invalid("monte_carlo.range", &r, "in (0, 0.9]"));
         }
+        if let Some(t) = self.monte_carlo.duration_s {
+            if !(t.is_finite() && t > 0.0 && t <= MAX_DURATION_S) {
+                return Err(StudyError::invalid("monte_carlo.duration_s", &t, "finite, in (0, 3600], or null (the whole path)"));
+            }
+        }
+        self.monte_carlo.scenario_names()?;
         if let Some(x) = self.overrides.intensity {
             if !(x.is_finite() && (0.0..=MAX_INTENSITY).contains(&x)) {
-                return Err(StudyError::invalid("overrides.intensity", x, "finite, in [0, 100]"));
+                return Err(StudyError::invalid("overrides.intensity", &x, "finite, in [0, 100]"));
             }
         }
         if let Some(p) = &self.overrides.perturbation {
@@ -423,7 +506,7 @@ impl StudySpec {
                 + self.urban_canyon.seeds
                 + self.step.seeds);
         if count > MAX_JOBS as u64 {
-            return Err(StudyError::invalid("<spec>", format!("{count} jobs"), "at most 200000 jobs (MAX_JOBS)"));
+            return Err(StudyError::invalid("<spec>", &format!("{count} jobs"), "at most 200000 jobs (MAX_JOBS)"));
         }
         let push = |jobs: &mut Vec<FlightJob>, job: FlightJob| -> Result<(), StudyError> {
             job.scenario.validate().map_err(|source| StudyError::Override { field: format!("{} (job {})", "overrides", job.id), source })?;
@@ -485,16 +568,23 @@ impl StudySpec {
                 }
             }
         }
-        // monte carlo
+        // monte carlo: draw d flies scenario d mod n
         if self.monte_carlo.flights > 0 {
-            let mut base = self.user_scenario("monte_carlo.scenario", &self.monte_carlo.scenario)?;
-            if self.monte_carlo.duration_s.is_some() {
-                base.duration_s = self.monte_carlo.duration_s;
-            }
-            if let Some(x) = self.overrides.intensity {
-                base.disturbance.intensity_scale *= x;
+            let names = self.monte_carlo.scenario_names()?;
+            let field = |i: usize| if self.monte_carlo.scenario.is_some() { "monte_carlo.scenario".to_string() } else { format!("monte_carlo.scenarios[{i}]") };
+            let mut bases = Vec::with_capacity(names.len());
+            for (i, name) in names.iter().enumerate() {
+                let mut base = self.user_scenario(&field(i), name)?;
+                if self.monte_carlo.duration_s.is_some() {
+                    base.duration_s = self.monte_carlo.duration_s;
+                }
+                if let Some(x) = self.overrides.intensity {
+                    base.disturbance.intensity_scale *= x;
+                }
+                bases.push(base);
             }
             for d in 0..self.monte_carlo.flights {
+                let base = &bases[MonteCarloSpec::scenario_index(d, bases.len())];
                 let factors = monte_carlo_factors(self.monte_carlo.seed, d, self.monte_carlo.range);
                 let mut s = base.clone();
                 s.perturbation = factors;

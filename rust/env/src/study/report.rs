@@ -2,7 +2,7 @@
 //!
 //! Every aggregate over flights is a **median** (success counts and rates aside); RMSE over a
 //! part includes crashed flights' RMSE up to the crash only where said. The paper's numbers
-//! (its AirSim setup, so we compare ratios, not metres) are in brackets: RMSE 8.42 m cascade
+//! (its `AirSim` setup, so we compare ratios, not metres) are in brackets: RMSE 8.42 m cascade
 //! PID, 5.87 m MPC + fixed PID, 3.92 m hybrid; settling 3.15 s -> 2.47 s, rise 1.92 s ->
 //! 1.42 s (MPC + fixed PID -> hybrid); DRR 0.92, +17.3 % over MPC + fixed PID; without the
 //! Transformer +49 % RMSE; without the SMDOB +207 % attitude oscillation; urban canyon 98.5 %
@@ -14,6 +14,7 @@ use std::path::Path as FsPath;
 
 use quadgain_control::log::FlightLog;
 
+use super::analysis::{self, SWEEP_LIMIT_PCT};
 use super::fly::StudyRow;
 use super::Part;
 
@@ -37,7 +38,7 @@ pub fn wilson_interval(k: u64, n: u64) -> (f64, f64) {
 }
 
 /// Linear-interpolated quantile `q` in `[0, 1]` of `v` (NaN when empty).
-fn quantile(v: &[f64], q: f64) -> f64 {
+pub(crate) fn quantile(v: &[f64], q: f64) -> f64 {
     let mut s: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
     if s.is_empty() {
         return f64::NAN;
@@ -67,6 +68,9 @@ fn ratio(a: f64, b: f64) -> String {
         "-".into()
     }
 }
+
+/// A function that writes one part's tables.
+type Section = fn(&Rows<'_>) -> String;
 
 /// The tables of one study, by file name (`euroc.md`, ...), in report order.
 #[derive(Debug, Clone, Default)]
@@ -198,7 +202,7 @@ fn sweep(t: &Rows<'_>) -> String {
     let xs = intensities(t);
     let scenario = t.rows.iter().find(|r| r.part == Part::Sweep).map(|r| r.eval.scenario.clone()).unwrap_or_default();
     let _ = writeln!(s, "## Disturbance-intensity sweep (part 2)\n");
-    let _ = writeln!(s, "`{scenario}` with its `intensity_scale` multiplied by x. Cells: successes/flights, median RMSE [m] of the successful flights (`-`: none succeeded).\n");
+    let _ = writeln!(s, "`{scenario}` with its `intensity_scale` multiplied by x. Cells: successes/flights (success rate), median RMSE [m] of the successful flights (`-`: none succeeded).\n");
     let _ = write!(s, "| x |");
     for c in &t.controllers {
         let _ = write!(s, " {c} |");
@@ -214,39 +218,131 @@ fn sweep(t: &Rows<'_>) -> String {
             let rs: Vec<&StudyRow> = t.of(Part::Sweep, c).into_iter().filter(|r| r.intensity == Some(*x)).collect();
             let (k, n) = successes(&rs);
             let ok: Vec<&StudyRow> = rs.iter().copied().filter(|r| r.eval.success).collect();
-            let _ = write!(s, " {k}/{n}, {} |", fmt(med(&ok, |r| Some(r.eval.rmse_m)), 3));
+            let _ = write!(s, " {k}/{n} ({}), {} |", pct(k, n), fmt(med(&ok, |r| Some(r.eval.rmse_m)), 3));
         }
         s.push('\n');
+    }
+    let _ = writeln!(
+        s,
+        "\n**Limit** = the largest x such that every sweep point up to and including x has at least {SWEEP_LIMIT_PCT} % success (`-`: not even the first point). Beside it, the largest x with at least {SWEEP_LIMIT_PCT} % success whatever the points below it did, and the older figure, the largest x up to which *every* flight succeeded.\n"
+    );
+    let _ = writeln!(s, "| controller | limit, >= {SWEEP_LIMIT_PCT} % up to x [x] | largest x with >= {SWEEP_LIMIT_PCT} % [x] | every flight up to x [x] |");
+    let _ = writeln!(s, "|---|---|---|---|");
+    for c in &t.controllers {
+        let l = analysis::sweep_limits(&analysis::sweep_points(t.rows, c));
+        let _ = writeln!(s, "| {c} | {} | {} | {} |", fmt_opt(l.limit), fmt_opt(l.largest_holding), fmt_opt(l.all_flights));
+    }
+    s.push_str(&paired_section(t, Part::Sweep, "intensity and seed"));
+    s
+}
+
+/// `" a | b |"`: table cells, each followed by its bar.
+fn cells<T: std::fmt::Display>(items: impl Iterator<Item = T>) -> String {
+    items.fold(String::new(), |mut s, x| {
+        let _ = write!(s, " {x} |");
+        s
+    })
+}
+
+fn fmt_opt(x: Option<f64>) -> String {
+    x.map_or_else(|| "-".into(), |x| format!("{x}"))
+}
+
+fn pct(k: u64, n: u64) -> String {
+    if n == 0 {
+        "-".into()
+    } else {
+        format!("{:.1} %", 100.0 * k as f64 / n as f64)
+    }
+}
+
+/// The controller every paired comparison is made against: alpha = 0.
+const PAIR_REFERENCE: &str = "hybrid-fixed";
+/// The learned controller whose paired failures are listed one by one.
+const PAIR_LEARNED: &str = "hybrid";
+/// Most paired failures listed by key in the Markdown (rows.json holds them all).
+const MAX_LISTED: usize = 100;
+
+fn list_failures(v: &[analysis::PairedFailure]) -> String {
+    if v.is_empty() {
+        return "none".into();
+    }
+    let mut items: Vec<String> = v
+        .iter()
+        .take(MAX_LISTED)
+        .map(|f| {
+            let key = match (f.draw, f.intensity) {
+                (Some(d), _) => format!("d{d}"),
+                (None, Some(x)) => format!("{} (x{x})", f.id.rsplit('/').next().unwrap_or("")),
+                (None, None) => f.id.clone(),
+            };
+            let why = f.crash.map_or("failed", |c| analysis::CRASH_REASONS.iter().find(|(r, _)| *r == c).map_or("failed", |(_, n)| n));
+            format!("{key} ({}, {why})", f.scenario)
+        })
+        .collect();
+    if v.len() > MAX_LISTED {
+        items.push(format!("... and {} more (rows.json)", v.len() - MAX_LISTED));
+    }
+    items.join(", ")
+}
+
+/// Paired outcomes of every controller against [`PAIR_REFERENCE`] over `part`, then the
+/// learned hybrid's failures where alpha = 0 flew (and the reverse) one by one.
+fn paired_section(t: &Rows<'_>, part: Part, what: &str) -> String {
+    let mut s = String::new();
+    if !t.has_controller(PAIR_REFERENCE) {
+        return s;
+    }
+    let _ = writeln!(s, "\nPaired against `{PAIR_REFERENCE}` (alpha = 0): each flight of a controller is matched with `{PAIR_REFERENCE}`'s flight of the same {what}.\n");
+    let _ = writeln!(s, "| controller | pairs | failed where {PAIR_REFERENCE} flew | flew where {PAIR_REFERENCE} failed | both failed |");
+    let _ = writeln!(s, "|---|---|---|---|---|");
+    for c in t.controllers.iter().filter(|c| c.as_str() != PAIR_REFERENCE) {
+        let p = analysis::paired_comparison(t.rows, part, c, PAIR_REFERENCE);
+        if p.pairs == 0 {
+            continue;
+        }
+        let _ = writeln!(s, "| {c} | {} | {} | {} | {} |", p.pairs, p.a_failed_b_flew.len(), p.b_failed_a_flew.len(), p.both_failed);
+    }
+    if t.has_controller(PAIR_LEARNED) {
+        let p = analysis::paired_comparison(t.rows, part, PAIR_LEARNED, PAIR_REFERENCE);
+        let _ = writeln!(s, "\n`{PAIR_LEARNED}` failed where `{PAIR_REFERENCE}` flew ({}): {}\n", p.a_failed_b_flew.len(), list_failures(&p.a_failed_b_flew));
+        let _ = writeln!(s, "`{PAIR_REFERENCE}` failed where `{PAIR_LEARNED}` flew ({}): {}", p.b_failed_a_flew.len(), list_failures(&p.b_failed_a_flew));
     }
     s
 }
 
-/// Largest sweep intensity up to which every flight of `c` succeeded (NaN: not even x = first).
-fn sweep_limit(t: &Rows<'_>, c: &str) -> f64 {
-    let mut best = f64::NAN;
-    for x in intensities(t) {
-        let rs: Vec<&StudyRow> = t.of(Part::Sweep, c).into_iter().filter(|r| r.intensity == Some(x)).collect();
-        let (k, n) = successes(&rs);
-        if n == 0 || k < n {
-            break;
-        }
-        best = x;
-    }
-    best
+/// The limit of the summary: see [`analysis::SweepLimits::limit`].
+fn sweep_limit(t: &Rows<'_>, c: &str) -> Option<f64> {
+    analysis::sweep_limits(&analysis::sweep_points(t.rows, c)).limit
 }
 
 fn monte_carlo(t: &Rows<'_>) -> String {
     let mut s = String::new();
-    let scenario = t.rows.iter().find(|r| r.part == Part::MonteCarlo).map(|r| r.eval.scenario.clone()).unwrap_or_default();
+    let mc: Vec<&StudyRow> = t.rows.iter().filter(|r| r.part == Part::MonteCarlo).collect();
+    let mut scenarios: Vec<String> = Vec::new();
+    for r in &mc {
+        if !scenarios.contains(&r.eval.scenario) {
+            scenarios.push(r.eval.scenario.clone());
+        }
+    }
+    let draws = {
+        let mut d: Vec<u64> = mc.iter().filter_map(|r| r.draw).collect();
+        d.sort_unstable();
+        d.dedup();
+        d.len()
+    };
     let _ = writeln!(s, "## Parameter Monte Carlo (part 3)\n");
-    let _ = writeln!(s, "`{scenario}` with mass, inertia, k_f and k_m each drawn uniformly in the range (same draws for every controller). Success with its Wilson 95 % interval; RMSE quantiles over all flights [m]. Paper: stable within +-25 %.\n");
+    let _ = writeln!(
+        s,
+        "{draws} draws; draw d flies scenario d mod {} of {} (each to the end of its path unless the spec caps `monte_carlo.duration_s`), with mass, inertia, k_f and k_m each scaled by its own factor, uniform in the spec's range (`spec.json`); every controller flies the same draws. Success with its Wilson 95 % interval; RMSE quantiles over all flights [m]. Paper: stable within +-25 %.\n",
+        scenarios.len(),
+        scenarios.iter().map(|x| format!("`{x}`")).collect::<Vec<_>>().join(", "),
+    );
     let _ = writeln!(s, "| controller | success (rate, Wilson 95 %) | RMSE p5 | p25 | median | p75 | p95 | max |");
     let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
-    for c in &t.controllers {
+    let controllers: Vec<&String> = t.controllers.iter().filter(|c| !t.of(Part::MonteCarlo, c).is_empty()).collect();
+    for c in &controllers {
         let rs = t.of(Part::MonteCarlo, c);
-        if rs.is_empty() {
-            continue;
-        }
         let v: Vec<f64> = rs.iter().map(|r| r.eval.rmse_m).collect();
         let _ = writeln!(
             s,
@@ -260,6 +356,61 @@ fn monte_carlo(t: &Rows<'_>) -> String {
             fmt(quantile(&v, 1.0), 3),
         );
     }
+    // per scenario
+    let _ = writeln!(s, "\nSuccess per scenario (successes/flights):\n");
+    let _ = writeln!(s, "| controller |{}", cells(scenarios.iter()));
+    let _ = writeln!(s, "|---|{}", "---|".repeat(scenarios.len()));
+    for c in &controllers {
+        let rs = t.of(Part::MonteCarlo, c);
+        let _ = write!(s, "| {c} |");
+        for sc in &scenarios {
+            let of: Vec<&StudyRow> = rs.iter().copied().filter(|r| &r.eval.scenario == sc).collect();
+            let (k, n) = successes(&of);
+            let _ = write!(s, " {k}/{n} |");
+        }
+        s.push('\n');
+    }
+    // by crash reason
+    let _ = writeln!(s, "\nFailures by crash reason:\n");
+    let _ = writeln!(s, "| controller | failures |{}", cells(analysis::CRASH_REASONS.iter().map(|(_, n)| n)));
+    let _ = writeln!(s, "|---|---|{}", "---|".repeat(analysis::CRASH_REASONS.len()));
+    for c in &controllers {
+        let rs = t.of(Part::MonteCarlo, c);
+        let failed: Vec<&StudyRow> = rs.iter().copied().filter(|r| !r.eval.success).collect();
+        let _ = write!(s, "| {c} | {} |", failed.len());
+        for (reason, _) in analysis::CRASH_REASONS {
+            let _ = write!(s, " {} |", failed.iter().filter(|r| r.eval.crash == Some(reason)).count());
+        }
+        s.push('\n');
+    }
+    // by region
+    for (title, get) in [
+        ("torque effectiveness c = k_f / J", (|r: &StudyRow| r.torque_effectiveness) as fn(&StudyRow) -> Option<f64>),
+        ("thrust effectiveness k_f / m", |r: &StudyRow| r.thrust_effectiveness),
+    ] {
+        let _ = writeln!(s, "\nFailures by {title} (factors relative to the model's; bins [lo, hi)). Cells: failures/flights of the draws in the bin.\n");
+        let _ = writeln!(s, "| controller |{}", cells((0..analysis::EFFECTIVENESS_BINS).map(analysis::effectiveness_bin_label)));
+        let _ = writeln!(s, "|---|{}", "---|".repeat(analysis::EFFECTIVENESS_BINS));
+        for c in &controllers {
+            let mut bins = [(0u64, 0u64); analysis::EFFECTIVENESS_BINS];
+            for r in t.of(Part::MonteCarlo, c) {
+                let Some(x) = get(r) else { continue };
+                let b = &mut bins[analysis::effectiveness_bin(x)];
+                b.1 += 1;
+                b.0 += u64::from(!r.eval.success);
+            }
+            let _ = writeln!(s, "| {c} |{}", cells(bins.iter().map(|(f, n)| format!("{f}/{n}"))));
+        }
+    }
+    // oscillation
+    let _ = writeln!(s, "\nAttitude oscillation of the successful flights (a limit cycle that does not crash shows here):\n");
+    let _ = writeln!(s, "| controller | successes | max [rad/s] | p95 [rad/s] | above {} rad/s |", analysis::OSCILLATION_LIMIT_RAD_S);
+    let _ = writeln!(s, "|---|---|---|---|---|");
+    for c in &controllers {
+        let o = analysis::oscillation_summary(&t.of(Part::MonteCarlo, c));
+        let _ = writeln!(s, "| {c} | {} | {} | {} | {} |", o.flights, fmt(o.max, 3), fmt(o.p95, 3), o.above_limit);
+    }
+    s.push_str(&paired_section(t, Part::MonteCarlo, "draw"));
     s
 }
 
@@ -363,8 +514,8 @@ fn metrics(t: &Rows<'_>) -> String {
 fn summary(t: &Rows<'_>) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "## Summary\n");
-    let _ = writeln!(s, "Medians; the paper's figure in brackets where it gives one. RMSE: the scenario table; sweep limit: the largest intensity factor up to which every sweep flight succeeded; Monte Carlo and urban canyon: success rates; step: settling time.\n");
-    let _ = writeln!(s, "| controller | RMSE [m] | RMSE / mpc-pid | sweep limit [x] | Monte Carlo success | urban canyon success | settling [s] | DRR |");
+    let _ = writeln!(s, "Medians; the paper's figure in brackets where it gives one. RMSE: the scenario table; sweep limit: the largest intensity factor x such that every sweep point up to x has at least {SWEEP_LIMIT_PCT} % success (sweep.md gives the older all-flights figure too); Monte Carlo: success rate with its Wilson 95 % interval; urban canyon: success rate; step: settling time.\n");
+    let _ = writeln!(s, "| controller | RMSE [m] | RMSE / mpc-pid | sweep limit, >= {SWEEP_LIMIT_PCT} % [x] | Monte Carlo success (Wilson 95 %) | urban canyon success | settling [s] | DRR |");
     let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
     let base = med(&t.of(Part::Euroc, "mpc-pid"), |r| Some(r.eval.rmse_m));
     let rate = |rs: &[&StudyRow]| {
@@ -373,6 +524,15 @@ fn summary(t: &Rows<'_>) -> String {
             "-".to_string()
         } else {
             format!("{:.1} %", 100.0 * k as f64 / n as f64)
+        }
+    };
+    let mc_rate = |rs: &[&StudyRow]| {
+        let (k, n) = successes(rs);
+        if n == 0 {
+            "-".to_string()
+        } else {
+            let (lo, hi) = wilson_interval(k, n);
+            format!("{:.1} % ({:.1}-{:.1})", 100.0 * k as f64 / n as f64, 100.0 * lo, 100.0 * hi)
         }
     };
     for c in &t.controllers {
@@ -392,8 +552,8 @@ fn summary(t: &Rows<'_>) -> String {
             fmt(m, 3),
             ratio(m, base),
             paper_rmse_ratio(c),
-            fmt(sweep_limit(t, c), 1),
-            rate(&t.of(Part::MonteCarlo, c)),
+            sweep_limit(t, c).map_or_else(|| "-".into(), |x| format!("{x:.1}")),
+            mc_rate(&t.of(Part::MonteCarlo, c)),
             rate(&t.of(Part::UrbanCanyon, c)),
             fmt(med(&t.of(Part::Step, c), |r| r.eval.settling_time_s), 2),
             fmt(med(&eu, |r| r.eval.drr), 3),
@@ -408,7 +568,7 @@ impl Report {
     pub fn from_rows(rows: &[StudyRow]) -> Self {
         let t = Rows::new(rows);
         let mut tables = vec![("summary.md".to_string(), summary(&t))];
-        let parts: [(Part, &str, fn(&Rows<'_>) -> String); 5] = [
+        let parts: [(Part, &str, Section); 5] = [
             (Part::Euroc, "euroc.md", euroc),
             (Part::Sweep, "sweep.md", sweep),
             (Part::MonteCarlo, "monte_carlo.md", monte_carlo),
