@@ -51,7 +51,8 @@ test: build test-rs test-py
 # The main job on built-in defaults: the paper's whole study (`quadgain evaluate`: every
 # controller on the five EuRoC scenarios, the intensity sweep, the +-25 % Monte Carlo, the urban
 # canyon and the step), its tables and its figures. Installs only numpy + matplotlib.
-# `make demo DEMO_FLAGS=--quick` runs the small preset; OUT picks the folder.
+# `make demo DEMO_FLAGS=--quick` runs the small preset, `DEMO_FLAGS=--full` issue 18's full one
+# (about 30 CPU-minutes of flights); OUT picks the folder.
 OUT ?= out
 DEMO_FLAGS ?=
 demo: install-demo build-bin

@@ -41,7 +41,7 @@ def study(quadgain_binary, tmp_path_factory) -> pathlib.Path:
         "controllers": CONTROLLERS,
         "euroc": {"scenarios": ["V1_02_medium"], "seeds": 1},
         "sweep": {"scenario": "V1_02_medium", "intensities": [0.0, 4.0], "seeds": 1},
-        "monte_carlo": {"scenario": "V1_02_medium", "flights": 3, "duration_s": 10.0},
+        "monte_carlo": {"scenarios": ["V1_02_medium", "MH_01_easy"], "flights": 3, "duration_s": 10.0},
         "urban_canyon": {"scenario": "urban_canyon", "seeds": 2},
         "step": {"scenario": "step", "seeds": 1},
     }
@@ -70,6 +70,20 @@ def _table(md: str, first_header: str) -> tuple[list[str], list[list[str]]]:
     raise AssertionError(f"no table with first column {first_header!r} in:\n{md}")
 
 
+def _tables(md: str) -> list[tuple[list[str], list[list[str]]]]:
+    """Every Markdown table of ``md`` as (header, body rows)."""
+
+    def cells(line: str) -> list[str]:
+        return [c.strip() for c in line.strip().strip("|").split("|")]
+
+    out = []
+    for block in md.split("\n\n"):
+        lines = [ln for ln in block.strip().splitlines() if ln.strip()]
+        if len(lines) >= 2 and all(ln.startswith("|") for ln in lines):
+            out.append((cells(lines[0]), [cells(ln) for ln in lines[2:]]))
+    return out
+
+
 def test_rows_json(study):
     rows = json.loads((study / "rows.json").read_text())
     # 5 controllers x (1 scenario x 1 seed + 2 intensities + 3 draws + 2 seeds + 1 step)
@@ -79,8 +93,15 @@ def test_rows_json(study):
     for r in rows:
         assert r["controller"] in CONTROLLERS
         assert r["rmse_m"] >= 0.0
+        assert r["success"] == (r["crash"] is None), "a failure names its reason"
         if r["part"] == "monte_carlo":
-            assert all(0.75 <= r["perturbation"][k] <= 1.25 for k in ("mass_scale", "inertia_scale", "kf_scale", "km_scale"))
+            p = r["perturbation"]
+            assert all(0.75 <= p[k] <= 1.25 for k in ("mass_scale", "inertia_scale", "kf_scale", "km_scale"))
+            assert r["scenario"] == ("V1_02_medium", "MH_01_easy")[r["draw"] % 2], "draw d flies scenarios[d mod 2]"
+            assert r["torque_effectiveness"] == pytest.approx(p["kf_scale"] / p["inertia_scale"], rel=1e-12)
+            assert r["thrust_effectiveness"] == pytest.approx(p["kf_scale"] / p["mass_scale"], rel=1e-12)
+        else:
+            assert r["torque_effectiveness"] is None
         if r["part"] == "sweep":
             assert r["intensity"] in (0.0, 4.0)
     hybrid = [r for r in rows if r["controller"] == "hybrid"]
@@ -89,8 +110,8 @@ def test_rows_json(study):
 
 def test_tables_rows_and_columns(study):
     header, body = _table((study / "summary.md").read_text(), "controller")
-    assert header == ["controller", "RMSE [m]", "RMSE / mpc-pid", "sweep limit [x]", "Monte Carlo success",
-                      "urban canyon success", "settling [s]", "DRR"]
+    assert header == ["controller", "RMSE [m]", "RMSE / mpc-pid", "sweep limit, >= 95 % [x]",
+                      "Monte Carlo success (Wilson 95 %)", "urban canyon success", "settling [s]", "DRR"]
     assert [r[0] for r in body] == CONTROLLERS
     assert all(len(r) == len(header) for r in body)
     header, body = _table((study / "sweep.md").read_text(), "x")
@@ -100,6 +121,21 @@ def test_tables_rows_and_columns(study):
     assert header[:2] == ["controller", "success (rate, Wilson 95 %)"] and len(header) == 8
     assert [r[0] for r in body] == CONTROLLERS
     assert all(r[1].startswith(("0/3", "1/3", "2/3", "3/3")) for r in body)
+    md = (study / "monte_carlo.md").read_text()
+    for first_cells, width in [(["controller", "failures", "tilt", "floor", "lost track", "non-finite", "geofence"], 7),
+                               (["controller", "< 0.8", "0.8-0.9", "0.9-1.1", "1.1-1.25", ">= 1.25"], 6),
+                               (["controller", "successes", "max [rad/s]", "p95 [rad/s]", "above 1.0 rad/s"], 5),
+                               (["controller", "V1_02_medium", "MH_01_easy"], 3)]:
+        tables = [t for t in _tables(md) if t[0] == first_cells]
+        assert tables, f"no table {first_cells} in monte_carlo.md"
+        for head, rows_ in tables:
+            assert [r[0] for r in rows_] == CONTROLLERS and all(len(r) == width for r in rows_)
+    paired = [t for t in _tables(md) if t[0][:2] == ["controller", "pairs"]]
+    assert paired and [r[0] for r in paired[0][1]] == [c for c in CONTROLLERS if c != "hybrid-fixed"]
+    assert all(r[1] == "3" for r in paired[0][1]), "3 draws paired with hybrid-fixed"
+    assert "`hybrid` failed where `hybrid-fixed` flew (" in md
+    header, body = _table((study / "sweep.md").read_text(), "controller")
+    assert header[1].startswith("limit, >= 95 %") and [r[0] for r in body] == CONTROLLERS
     header, body = _table((study / "urban_canyon.md").read_text(), "controller")
     assert [r[0] for r in body] == CONTROLLERS
     header, body = _table((study / "step.md").read_text(), "controller")
@@ -138,3 +174,23 @@ def test_every_figure_is_a_png_of_the_expected_size(study):
         path = study / "figures" / name
         assert path.stat().st_size > 5000, f"{name}: {path.stat().st_size} bytes"
         assert _png_size(path) == (w, h), name
+
+
+def test_figures_bins_equal_the_reports(study):
+    """``figures.effectiveness_bin`` bins the rows as the Rust report's region tables do."""
+    figures = _figures_module()
+    assert [figures.effectiveness_bin(x) for x in (0.79, 0.8, 0.9, 1.1, 1.2499, 1.25)] == [0, 1, 2, 3, 3, 4]
+    assert figures.effectiveness_labels() == ["< 0.8", "0.8-0.9", "0.9-1.1", "1.1-1.25", ">= 1.25"]
+    rows = [r for r in json.loads((study / "rows.json").read_text()) if r["part"] == "monte_carlo"]
+    md = (study / "monte_carlo.md").read_text()
+    region_tables = [t for t in _tables(md) if t[0][1:] == figures.effectiveness_labels()]
+    assert len(region_tables) == 2, "torque and thrust effectiveness"
+    for (_, body), key in zip(region_tables, ("torque_effectiveness", "thrust_effectiveness"), strict=True):
+        for cells in body:
+            ours = [[0, 0] for _ in range(5)]
+            for r in rows:
+                if r["controller"] == cells[0]:
+                    b = figures.effectiveness_bin(r[key])
+                    ours[b][0] += not r["success"]
+                    ours[b][1] += 1
+            assert cells[1:] == [f"{f}/{n}" for f, n in ours], (key, cells)

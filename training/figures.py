@@ -15,6 +15,7 @@ Needs only numpy, matplotlib and the standard library (no torch, no ``quadgain``
 | ``gains.png`` | the 12 gain-adjustment factors over time of the learned ``hybrid`` (only when it flew) |
 | ``robustness.png`` | RMSE and success rate against disturbance intensity, one curve per controller |
 | ``monte_carlo.png`` | RMSE box plots of the parameter Monte Carlo, success rate per controller |
+| ``monte_carlo_regions.png`` | Monte Carlo failure rate per bin of torque effectiveness k_f/J and of thrust effectiveness k_f/m, per controller |
 | ``step.png`` | position-step responses |
 | ``bars_rmse.png`` | RMSE per controller, ours against the paper's (Fig. 4) |
 | ``bars_step.png`` | rise and settling times (Fig. 5) |
@@ -69,6 +70,13 @@ PAPER = {
     "ablation_osc": {"hybrid-no-smdob": 3.07},
 }
 
+#: Bin edges of the effectiveness ratios (as ``EFFECTIVENESS_EDGES`` in
+#: rust/env/src/study/analysis.rs; bins are ``[lo, hi)``).
+EFFECTIVENESS_EDGES = (0.8, 0.9, 1.1, 1.25)
+
+#: The sweep limit's success threshold (``SWEEP_LIMIT_PCT`` there).
+SWEEP_LIMIT = 0.95
+
 #: Files and panel grids (columns, rows) of each figure.
 FIGURES: dict[str, tuple[int, int]] = {
     "path3d.png": (3, 2),
@@ -76,6 +84,7 @@ FIGURES: dict[str, tuple[int, int]] = {
     "gains.png": (1, 3),
     "robustness.png": (2, 1),
     "monte_carlo.png": (2, 1),
+    "monte_carlo_regions.png": (2, 1),
     "step.png": (1, 1),
     "bars_rmse.png": (1, 1),
     "bars_step.png": (2, 1),
@@ -294,6 +303,7 @@ def fig_robustness(s: Study, out: pathlib.Path) -> pathlib.Path | None:
     a1.set_title(f"Tracking error ({scenario})")
     a2.set_xlabel("disturbance intensity [x preset]")
     a2.set_ylabel("success rate [%]")
+    a2.axhline(100 * SWEEP_LIMIT, color=STYLE["reference"], ls=":", lw=1.0, label=f"{100 * SWEEP_LIMIT:g} % (the limit's threshold)")
     a2.set_ylim(-5, 105)
     a2.set_title("Success (no crash, no geofence breach)")
     for a in (a1, a2):
@@ -317,11 +327,59 @@ def fig_monte_carlo(s: Study, out: pathlib.Path) -> pathlib.Path | None:
     a1.set_xticks(range(1, len(cs) + 1), cs, rotation=30, ha="right")
     _plain_log(a1)
     a1.set_ylabel("RMSE [cm]")
-    a1.set_title(f"RMSE over {len(data[0])} draws, mass/inertia/k_f/k_m $\\pm$25 %")
+    n_scen = len({r["scenario"] for r in rows})
+    a1.set_title(f"RMSE over {len(data[0])} draws on {n_scen} scenario(s), mass/inertia/k_f/k_m drawn", fontsize=9)
     a1.grid(alpha=0.3, axis="y", which="both")
     _success_bars(a2, s, "monte_carlo", cs)
     a2.set_title("Success rate (Wilson 95 %)")
     return _save(fig, out, "monte_carlo.png")
+
+
+def effectiveness_bin(x: float) -> int:
+    """The bin of an effectiveness ratio (0 to 4), as the Rust report's."""
+    return next((i for i, e in enumerate(EFFECTIVENESS_EDGES) if x < e), len(EFFECTIVENESS_EDGES))
+
+
+def effectiveness_labels() -> list[str]:
+    """The bins' labels: ``< 0.8``, ``0.8-0.9``, ..., ``>= 1.25``."""
+    e = EFFECTIVENESS_EDGES
+    return [f"< {e[0]:g}"] + [f"{a:g}-{b:g}" for a, b in zip(e, e[1:])] + [f">= {e[-1]:g}"]
+
+
+def fig_monte_carlo_regions(s: Study, out: pathlib.Path) -> pathlib.Path | None:
+    """Monte Carlo failure rate per effectiveness bin (k_f/J, k_f/m), one bar group per bin."""
+    rows = [r for r in s.part("monte_carlo") if r.get("torque_effectiveness") is not None]
+    if not rows:
+        return None
+    cs = [c for c in s.controllers if any(r["controller"] == c for r in rows)]
+    labels = effectiveness_labels()
+    fig, axes = _new("monte_carlo_regions.png")
+    width = 0.8 / max(1, len(cs))
+    for ax, key, title, symbol in [(axes[0], "torque_effectiveness", "torque effectiveness", "$c = k_f / J$"),
+                                   (axes[1], "thrust_effectiveness", "thrust effectiveness", "$k_f / m$")]:
+        draws = [0] * len(labels)
+        for r in rows:
+            if r["controller"] == cs[0]:
+                draws[effectiveness_bin(r[key])] += 1
+        for i, c in enumerate(cs):
+            fail, n = [0] * len(labels), [0] * len(labels)
+            for r in rows:
+                if r["controller"] == c:
+                    b = effectiveness_bin(r[key])
+                    n[b] += 1
+                    fail[b] += not r["success"]
+            rate = [100 * f / k if k else float("nan") for f, k in zip(fail, n)]
+            x = np.arange(len(labels)) - 0.4 + width * (i + 0.5)
+            ax.bar(x, rate, width, color=_color(s.controllers, c), label=c)
+        ax.set_xticks(range(len(labels)), [f"{lab}\n({d} draws)" for lab, d in zip(labels, draws)], fontsize=8)
+        ax.set_xlabel(f"{symbol} / model's [-]")
+        ax.set_ylabel("failed flights [%]")
+        ax.set_title(f"Monte Carlo failures by {title} {symbol}", fontsize=9)
+        ax.set_ylim(0, 130)
+        ax.set_yticks(range(0, 101, 20))
+        ax.grid(alpha=0.3, axis="y")
+        ax.legend(fontsize=6, ncol=4, loc="upper center")
+    return _save(fig, out, "monte_carlo_regions.png")
 
 
 def _success_bars(ax, s: Study, part: str, cs: list[str], paper: dict[str, float] | None = None) -> None:
@@ -469,6 +527,7 @@ ALL = [
     fig_gains,
     fig_robustness,
     fig_monte_carlo,
+    fig_monte_carlo_regions,
     fig_step,
     fig_bars_rmse,
     fig_bars_step,

@@ -404,7 +404,7 @@ fn monte_carlo(t: &Rows<'_>) -> String {
     }
     // oscillation
     let _ = writeln!(s, "\nAttitude oscillation of the successful flights (a limit cycle that does not crash shows here):\n");
-    let _ = writeln!(s, "| controller | successes | max [rad/s] | p95 [rad/s] | above {} rad/s |", analysis::OSCILLATION_LIMIT_RAD_S);
+    let _ = writeln!(s, "| controller | successes | max [rad/s] | p95 [rad/s] | above {:.1} rad/s |", analysis::OSCILLATION_LIMIT_RAD_S);
     let _ = writeln!(s, "|---|---|---|---|---|");
     for c in &controllers {
         let o = analysis::oscillation_summary(&t.of(Part::MonteCarlo, c));
