@@ -85,9 +85,9 @@ def test_snapshot_into_other_config_is_refused():
     hybrid.reset(seed=0)
     hybrid.step(np.zeros(12))
     snap = hybrid.snapshot()
-    no_smdob = QuadgainEnv(scenario="step", controller="hybrid-no-smdob")
+    no_hinf = QuadgainEnv(scenario="step", controller="hybrid-no-hinf")
     with pytest.raises(quadgain.SnapshotError, match="another env configuration"):
-        no_smdob.restore(snap)
+        no_hinf.restore(snap)
     track = gym.make("quadgain/Track-v0")
     track.reset(seed=0)
     step = gym.make("quadgain/Step-v0")

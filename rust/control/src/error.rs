@@ -185,19 +185,33 @@ pub enum ControlError {
         /// the disturbance unit that scales the channel, m/s^2
         disturbance_unit_mps2: f64,
     },
-    /// PID base gains for which a corner of the alpha box has too small a stability margin.
+    /// PID base gains (`alpha = 0`) that miss the certificate's margin over the effectiveness
+    /// family (`certificate.rs`).
     #[error(
-        "PID gains of the {channel} channel: Kd Kp / Ki at the worst corner of the alpha box is {ratio:.3}, \
-         below the required {margin} (Kp = 0.4 Kp0, Kd = 0.6 Kd0, Ki = 1.7 Ki0; see pid.rs)"
+        "PID gains of the {channel} channel miss the certified margin: at effectiveness c = {effectiveness:.3} \
+         the loop is {} with phase margin {phase_margin_deg:.1} deg and gain margin {gain_margin_db:.1} dB \
+         (required: {required_phase_deg} deg, {required_gain_db} dB over the whole family; see docs/CONTROL.md)",
+        if *stable { "stable" } else { "UNSTABLE" }
     )]
-    UnstableGainBox {
+    GainMargin {
         /// `roll`, `pitch`, `yaw` or `thrust`
         channel: &'static str,
-        /// the worst-corner Routh ratio `Kd Kp / Ki`
-        ratio: f64,
-        /// the required minimum
-        margin: f64,
+        /// whether the worst point of the family is stable at all
+        stable: bool,
+        /// phase margin at the worst point, deg
+        phase_margin_deg: f64,
+        /// smaller gain margin at the worst point, dB
+        gain_margin_db: f64,
+        /// the effectiveness ratio of the worst point
+        effectiveness: f64,
+        /// required phase margin, deg
+        required_phase_deg: f64,
+        /// required gain margin, dB
+        required_gain_db: f64,
     },
+    /// The process-wide certificate cache was poisoned by a panic in another thread.
+    #[error("the gain-certificate cache is poisoned (a thread panicked while certifying)")]
+    CertificateCache,
     /// A matrix that must be positive definite is not (e.g. a QP Hessian).
     #[error("{what} is not positive definite")]
     NotPositiveDefinite {

@@ -6,9 +6,11 @@
 //! drives the loop (learning env, batch, evaluation, tuner) is the `quadgain-env` crate.
 #![deny(missing_docs)]
 
+pub mod certificate;
 pub mod error;
 pub mod features;
 pub mod geometric;
+pub mod hover;
 pub mod learned;
 pub mod flight;
 pub mod log;

@@ -51,25 +51,27 @@
 //!
 //! # Default base gains
 //!
-//! Chosen by pole placement on the unit double integrator: characteristic polynomial
-//! `s^3 + Kd s^2 + Kp s + Ki = (s + w_i)(s^2 + 2 zeta w s + w^2)`.
-//! Roll/pitch: `w = 12 rad/s`, `zeta = 0.7`, `w_i = 3` gives `Kp = 194`, `Ki = 432`, `Kd = 19.8`,
-//! rounded to `Kp0 = 190`, `Ki0 = 400`, `Kd0 = 20`. Yaw (weak torque authority):
-//! `w = 6`, `zeta = 0.8`, `w_i = 1.5` gives `Kp0 = 50`, `Ki0 = 50`, `Kd0 = 11`. Thrust
-//! (altitude): `w = 4`, `zeta = 0.8`, `w_i = 1` gives `Kp0 = 22`, `Ki0 = 16`, `Kd0 = 7.4`.
+//! Chosen by pole placement on the unit double integrator, then lowered on roll and pitch
+//! until the gain certificate ([`crate::certificate`]) holds 30 deg / 6 dB over the +-25 %
+//! effectiveness family with the 25 ms motor lag: roll/pitch `Kp0 = 120`, `Ki0 = 150`,
+//! `Kd0 = 16` (the earlier 190 / 400 / 20 from `w = 12 rad/s` left 27 deg at `c = 1.667`);
+//! yaw (`w = 6`, `zeta = 0.8`, `w_i = 1.5`) `Kp0 = 50`, `Ki0 = 50`, `Kd0 = 11`; thrust (altitude;
+//! `w = 4`, `zeta = 0.8`, `w_i = 1`) `Kp0 = 22`, `Ki0 = 16`, `Kd0 = 7.4`.
 //!
-//! # Stability of the whole alpha box
+//! # Stability of the alpha box
 //!
-//! The ideal loop of one channel (unit double integrator, PID) has the characteristic
-//! polynomial `s^3 + Kd s^2 + Kp s + Ki`, Hurwitz iff `Kd Kp > Ki` (Routh). Over the alpha box
-//! the ratio `Kd Kp / Ki` is smallest at the corner `Kp = 0.4 Kp0`, `Kd = 0.6 Kd0`,
-//! `Ki = 1.7 Ki0`, so the whole box is stable iff `0.24 Kd0 Kp0 / (1.7 Ki0) > 1`. The ideal loop
-//! ignores the derivative filter and the 2 ms sample and hold, so gains are accepted only with
-//! a margin: the worst-corner ratio must reach [`ALPHA_BOX_MARGIN`] = 1.25 in every channel
-//! ([`PidGains::check_alpha_box`]). `FlightConfig::validate`, the gains file's parser and the
-//! tuner all enforce it, so a regulator (learned, oracle or RL exploration) may set any `alpha`
-//! without a structurally unstable corner (the paper's Assumption 3). The defaults pass with
-//! ratios 1.34 (roll, pitch), 1.55 (yaw) and 1.44 (thrust).
+//! "Positive and bounded gains" (the paper's Assumption 3) is not stability, and the ideal
+//! `s^3 + Kd s^2 + Kp s + Ki` Routh test that stood here checked a simpler loop than the one that
+//! flies. The margin of the sampled loop with motor lag, filters and the observer's feedforward,
+//! over the parameter family, is [`crate::certificate`]'s: base gains that miss it are refused
+//! (`FlightConfig::check_base_gains`, the gains file's parser, the tuner), and a regulator's
+//! `alpha` is projected into the certified box before it is set (`FlightLoop::step`).
+//!
+//! # Feedforward filter
+//!
+//! `d_hat` reaches the law through a first-order filter of time constant `T_ff`
+//! (`feedforward_tau`, 0 = none): `f_k = f_{k-1} + (1 - e^{-dt / T_ff}) (d_hat_k - f_{k-1})`,
+//! started on its input, so `a = ... - Kff f`. See docs/CONTROL.md for why.
 //!
 //! `update` allocates nothing.
 use serde::{Deserialize, Serialize};
@@ -84,8 +86,19 @@ pub const KI_SPAN: f64 = 0.7;
 /// Gain-adjustment span of `Kd` (Eq. 15).
 pub const KD_SPAN: f64 = 0.4;
 
-/// Smallest admissible `Kd Kp / Ki` at the worst corner of the alpha box (module docs).
-pub const ALPHA_BOX_MARGIN: f64 = 1.25;
+/// Default feedforward gains `Kff` (roll, pitch, yaw, thrust). Table 3's 0.9 on roll and pitch
+/// is set to 0: under effectiveness error that feedforward is positive feedback (the observer
+/// reads `(c - 1) u` of the controller's own torque), it cost the certified margin and, in the
+/// 1 kHz loop on the weakest vehicle of the family, it doubled the hover's roll-rate ringing
+/// with or without a filter, while the nominal disturbance rejection it bought was nil
+/// (DRR 0.918 -> 0.917 without it, over the study's flights). Yaw (1.1, filtered) and the
+/// vertical channel (0.7, on the hover-thrust-corrected estimate) keep Table 3's gains.
+/// docs/CONTROL.md, "Why the rotational feedforward is off".
+pub const DEFAULT_KFF: [f64; 4] = [0.0, 0.0, 1.1, 0.7];
+
+/// Default feedforward filter time constants `T_ff`, s (roll, pitch, yaw, thrust): chosen
+/// with the gain certificate (docs/CONTROL.md).
+pub const DEFAULT_FEEDFORWARD_TAU: [f64; 4] = [0.0, 0.0, 0.3, 0.0];
 
 /// Channel names, in channel order.
 pub const CHANNEL_NAMES: [&str; 4] = ["roll", "pitch", "yaw", "thrust"];
@@ -142,9 +155,9 @@ impl Default for PidGains {
     /// Pole-placement gains for the Table-4 vehicle (module docs).
     fn default() -> Self {
         Self {
-            kp: [190.0, 190.0, 50.0, 22.0],
-            ki: [400.0, 400.0, 50.0, 16.0],
-            kd: [20.0, 20.0, 11.0, 7.4],
+            kp: [120.0, 120.0, 50.0, 22.0],
+            ki: [150.0, 150.0, 50.0, 16.0],
+            kd: [16.0, 16.0, 11.0, 7.4],
         }
     }
 }
@@ -183,35 +196,6 @@ impl PidGains {
         check_array("kd", &self.kd, false)
     }
 
-    /// Routh ratio `Kd Kp / Ki` of each channel's ideal loop at the worst corner of the alpha
-    /// box (`+inf` where `Ki = 0`); the box is stable iff every ratio exceeds 1.
-    #[must_use]
-    pub fn worst_corner_routh_ratio(&self) -> [f64; 4] {
-        [0, 1, 2, 3].map(|i| {
-            let ki = self.ki[i] * (1.0 + KI_SPAN);
-            if ki == 0.0 {
-                f64::INFINITY
-            } else {
-                self.kd[i] * (1.0 - KD_SPAN) * self.kp[i] * (1.0 - KP_SPAN) / ki
-            }
-        })
-    }
-
-    /// Refuse gains for which some corner of the alpha box has a worst-corner Routh ratio
-    /// below [`ALPHA_BOX_MARGIN`] (module docs).
-    ///
-    /// # Errors
-    /// [`ControlError::UnstableGainBox`] naming the first failing channel.
-    pub fn check_alpha_box(&self) -> Result<(), ControlError> {
-        for (i, ratio) in self.worst_corner_routh_ratio().into_iter().enumerate() {
-            // NaN (a 0/0 corner) fails too
-            if ratio.is_nan() || ratio < ALPHA_BOX_MARGIN {
-                return Err(ControlError::UnstableGainBox { channel: CHANNEL_NAMES[i], ratio, margin: ALPHA_BOX_MARGIN });
-            }
-        }
-        Ok(())
-    }
-
     /// Effective gains for an adjustment factor (Eqs. 13-15); `alpha` is clipped to `[-1, 1]`.
     ///
     /// # Errors
@@ -246,6 +230,11 @@ pub struct PidConfig {
     pub mass: f64,
     /// derivative filter time constants `T_f`, s (0 disables the filter)
     pub derivative_tau: [f64; 4],
+    /// time constants `T_ff` of the first-order filter between the observer's estimate and
+    /// its feedforward, s (0: none). The estimate holds part of the controller's own effect
+    /// when the plant's effectiveness differs from the model's; filtering keeps that second
+    /// loop out of the crossover band (docs/CONTROL.md, the gain certificate)
+    pub feedforward_tau: [f64; 4],
     /// integral limits `I_max`: rad s (attitude), m s (thrust)
     pub integral_limit: [f64; 4],
     /// output limits `u_max`: N m (roll, pitch, yaw torque), N (thrust correction)
@@ -258,10 +247,11 @@ impl Default for PidConfig {
     fn default() -> Self {
         Self {
             base: PidGains::default(),
-            kff: [0.9, 0.9, 1.1, 0.7],
+            kff: DEFAULT_KFF,
             inertia: [0.015, 0.015, 0.028],
             mass: 1.2,
             derivative_tau: [0.005, 0.005, 0.01, 0.02],
+            feedforward_tau: DEFAULT_FEEDFORWARD_TAU,
             integral_limit: [0.05, 0.05, 0.1, 0.2],
             output_limit: [1.0, 1.0, 0.12, 6.0],
             min_tilt_cos: 0.5,
@@ -276,8 +266,8 @@ impl PidConfig {
     /// [`ControlError::InvalidParameter`] for a bad value.
     pub fn validate(&self) -> Result<(), ControlError> {
         self.base.validate()?;
-        self.base.check_alpha_box()?;
         check_array("kff", &self.kff, false)?;
+        check_array("feedforward_tau", &self.feedforward_tau, false)?;
         check_array("inertia", &self.inertia, true)?;
         check_array("mass", &[self.mass], true)?;
         check_array("derivative_tau", &self.derivative_tau, false)?;
@@ -348,8 +338,11 @@ pub struct ChannelSignals {
     pub integral: f64,
     /// filtered error rate `D`: rad/s, m/s
     pub derivative: f64,
-    /// disturbance estimate used: rad/s^2, m/s^2
+    /// disturbance estimate received: rad/s^2, m/s^2
     pub d_hat: f64,
+    /// the estimate after the feedforward filter (what `Kff` multiplies): rad/s^2, m/s^2
+    #[serde(default)]
+    pub feedforward: f64,
     /// applied (clamped) output: N m, N
     pub output: f64,
     /// whether the output was clamped
@@ -478,11 +471,17 @@ impl AdaptivePid {
             } else {
                 sig.derivative + (-(-dt / tau).exp_m1()) * (d_raw[i] - sig.derivative)
             };
+            let tau_ff = c.feedforward_tau[i];
+            let feedforward = if !self.started || tau_ff == 0.0 {
+                input.d_hat[i]
+            } else {
+                sig.feedforward + (-(-dt / tau_ff).exp_m1()) * (input.d_hat[i] - sig.feedforward)
+            };
             let limit_i = c.integral_limit[i];
             let command = |integral: f64| {
                 scale[i]
                     * (g.kp[i] * error[i] + g.ki[i] * integral + g.kd[i] * derivative
-                        - c.kff[i] * input.d_hat[i])
+                        - c.kff[i] * feedforward)
             };
             let candidate = (sig.integral + error[i] * dt).clamp(-limit_i, limit_i);
             let u_max = c.output_limit[i];
@@ -500,6 +499,7 @@ impl AdaptivePid {
                 integral,
                 derivative,
                 d_hat: input.d_hat[i],
+                feedforward,
                 output: u,
                 saturated: unclamped.abs() > u_max,
             };

@@ -42,9 +42,12 @@ impl TunedGains {
         let t: Self = serde_json::from_str(text).map_err(|e| ControlError::GainsJson { file: source.to_string(), source: e })?;
         for (name, g) in &t.controllers {
             let entry = |e: ControlError| ControlError::GainsEntry { file: source.to_string(), controller: name.clone(), source: Box::new(e) };
-            ControllerKind::from_name(name).map_err(entry)?;
+            let kind = ControllerKind::from_name(name).map_err(entry)?;
             g.pid.validate().map_err(entry)?;
-            g.pid.check_alpha_box().map_err(entry)?;
+            // the gain certificate of the loop these gains fly in (docs/CONTROL.md)
+            let mut config = FlightConfig::default();
+            config.apply_gains(g);
+            config.check_base_gains(kind).map_err(entry)?;
             if let Some(c) = &g.cascade {
                 c.validate().map_err(entry)?;
             }

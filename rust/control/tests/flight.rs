@@ -150,9 +150,16 @@ fn the_gains_file_round_trips_byte_for_byte() {
 fn a_crash_is_a_status_with_a_reason() {
     let sc = Scenario::builtin("hover").unwrap();
     let mut c = config_for(ControllerKind::CascadePid);
-    // absurd attitude gains destabilise the inner loop
-    c.pid.base.kp = [1.0e5, 1.0e5, 50.0, 22.0];
-    c.pid.base.kd = [0.1, 0.1, 11.0, 7.4];
+    // absurd attitude gains would destabilise the inner loop: the certificate refuses them
+    let mut absurd = c.clone();
+    absurd.pid.base.kp = [1.0e5, 1.0e5, 50.0, 22.0];
+    absurd.pid.base.kd = [0.1, 0.1, 11.0, 7.4];
+    assert!(matches!(
+        FlightLoop::new(&sc, ControllerKind::CascadePid, absurd, 1).err(),
+        Some(ControlError::GainMargin { stable: false, .. })
+    ));
+    // a tilt limit no flight can keep: the first noisy attitude is a crash
+    c.limits.max_tilt_rad = 1e-9;
     let mut f = FlightLoop::new(&sc, ControllerKind::CascadePid, c, 1).unwrap();
     let outcome = f.run(&mut ZeroRegulator, None).unwrap();
     assert!(outcome.crashed, "{:?}", f.status());

@@ -7,10 +7,11 @@
 //! * the observers were fed the commanded thrust and torques, so the 25 ms motor lag leaked in;
 //! * the shipped gains had unstable corners of the alpha box;
 //! * attitude oscillation and chattering were computed from 20 Hz records.
-use quadgain_control::flight::{ControllerKind, FlightLoop, FlightStatus};
+use quadgain_control::certificate::{channel_gains, GainCertificate};
+use quadgain_control::flight::{ControllerKind, FlightConfig, FlightLoop, FlightStatus};
 use quadgain_control::log::FlightLog;
 use quadgain_control::metrics::high_pass_rms;
-use quadgain_control::pid::{PidGains, ALPHA_BOX_MARGIN, KD_SPAN, KI_SPAN, KP_SPAN};
+use quadgain_control::pid::{PidGains, KD_SPAN, KI_SPAN, KP_SPAN};
 use quadgain_control::regulator::ZeroRegulator;
 use quadgain_control::{config_for, tuned, ControlError};
 use quadgain_sim::Scenario;
@@ -52,7 +53,8 @@ fn in_still_air_the_observers_estimate_no_disturbance_at_3_mps() {
 }
 
 /// Hover with a constant 4 m/s downdraft from t = 0: a vertical force step of
-/// `k_d * 4 / m = 0.83 m/s^2` on a vehicle at rest.
+/// `k_d * 4 / m = 0.83 m/s^2` on a vehicle at rest. The observer's vertical estimate catches it
+/// first and the hover-thrust estimate takes it over (it is constant): compensated once.
 const DOWNDRAFT: &str = r#"{"name": "downdraft", "path": {"kind": "hover", "position": [0, 0, 1.5], "duration_s": 8},
     "disturbance": {"components": [{"constant": {"velocity_mps": [0, 0, -4.0]}}]},
     "sensors": {"position_std_m": 0, "velocity_std_mps": 0, "attitude_std_rad": 0, "rate_std_radps": 0}}"#;
@@ -60,7 +62,7 @@ const DOWNDRAFT: &str = r#"{"name": "downdraft", "path": {"kind": "hover", "posi
 #[test]
 fn a_vertical_force_step_is_compensated_once_without_overshoot() {
     let sc = scenario(DOWNDRAFT);
-    let (_, log) = fly(&sc, ControllerKind::HybridFixed, 1);
+    let (f, log) = fly(&sc, ControllerKind::HybridFixed, 1);
     let z_err: Vec<f64> = log.records().iter().map(|r| r.p[2] - r.p_ref[2]).collect();
     // the downdraft pushes the vehicle down first
     let sag = z_err.iter().copied().fold(0.0_f64, f64::min);
@@ -68,11 +70,13 @@ fn a_vertical_force_step_is_compensated_once_without_overshoot() {
     // over-compensation (1.7x) drives it up past the reference; compensated once it is not
     let rise = z_err.iter().copied().fold(0.0_f64, f64::max);
     assert!(rise < 0.25 * sag.abs(), "overshoot above the reference {rise} m after a sag of {sag} m");
-    // and the vertical estimate converges to the force (Kff_z = 0.7 of it is fed forward)
+    // a constant force is the hover-thrust estimate's: it converges to (m g + k_d 4) / (m g),
+    // and the observers, which model the thrust over that estimate, are left with nothing
+    let eta = 1.0 + 0.25 * 4.0 / (1.2 * 9.81);
+    assert!((f.hover_thrust().eta() - eta).abs() < 0.01, "eta {} (expected {eta})", f.hover_thrust().eta());
     let last = log.records().last().unwrap();
-    assert!((last.d_hat[3] - (-0.25 * 4.0 / 1.2)).abs() < 0.05, "d_z estimate {}", last.d_hat[3]);
-    // the MPC is not handed the vertical estimate
-    assert!(last.d_hat_translational[2] < -0.5, "the translational bank still sees it: {}", last.d_hat_translational[2]);
+    assert!(last.d_hat[3].abs() < 0.05, "d_z estimate {}", last.d_hat[3]);
+    assert!(last.d_hat_translational[2].abs() < 0.1, "translational d_z {}", last.d_hat_translational[2]);
 }
 
 #[test]
@@ -88,48 +92,136 @@ fn the_mpc_is_handed_the_horizontal_estimate_only() {
 }
 
 #[test]
-fn every_corner_of_the_alpha_box_of_the_shipped_gains_is_stable() {
+fn the_shipped_gains_and_the_defaults_hold_the_certified_margin() {
     let t = tuned::embedded();
-    assert!(!t.controllers.is_empty());
     for (name, g) in &t.controllers {
-        g.pid.check_alpha_box().unwrap_or_else(|e| panic!("{name}: {e}"));
-        // every corner, not only the analytic worst one: Routh for s^3 + Kd s^2 + Kp s + Ki
-        for corner in 0..8 {
-            let s = |bit: usize, span: f64| if corner & (1 << bit) == 0 { 1.0 - span } else { 1.0 + span };
-            for c in 0..4 {
-                let (kp, ki, kd) = (g.pid.kp[c] * s(0, KP_SPAN), g.pid.ki[c] * s(1, KI_SPAN), g.pid.kd[c] * s(2, KD_SPAN));
-                assert!(kd * kp > ALPHA_BOX_MARGIN * ki - 1e-9, "{name} channel {c} corner {corner}: Kd Kp = {} <= Ki = {ki}", kd * kp);
+        let kind = ControllerKind::from_name(name).unwrap();
+        let mut c = FlightConfig::default();
+        c.apply_gains(g);
+        let Some(cert) = c.gain_certificate(kind).unwrap_or_else(|e| panic!("{name}: {e}")) else { continue };
+        for (ch, cc) in cert.channels.iter().enumerate() {
+            assert!(cc.base.passes(&cert.config) && cc.worst_vertex.passes(&cert.config), "{name} channel {ch}: {cc:?}");
+            for b in cc.alpha_bounds {
+                assert!(b[0] <= 0.0 && b[1] >= 0.0 && b[0] >= -1.0 && b[1] <= 1.0, "{name} channel {ch}: {b:?}");
             }
         }
     }
-    // the defaults too
-    PidGains::default().check_alpha_box().unwrap();
+    for kind in [ControllerKind::HybridFixed, ControllerKind::MpcPid] {
+        assert!(FlightConfig::default().gain_certificate(kind).unwrap().is_some());
+    }
 }
 
+/// The old check (Routh on `s^3 + Kd s^2 + Kp s + Ki` with a 1.25 margin at the corner
+/// Kp x0.4, Kd x0.6, Ki x1.7) accepted the gains hybrid-fixed flew until the certificate:
+/// 343 / 468 / 18.85 on roll and pitch. The certificate refuses them by name, in the loop, in a
+/// gains file and in the tuner's scoring, since at the family's edge their phase margin is 14 deg.
 #[test]
-fn gains_with_an_unstable_corner_are_refused_by_name() {
-    // the worst corner of these thrust gains: 0.24 * 7.4 * 22 / (1.7 * 40) = 0.57 < 1.25
+fn gains_that_the_old_routh_check_accepted_are_refused() {
     let mut g = PidGains::default();
-    g.ki[3] = 40.0;
-    match g.check_alpha_box() {
-        Err(ControlError::UnstableGainBox { channel, ratio, .. }) => {
-            assert_eq!(channel, "thrust");
-            assert!(ratio < 1.0);
-        }
-        other => panic!("expected UnstableGainBox, got {other:?}"),
+    g.kp[0] = 343.3;
+    g.kp[1] = 343.3;
+    g.ki[0] = 468.0;
+    g.ki[1] = 468.0;
+    g.kd[0] = 18.85;
+    g.kd[1] = 18.85;
+    for c in 0..2 {
+        let ratio = g.kd[c] * (1.0 - KD_SPAN) * g.kp[c] * (1.0 - KP_SPAN) / (g.ki[c] * (1.0 + KI_SPAN));
+        assert!(ratio > 1.25, "the old check accepted them: ratio {ratio}");
     }
     let kind = ControllerKind::HybridFixed;
     let mut c = config_for(kind);
     c.pid.base = g;
+    match c.gain_certificate(kind) {
+        Err(ControlError::GainMargin { channel, stable, phase_margin_deg, .. }) => {
+            assert_eq!(channel, "roll");
+            assert!(stable && phase_margin_deg < 20.0, "{phase_margin_deg}");
+        }
+        other => panic!("expected GainMargin, got {other:?}"),
+    }
     let e = FlightLoop::new(&Scenario::builtin("hover").unwrap(), kind, c, 1).err().expect("refused");
-    assert!(e.to_string().contains("thrust channel"), "{e}");
-    // and in a gains file
+    assert!(e.to_string().contains("roll channel"), "{e}");
     let text = format!(
         r#"{{"command": "test", "report": {{}}, "controllers": {{"hybrid-fixed": {{"pid": {}}}}}}}"#,
         serde_json::to_string(&g).unwrap()
     );
     let e = tuned::TunedGains::from_json(&text, "my_gains.json").unwrap_err();
     assert!(e.to_string().contains("my_gains.json") && e.to_string().contains("hybrid-fixed"), "{e}");
+}
+
+/// Roll-rate oscillation (RMS of the 500 Hz body rate after the first 2 s) of an 8 s hover of
+/// hybrid-fixed flying gains `g` at `alpha = 0`, on the vehicle scaled by `[mass, inertia, k_f, k_m]`.
+/// The loop's own certificate is relaxed to "stable at the nominal vehicle" so that the gains
+/// under test fly as given.
+fn hover_oscillation(g: PidGains, factors: [f64; 4]) -> (bool, f64) {
+    let kind = ControllerKind::HybridFixed;
+    let mut sc = Scenario::builtin("hover").unwrap();
+    sc.perturbation = quadgain_sim::Perturbation { mass_scale: factors[0], inertia_scale: factors[1], kf_scale: factors[2], km_scale: factors[3] };
+    sc.duration_s = Some(8.0);
+    let mut c = config_for(kind);
+    c.pid.base = g;
+    c.certificate.parameter_range = 0.0;
+    c.certificate.phase_margin_deg = 0.0;
+    c.certificate.gain_margin_db = 0.0;
+    let mut f = FlightLoop::new(&sc, kind, c, 3).unwrap();
+    f.record_inner_trace(true);
+    while f.status() == FlightStatus::Running {
+        f.step(&[0.0; 12]).unwrap();
+    }
+    let crashed = matches!(f.status(), FlightStatus::Crashed(_));
+    let tr: Vec<f64> = f.inner_trace().iter().filter(|s| s.t > 2.0).map(|s| s.omega[0]).collect();
+    let rms = (tr.iter().map(|w| w * w).sum::<f64>() / tr.len().max(1) as f64).sqrt();
+    (crashed, rms)
+}
+
+fn vertex(base: &PidGains, cert: &GainCertificate, pick: impl Fn(usize) -> [f64; 3]) -> PidGains {
+    let mut g = *base;
+    for ch in 0..cert.channels.len() {
+        let (kp, ki, kd) = channel_gains(base, ch, pick(ch));
+        g.kp[ch] = kp;
+        g.ki[ch] = ki;
+        g.kd[ch] = kd;
+    }
+    g
+}
+
+/// The certificate against the simulation of the loop that flies: at the worst vertex of the
+/// certified box, on the weakest and the strongest vehicle of the family (control effectiveness
+/// 0.6 and 1.667 in every channel), the nonlinear 1 kHz loop hovers without a limit cycle
+/// (roll-rate RMS under the issue's 1.0 rad/s);
+/// the corner of the paper's box that the certificate cut away (roll and pitch Kp x1.6,
+/// Ki x1.7, Kd x0.6) on the strong vehicle rings or diverges.
+#[test]
+fn the_worst_certified_vertex_flies_and_the_cut_vertex_does_not() {
+    let kind = ControllerKind::HybridFixed;
+    let base = config_for(kind).pid.base;
+    let cert = config_for(kind).gain_certificate(kind).unwrap().unwrap();
+    let weak = [1.25, 1.25, 0.75, 0.75];
+    let strong = [0.75, 0.75, 1.25, 1.25];
+    let (_, nominal_rms) = hover_oscillation(base, [1.0; 4]);
+    let worst = vertex(&base, &cert, |ch| cert.channels[ch].worst_alpha);
+    for factors in [weak, strong] {
+        let (crashed, rms) = hover_oscillation(worst, factors);
+        // the issue's limit-cycle line: 1.0 rad/s (the weak vehicle rings at about 0.2-0.4 rad/s,
+        // 1.3 Hz: the MPC's position loop over the slowed attitude loop, outside the model)
+        assert!(!crashed && rms < 1.0, "certified vertex on {factors:?}: crashed {crashed}, roll-rate rms {rms} (nominal {nominal_rms})");
+    }
+    assert!(cert.alpha_hi()[0] < 1.0 && cert.alpha_lo()[8] > -1.0, "the certificate cut this vertex");
+    let cut = vertex(&base, &cert, |ch| if ch < 2 { [1.0, 1.0, -1.0] } else { [0.0; 3] });
+    let (crashed, rms) = hover_oscillation(cut, strong);
+    assert!(crashed || rms > 3.0 * nominal_rms.max(0.005), "the cut vertex on the strong vehicle: crashed {crashed}, rms {rms} (nominal {nominal_rms})");
+}
+
+/// Every alpha a regulator asks for is projected into the certified box before it flies.
+#[test]
+fn regulator_outputs_are_projected_into_the_certified_box() {
+    let kind = ControllerKind::Hybrid;
+    let mut f = FlightLoop::new(&Scenario::builtin("hover").unwrap(), kind, config_for(kind), 1).unwrap();
+    let cert = f.gain_certificate().unwrap().unwrap().clone();
+    let info = f.step(&[1.0; 12]).unwrap();
+    assert_eq!(info.alpha, cert.alpha_hi());
+    let info = f.step(&[-1.0; 12]).unwrap();
+    assert_eq!(info.alpha, cert.alpha_lo());
+    assert_eq!(*f.pid().alpha(), cert.alpha_lo());
 }
 
 #[test]

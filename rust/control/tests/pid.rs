@@ -176,7 +176,7 @@ fn roll_loop_settles_and_integral_removes_a_constant_disturbance() {
         rate: 0.0,
     };
     let mut peak: f64 = 0.0;
-    for _ in 0..1500 {
+    for _ in 0..5000 {
         let u = pid.update(&roll_input(0.2, &plant, 0.0), dt).unwrap();
         plant.step(u.torque[0], ixx, d, dt);
         peak = peak.max(plant.phi);
@@ -184,7 +184,7 @@ fn roll_loop_settles_and_integral_removes_a_constant_disturbance() {
     let e = 0.2 - plant.phi;
     assert!(
         e.abs() < 1e-4,
-        "roll error after 3 s = {e} (integral must remove the offset)"
+        "roll error after 10 s = {e} (integral must remove the offset)"
     );
     let integral = pid.signals()[0].integral;
     let expected = -d / cfg.base.ki[0];
@@ -192,7 +192,7 @@ fn roll_loop_settles_and_integral_removes_a_constant_disturbance() {
         (integral - expected).abs() < 0.01 * expected.abs(),
         "steady integral {integral} should be -d / Ki = {expected}"
     );
-    // the PI zero at -Ki/Kp (about -2.1 rad/s) and the unknown disturbance both add overshoot
+    // the PI zero at -Ki/Kp (about -1.25 rad/s with the certified defaults) and the unknown disturbance both add overshoot
     assert!(
         peak < 0.2 * 1.35,
         "bounded overshoot: peak {peak} rad for a 0.2 rad step"

@@ -47,6 +47,8 @@ enum Command {
     Step(cmd::step::StepArgs),
     /// Tune the controllers' fixed gains (one optimiser, one budget) on the training scenarios.
     Tune(cmd::tune::TuneArgs),
+    /// The gain certificate: margins over the +-25 % family and the certified alpha box.
+    Certify(cmd::certify::CertifyArgs),
     /// Benchmarks: closed-loop real-time factor, regulator and control-period latency.
     #[command(subcommand)]
     Bench(cmd::bench::BenchCommand),
@@ -61,6 +63,7 @@ fn run(cli: &Cli) -> Result<(), CliError> {
         Command::Evaluate(a) => cmd::evaluate::run(a),
         Command::Step(a) => cmd::step::run(a),
         Command::Tune(a) => cmd::tune::run(a),
+        Command::Certify(a) => cmd::certify::run(a),
         Command::Bench(c) => cmd::bench::run(c),
     }
 }

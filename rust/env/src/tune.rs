@@ -27,9 +27,16 @@
 //! are refused by the loop and score as crashed, as the PID's unstable boxes do.
 //!
 //! Candidates a layer refuses (e.g. MPC weights large enough that the paper's `gamma = 1.5`
-//! becomes inadmissible for the H-infinity controllers, or PID gains for which a corner of the
-//! alpha box falls below the stability margin, `pid::ALPHA_BOX_MARGIN`) score as crashed
-//! flights, so the tuner only ever returns gains whose whole alpha box is stable.
+//! becomes inadmissible for the H-infinity controllers, or PID base gains that miss the gain
+//! certificate's margin, 30 deg and 6 dB over the +-25 % effectiveness family,
+//! `certificate.rs`) score as crashed flights, so the tuner only ever returns gains that the
+//! certificate accepts; the certified alpha box is then whatever the certificate finds for them.
+//!
+//! The training flights are the three scenarios above with their nominal vehicle (seeds
+//! 9001-9002) **and** at the two edges of the +-25 % family (seed 9001): the weak vehicle
+//! (mass and inertia x1.25, `k_f`, `k_m` x0.75: control effectiveness 0.6 in every channel) and
+//! the strong one (the inverse factors: 1.667), so gains that fly the nominal vehicle well and
+//! limit-cycle at an edge lose.
 //!
 //! CEM: `theta ~ N(mu, diag(sigma^2))`, `mu_0 = 0`, `sigma_0 = 0.4`; each iteration draws
 //! `population` candidates from the seeded stream, scores them, and refits `mu, sigma` to the
@@ -118,6 +125,30 @@ pub fn training_scenarios() -> Result<Vec<Scenario>, EnvError> {
 /// Training seeds (the evaluation uses the scenarios' own seeds and `seed + i`).
 pub const TRAINING_SEEDS: [u64; 2] = [9001, 9002];
 
+/// The two edges of the +-25 % family flown beside the nominal vehicle (seed 9001 only):
+/// `[mass, inertia, k_f, k_m]` factors of the weak and the strong vehicle.
+pub const EDGE_VEHICLES: [[f64; 4]; 2] = [[1.25, 1.25, 0.75, 0.75], [0.75, 0.75, 1.25, 1.25]];
+
+/// The training flights: `(scenario, seed)` for every scenario with the nominal vehicle and
+/// both seeds, then with each edge vehicle and the first seed.
+#[must_use]
+pub fn training_flights(scenarios: &[Scenario]) -> Vec<(Scenario, u64)> {
+    let mut flights = Vec::new();
+    for sc in scenarios {
+        for &seed in &TRAINING_SEEDS {
+            flights.push((sc.clone(), seed));
+        }
+    }
+    for [mass, inertia, kf, km] in EDGE_VEHICLES {
+        for sc in scenarios {
+            let mut edge = sc.clone();
+            edge.perturbation = quadgain_sim::Perturbation { mass_scale: mass, inertia_scale: inertia, kf_scale: kf, km_scale: km };
+            flights.push((edge, TRAINING_SEEDS[0]));
+        }
+    }
+    flights
+}
+
 /// Gains for log-multipliers `theta` around `kind`'s defaults.
 #[must_use]
 pub fn gains_from_theta(kind: ControllerKind, theta: &[f64; DIM]) -> ControllerGains {
@@ -157,15 +188,16 @@ pub fn gains_from_theta(kind: ControllerKind, theta: &[f64; DIM]) -> ControllerG
     g
 }
 
-/// Score gains on the training flights: mean of `RMSE + 10 * crashed`.
+/// Score gains on the training flights ([`training_flights`]): mean of `RMSE + 10 * crashed`.
 ///
 /// # Errors
 /// A configuration error of the loop.
 pub fn score(kind: ControllerKind, gains: &ControllerGains, scenarios: &[Scenario]) -> Result<f64, ControlError> {
     let mut total = 0.0;
     let mut n = 0.0;
-    for sc in scenarios {
-        for &seed in &TRAINING_SEEDS {
+    for (sc, seed) in training_flights(scenarios) {
+        {
+            let sc = &sc;
             let mut config = FlightConfig::default();
             config.apply_gains(gains);
             let mut flight = match FlightLoop::new(sc, kind, config, seed) {
@@ -176,7 +208,7 @@ pub fn score(kind: ControllerKind, gains: &ControllerGains, scenarios: &[Scenari
                 Err(
                     ControlError::InvalidParameter { .. }
                     | ControlError::InadmissibleGamma { .. }
-                    | ControlError::UnstableGainBox { .. },
+                    | ControlError::GainMargin { .. },
                 ) => {
                     total += 20.0;
                     n += 1.0;
@@ -212,7 +244,8 @@ pub fn tune(kind: ControllerKind, config: &TuneConfig) -> Result<TuneResult, Env
     let mut mu = [0.0; DIM];
     let mut sigma = [config.sigma0; DIM];
     let mut best = ([0.0; DIM], default_score);
-    let mut evaluations = scenarios.len() * TRAINING_SEEDS.len();
+    let flights_per_candidate = training_flights(&scenarios).len();
+    let mut evaluations = flights_per_candidate;
     for _ in 0..config.iterations {
         let candidates: Vec<[f64; DIM]> = (0..config.population).map(|_| cem::sample(&mut rng, &mu, &sigma, -1.6, 1.6)).collect();
         let scores: Vec<Result<f64, ControlError>> =
@@ -221,7 +254,7 @@ pub fn tune(kind: ControllerKind, config: &TuneConfig) -> Result<TuneResult, Env
         for (s, th) in scores.into_iter().zip(candidates) {
             ranked.push((s.map_err(EnvError::from)?, th));
         }
-        evaluations += ranked.len() * scenarios.len() * TRAINING_SEEDS.len();
+        evaluations += ranked.len() * flights_per_candidate;
         ranked.sort_by(|a, b| a.0.total_cmp(&b.0));
         if ranked[0].0 < best.1 {
             best = (ranked[0].1, ranked[0].0);

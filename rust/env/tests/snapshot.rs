@@ -49,7 +49,7 @@ fn snapshot_of_another_config_is_refused_by_name() {
     let hybrid = Env::new(step_config(), 1).unwrap();
     let snap = hybrid.snapshot();
     for other in [
-        EnvConfig { controller: ControllerKind::HybridNoSmdob, ..step_config() },
+        EnvConfig { controller: ControllerKind::HybridNoHinf, ..step_config() },
         EnvConfig { scenarios: vec!["V1_02_medium".into()], ..step_config() },
         EnvConfig { max_episode_steps: Some(99), ..step_config() },
         EnvConfig { window: 8, ..step_config() },

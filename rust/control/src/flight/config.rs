@@ -3,6 +3,9 @@
 use quadgain_sim::QuadParams;
 use serde::{Deserialize, Serialize};
 
+use std::sync::Arc;
+
+use crate::certificate::{certify, check_base, CertificateConfig, CertificateInput, GainCertificate};
 use crate::error::ControlError;
 use crate::features::DEFAULT_WINDOW;
 use crate::mpc::MpcConfig;
@@ -24,7 +27,9 @@ pub enum ControllerKind {
     HybridFixed,
     /// H-infinity MPC + SMDOB + PID whose gains a regulator adapts (the paper's controller)
     Hybrid,
-    /// ablation: the hybrid without the SMDOB (no feedforward, no MPC disturbance estimate)
+    /// ablation: the hybrid without the SMDOB (no feedforward, no MPC disturbance estimate);
+    /// it flies `alpha = 0`: the regulator was trained on the observer's estimates among its
+    /// inputs, and holding them at zero would fly a network outside its training data
     HybridNoSmdob,
     /// ablation: the hybrid with the nominal MPC (gamma -> infinity)
     HybridNoHinf,
@@ -99,7 +104,7 @@ impl ControllerKind {
     /// Whether the PID gains follow the regulator's `alpha` (else `alpha = 0`).
     #[must_use]
     pub fn adapts_gains(self) -> bool {
-        matches!(self, Self::Hybrid | Self::HybridNoSmdob | Self::HybridNoHinf)
+        matches!(self, Self::Hybrid | Self::HybridNoHinf)
     }
 }
 
@@ -159,6 +164,11 @@ pub struct FlightConfig {
     /// factor on both SMDOB estimates where they are used (PID feedforward, MPC disturbance
     /// prediction), for controllers with the observer; 1 = the paper's full compensation
     pub observer_scale: f64,
+    /// the margin the PID's gain box must hold over the parameter family (`certificate.rs`)
+    pub certificate: CertificateConfig,
+    /// online hover-thrust estimate (`hover.rs`): scales the upper layer's thrust for the
+    /// vehicle's true mass and thrust coefficient (PID-based controllers)
+    pub hover_thrust: crate::hover::HoverThrustConfig,
 }
 
 impl Default for FlightConfig {
@@ -197,6 +207,8 @@ impl FlightConfig {
             translational_observer,
             limits: SafetyLimits::default(),
             observer_scale: 1.0,
+            certificate: CertificateConfig { motor_tau_s: nominal.motor_tau, ..CertificateConfig::default() },
+            hover_thrust: crate::hover::HoverThrustConfig::default(),
         }
     }
 
@@ -244,7 +256,45 @@ impl FlightConfig {
         self.se3.validate()?;
         self.attitude_observer.validate()?;
         self.translational_observer.validate()?;
+        self.certificate.validate()?;
+        self.hover_thrust.validate()?;
         Ok(())
+    }
+
+    /// The gain certificate of `kind` flying this configuration (`None` for `se3`, which has
+    /// no PID): its margins over the parameter family and the certified alpha box
+    /// (`certificate.rs`). Cached per configuration.
+    ///
+    /// # Errors
+    /// [`ControlError::GainMargin`] if the base gains miss the margin somewhere in the family.
+    pub fn gain_certificate(&self, kind: ControllerKind) -> Result<Option<Arc<GainCertificate>>, ControlError> {
+        if !kind.uses_pid() {
+            return Ok(None);
+        }
+        certify(&self.certificate_input(kind)).map(Some)
+    }
+
+    /// Check only that `kind`'s base gains (`alpha = 0`) hold the certified margin over the
+    /// family (what a loop that never adapts its gains needs; no box search).
+    ///
+    /// # Errors
+    /// [`ControlError::GainMargin`] if the base gains miss the margin somewhere in the family.
+    pub fn check_base_gains(&self, kind: ControllerKind) -> Result<(), ControlError> {
+        if !kind.uses_pid() {
+            return Ok(());
+        }
+        check_base(&self.certificate_input(kind))
+    }
+
+    fn certificate_input(&self, kind: ControllerKind) -> CertificateInput<'_> {
+        CertificateInput {
+            pid: &self.pid,
+            observer: &self.attitude_observer,
+            feedforward_scale: if kind.uses_smdob() { self.observer_scale } else { 0.0 },
+            hover_estimate: self.hover_thrust.enabled,
+            inner_hz: self.inner_hz,
+            certificate: &self.certificate,
+        }
     }
 
     /// Apply tuned gains (see `tune`): the PID base gains and the controller's outer settings

@@ -89,8 +89,10 @@ pub use config::{ControllerGains, ControllerKind, FlightConfig, SafetyLimits};
 pub use inner_stats::{InnerRateStats, InnerSample};
 pub use status::{CrashReason, FlightStatus, StepInfo};
 
+use crate::certificate::GainCertificate;
 use crate::error::ControlError;
 use crate::features::FeatureWindow;
+use crate::hover::HoverThrustEstimator;
 use crate::geometric::Se3Controller;
 use crate::log::{FlightLog, FlightRecord};
 use crate::metrics::{Metrics, MetricsConfig, RunOutcome, StepSpec};
@@ -168,6 +170,9 @@ pub struct FlightSnapshot {
     status: FlightStatus,
     /// attitude oscillation and chattering, accumulated at the inner rate
     stats: InnerRateStats,
+    /// online hover-thrust ratio (PID-based controllers)
+    #[serde(default)]
+    hover: HoverThrustEstimator,
 }
 
 /// Where a loop takes the immutable part of its MPC from ([`FlightLoop::with_shared_mpc`]):
@@ -192,6 +197,10 @@ pub struct FlightLoop {
     inner_trace: Option<Vec<InnerSample>>,
     /// inputs of the last MPC step (cleared by `reset` and `restore`)
     mpc_input: Option<MpcInputState>,
+    /// the PID's certified gain box, searched at the first non-zero `alpha` of a controller
+    /// that adapts its gains (a zero `alpha` needs no box: the base gains are checked at
+    /// construction); every `alpha` is projected into it
+    certificate: std::sync::OnceLock<Arc<GainCertificate>>,
     s: FlightSnapshot,
 }
 
@@ -266,6 +275,8 @@ impl FlightLoop {
             config.mpc.geofence = Some(crate::mpc::Geofence { min_m: g.min, max_m: g.max });
         }
         config.validate()?;
+        // the box (for the projection) where gains adapt; the base gains' margin everywhere
+        config.check_base_gains(kind)?;
         let mut world = World::new(setup.params, setup.world_config.clone(), seed)?;
         world.reset(&start_state(&setup.path.start(), &setup.params), seed);
         let mixer = Mixer::new(&setup.nominal);
@@ -312,6 +323,7 @@ impl FlightLoop {
             period: 0,
             status: FlightStatus::Running,
             stats: InnerRateStats::new(MetricsConfig::default().hp_cutoff_hz),
+            hover: HoverThrustEstimator::new(config.hover_thrust),
         };
         let np = config.mpc.np;
         Ok(Self {
@@ -325,6 +337,7 @@ impl FlightLoop {
             reference_rows: vec![Vector6::zeros(); np],
             mpc_input: None,
             inner_trace: None,
+            certificate: std::sync::OnceLock::new(),
             s,
         })
     }
@@ -342,6 +355,7 @@ impl FlightLoop {
         self.s.translational_observer = TranslationalObserver::new(self.config.translational_observer)?;
         self.s.cascade = CascadeOuter::default();
         self.s.se3.reset();
+        self.s.hover.reset();
         self.s.features.clear();
         if let Some(m) = self.mpc.as_mut() {
             m.reset();
@@ -425,6 +439,32 @@ impl FlightLoop {
     #[must_use]
     pub fn pid(&self) -> &AdaptivePid {
         &self.s.pid
+    }
+
+    /// The certified gain box the regulator's `alpha` is projected into (`None` for
+    /// controllers that do not adapt their gains: their base gains' margin is checked at
+    /// construction; [`FlightConfig::gain_certificate`] gives their box). Searched on first
+    /// use and cached per configuration.
+    ///
+    /// # Errors
+    /// As [`FlightConfig::gain_certificate`] (cannot fail once the loop is built).
+    pub fn gain_certificate(&self) -> Result<Option<&Arc<GainCertificate>>, ControlError> {
+        if !self.kind.adapts_gains() {
+            return Ok(None);
+        }
+        if let Some(c) = self.certificate.get() {
+            return Ok(Some(c));
+        }
+        if let Some(c) = self.config.gain_certificate(self.kind)? {
+            let _ = self.certificate.set(c);
+        }
+        Ok(self.certificate.get())
+    }
+
+    /// The online hover-thrust estimate (`hover.rs`; `eta = 1` when disabled or for `se3`).
+    #[must_use]
+    pub fn hover_thrust(&self) -> &HoverThrustEstimator {
+        &self.s.hover
     }
 
     /// The geometric SE(3) law's state (integral, last output); stepped by `se3` only.

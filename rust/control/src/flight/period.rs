@@ -25,7 +25,18 @@ impl FlightLoop {
         if self.s.status != FlightStatus::Running {
             return Err(ControlError::Finished);
         }
-        let applied = if self.kind.adapts_gains() { *alpha } else { [0.0; 12] };
+        let applied = if self.kind.adapts_gains() {
+            let clipped = crate::pid::clip_alpha(alpha)?;
+            // no regulator, RL policy or user export can leave the certified box (alpha = 0,
+            // the box's centre, needs no search)
+            if clipped == [0.0; 12] {
+                clipped
+            } else {
+                self.gain_certificate()?.map_or(clipped, |c| c.project(&clipped))
+            }
+        } else {
+            [0.0; 12]
+        };
         self.s.pid.set_alpha(&applied)?;
         self.s.alpha = *self.s.pid.alpha();
 
@@ -33,6 +44,11 @@ impl FlightLoop {
         let inner_dt = 1.0 / f64::from(self.config.inner_hz);
         let t0 = self.s.world.time();
         let y0 = self.s.world.measure();
+        if self.kind.uses_pid() {
+            let n = &self.setup.nominal;
+            let tilt = y0.euler.x.abs().max(y0.euler.y.abs());
+            self.s.hover.start_period(y0.v.z, outer_dt, tilt, n.gravity, n.k_d / n.mass);
+        }
         let r0 = self.setup.path.sample(t0);
         let (mpc_status, solve_us, fallback) = self.upper_layer(t0, &y0, &r0, outer_dt);
 
@@ -153,17 +169,22 @@ impl FlightLoop {
         let before = self.s.acting.unwrap_or(now);
         let acting = [0, 1, 2, 3].map(|i| 0.5 * (before[i] + now[i]));
         self.s.acting = Some(now);
+        let tilt_cos = euler[0].cos() * euler[1].cos();
+        self.s.hover.accumulate(thrust_now, tilt_cos, self.setup.nominal.mass);
+        // the observers model the true vehicle's thrust: the nominal one over the estimate
+        let eta = self.s.hover.eta();
+        let thrust_model = acting[0] / eta;
         let d_att = if self.kind.uses_smdob() {
             let input = AttitudeObserverInput {
                 omega,
                 euler,
                 v_z: y.v.z,
                 torque: [acting[1], acting[2], acting[3]],
-                thrust: acting[0],
+                thrust: thrust_model,
                 rotor_momentum: -j_r * omega_r,
             };
             let d = self.s.attitude_observer.update(&input, dt)?;
-            self.s.translational_observer.update(&[y.v.x, y.v.y, y.v.z], &euler, acting[0], dt)?;
+            self.s.translational_observer.update(&[y.v.x, y.v.y, y.v.z], &euler, thrust_model, dt)?;
             d.map(|x| x * self.config.observer_scale)
         } else {
             [0.0; 4]
@@ -180,10 +201,12 @@ impl FlightLoop {
             z: y.p.z,
             v_z: y.v.z,
             d_hat: d_att,
-            tilt_cos: euler[0].cos() * euler[1].cos(),
+            tilt_cos,
         };
         let out = self.s.pid.update(&input, dt)?;
-        let thrust_cmd = (self.s.u_ref[3] + out.thrust_correction).max(0.0);
+        // the upper layer planned with the nominal vehicle: its thrust is flown scaled by the
+        // hover-thrust ratio; the PID's correction is not (its loop gain is what is certified)
+        let thrust_cmd = (eta * self.s.u_ref[3] + out.thrust_correction).max(0.0);
         let cmd: Vector4<f64> = self.mixer.inverse(thrust_cmd, &Vector3::from(out.torque));
         self.hold(cmd, out.as_array());
         Ok(())

@@ -2,6 +2,7 @@
 //! the same shape: an `Args`/subcommand type deriving clap and a `run` returning `CliError`).
 pub mod path;
 pub mod bench;
+pub mod certify;
 pub mod common;
 pub mod compare;
 pub mod evaluate;
