@@ -37,3 +37,16 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[BinaryIO], None]
         pathlib.Path(tmp).unlink(missing_ok=True)
         raise
     return path
+
+
+def read_bounded(path: str | os.PathLike[str], limit: int) -> str:
+    """Read at most ``limit`` bytes of UTF-8 text from ``path`` (an unbounded file such as
+    ``/dev/zero`` stops there); more is a :class:`FileFieldError`."""
+    with open(path, "rb") as f:
+        data = f.read(limit + 1)
+    if len(data) > limit:
+        raise FileFieldError(path, "size", f"larger than {limit} bytes")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise FileFieldError(path, "encoding", f"not UTF-8 text: {e}") from e

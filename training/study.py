@@ -51,10 +51,12 @@ from training.distributed import (  # noqa: E402
     split_items,
     unpack_export,
 )
-from training.files import atomic_write  # noqa: E402
+from training.files import atomic_write, read_bounded  # noqa: E402
 
 #: Row fields that are wall-clock measurements of the flying machine, not results of the job:
 #: they differ between any two runs and are left out when rows are compared.
+# Largest study spec file read (as the CLI: MAX_SPEC_FILE_BYTES).
+MAX_SPEC_FILE_BYTES = 1 << 20
 TIMING_FIELDS = ("mpc_p50_us", "mpc_p99_us", "mpc_max_us")
 
 
@@ -178,7 +180,7 @@ def main(argv: list[str] | None = None) -> int:
         require_ray()
     if args.spec and args.quick:
         parser.error("--spec and --quick are exclusive")
-    spec = json.loads(pathlib.Path(args.spec).read_text()) if args.spec else None
+    spec = json.loads(read_bounded(args.spec, MAX_SPEC_FILE_BYTES)) if args.spec else None
     jobs = plan(spec, args.quick)
     out = pathlib.Path(args.out)
     run = None
@@ -187,7 +189,8 @@ def main(argv: list[str] | None = None) -> int:
                      workers=args.workers, max_retries=args.max_retries, overwrite=args.overwrite)
     rows = fly(jobs, args.regulator, args.threads, run, progress=not args.no_progress)
     out.mkdir(parents=True, exist_ok=True)
-    _core.write_study_report(rows, str(out))
+    inputs = [p for p in (args.spec, args.regulator) if p]
+    _core.write_study_report(rows, str(out), inputs)
     atomic_write(out / "rows.jsonl", lambda f: f.write("".join(r + "\n" for r in rows).encode()))
     summary = {"flights": len(rows), "regulator": args.regulator or "shipped", "out": str(out)}
     if run is not None and run.stats is not None:

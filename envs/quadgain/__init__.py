@@ -19,9 +19,11 @@ from gymnasium.envs.registration import register, registry
 from quadgain._core import FEATURE_CLIP, FEATURE_NAMES, SCENARIOS, __version__
 from quadgain.exceptions import (
     ConfigError,
+    EnvIndexError,
     EpisodeFinishedError,
     InvalidActionError,
     NoAsyncCallError,
+    OutputError,
     QuadgainError,
     RegulatorError,
     ResetNeededError,
@@ -35,9 +37,11 @@ __all__ = [
     "FEATURE_NAMES",
     "SCENARIOS",
     "ConfigError",
+    "EnvIndexError",
     "EpisodeFinishedError",
     "InvalidActionError",
     "NoAsyncCallError",
+    "OutputError",
     "QuadgainError",
     "RegulatorError",
     "ResetNeededError",

@@ -45,9 +45,15 @@ def fly_study_jobs(
     jobs: list[str], regulator: str | os.PathLike[str] | None = None, threads: int = 1
 ) -> list[str]:
     """Fly study jobs (JSON strings from ``study_plan``) with the GIL released; one JSON row
-    per job, in job order, each carrying its ``id``. A row depends only on its job."""
-def write_study_report(rows: list[str], out_dir: str | os.PathLike[str]) -> None:
-    """Write ``rows.json`` and the Markdown tables of ``rows`` (any split, any order) into ``out_dir``."""
+    per job, in job order, each carrying its ``id``. A row depends only on its job. Ctrl-C
+    raises ``KeyboardInterrupt`` after the flights in progress (a few per thread)."""
+def write_study_report(
+    rows: list[str], out_dir: str | os.PathLike[str], inputs: list[str | os.PathLike[str]] = ...
+) -> None:
+    """Write ``rows.json`` and the Markdown tables of ``rows`` (any split, any order) into ``out_dir``.
+
+    The folder is locked while writing (a busy one raises ``OutputError``); each file is written
+    atomically and none may replace one of ``inputs``."""
 
 @final
 class Env:

@@ -11,9 +11,11 @@ from gymnasium import error as _gym_error
 
 __all__ = [
     "ConfigError",
+    "EnvIndexError",
     "EpisodeFinishedError",
     "InvalidActionError",
     "NoAsyncCallError",
+    "OutputError",
     "QuadgainError",
     "RegulatorError",
     "ResetNeededError",
@@ -58,3 +60,14 @@ class ResetNeededError(QuadgainError, _gym_error.ResetNeeded):
 
 class NoAsyncCallError(QuadgainError, _gym_error.NoAsyncCallError):
     """``step_wait`` was called without a pending ``step_async`` (Gymnasium's ``NoAsyncCallError``)."""
+
+
+class OutputError(QuadgainError, OSError):
+    """An output cannot be written: it is one of the inputs (also through a link), it is not a
+    regular file (a FIFO, device or folder), its folder is busy with another writer, or the
+    write failed (the message names the path). Nothing was replaced."""
+
+
+class EnvIndexError(QuadgainError, IndexError):
+    """An env index of a vector env is out of range (negative indices included: the envs are
+    numbered ``0 .. num_envs - 1``)."""

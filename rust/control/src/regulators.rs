@@ -58,6 +58,8 @@ pub enum RegulatorOrigin {
 pub struct RegulatorSource {
     net: Option<Arc<Transformer>>,
     origin: RegulatorOrigin,
+    /// the files read: `[manifest, weights]` of a [`Self::file`] export, else none
+    files: Vec<PathBuf>,
 }
 
 impl std::fmt::Debug for RegulatorSource {
@@ -70,7 +72,7 @@ impl RegulatorSource {
     /// No network: the fixed gains everywhere (`hybrid` is refused by [`Self::make`]).
     #[must_use]
     pub fn none() -> Self {
-        Self { net: None, origin: RegulatorOrigin::None }
+        Self { net: None, origin: RegulatorOrigin::None, files: Vec::new() }
     }
 
     /// The shipped (embedded) regulator.
@@ -78,7 +80,7 @@ impl RegulatorSource {
     /// # Errors
     /// See [`shipped`].
     pub fn shipped() -> Result<Self, ControlError> {
-        Ok(Self { net: Some(shipped()?), origin: RegulatorOrigin::Shipped })
+        Ok(Self { net: Some(shipped()?), origin: RegulatorOrigin::Shipped, files: Vec::new() })
     }
 
     /// An export: the folder `training/export.py --out DIR` writes, its `.json` manifest, its
@@ -87,8 +89,9 @@ impl RegulatorSource {
     /// # Errors
     /// A missing file or an invalid export (naming the file and the tensor or field).
     pub fn file(path: &Path) -> Result<Self, ControlError> {
-        let (net, _, manifest) = Transformer::load_export_with_paths(path)?;
-        Ok(Self { net: Some(Arc::new(net)), origin: RegulatorOrigin::File(manifest) })
+        let (net, weights, manifest) = Transformer::load_export_with_paths(path)?;
+        let files = vec![manifest.clone(), weights];
+        Ok(Self { net: Some(Arc::new(net)), origin: RegulatorOrigin::File(manifest), files })
     }
 
     /// `file` if given, else the shipped regulator (the CLI's `--regulator`).
@@ -100,6 +103,13 @@ impl RegulatorSource {
             Some(f) => Self::file(f),
             None => Self::shipped(),
         }
+    }
+
+    /// The files this source was read from (the manifest and the weights of an export; none
+    /// for the shipped or no network): the inputs no output may replace.
+    #[must_use]
+    pub fn files(&self) -> &[PathBuf] {
+        &self.files
     }
 
     /// Where the network came from.

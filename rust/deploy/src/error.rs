@@ -36,25 +36,16 @@ pub enum CliError {
     /// Reading or writing a named file failed.
     #[error("{path}: {source}", path = .0.display(), source = .1)]
     File(PathBuf, std::io::Error),
-    /// An output file would replace one of the inputs.
-    #[error("refusing to write {}: it is the input {}", output.display(), input.display())]
-    OverwritesInput {
-        /// the output file asked for
-        output: PathBuf,
-        /// the input it is the same file as
-        input: PathBuf,
-    },
-    /// An output file's folder does not exist (checked before any work is done).
-    #[error("cannot write {}: the folder {} does not exist", path.display(), folder.display())]
-    MissingFolder {
-        /// the output file asked for
-        path: PathBuf,
-        /// its folder
-        folder: PathBuf,
-    },
+    /// An output file or folder cannot be written: it is an input, not a regular file, its
+    /// folder is missing or busy, or the write failed (names the path).
+    #[error(transparent)]
+    Write(#[from] quadgain_env::OutputError),
     /// A study spec is invalid or names a scenario that cannot be loaded (names the field).
     #[error(transparent)]
     Study(#[from] quadgain_env::StudyError),
+    /// The study flies no flight: every part is empty (zero seeds, draws or intensities).
+    #[error("the study has no flight: every part is empty (give some --seeds, --sweep-seeds, --monte-carlo or --urban-canyon, or a spec with seeds)")]
+    EmptyStudy,
     /// Neither `--scenario` nor `--scenario-file` was given.
     #[error("name a scenario with --scenario NAME or --scenario-file FILE")]
     NoScenario,

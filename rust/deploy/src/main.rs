@@ -5,7 +5,8 @@
 //! 0 on success, and also when standard output is a pipe its reader closed early
 //! (`quadgain fly --json | head`: the rest of the output is dropped quietly); 2 on any error,
 //! printed as `error: ...` on stderr (clap's own usage errors, bad flag values included, also
-//! exit 2).
+//! exit 2); 130 after SIGINT or SIGTERM, with the temporary files of unfinished outputs
+//! removed and every target left as it was.
 #![deny(missing_docs)]
 // Doc comments on the clap types double as `--help` text, where backticks would show literally.
 #![allow(clippy::doc_markdown)]
@@ -16,7 +17,6 @@ use clap::{Parser, Subcommand};
 
 mod cmd;
 mod error;
-mod output;
 
 use error::CliError;
 
@@ -65,7 +65,18 @@ fn run(cli: &Cli) -> Result<(), CliError> {
     }
 }
 
+/// Exit status after SIGINT or SIGTERM (128 + SIGINT, as a shell reports it).
+const INTERRUPTED: i32 = 130;
+
 fn main() -> ExitCode {
+    // Ctrl-C (or a kill) during a flight or tuning run: every output is still a temporary
+    // file beside its target; remove them (the targets stay as they were) and exit. A
+    // handler that cannot be installed (one already is) leaves the default behaviour.
+    let _ = ctrlc::set_handler(|| {
+        quadgain_env::output::remove_pending_temp_files();
+        eprintln!("error: interrupted; the unfinished outputs were removed");
+        std::process::exit(INTERRUPTED);
+    });
     let cli = Cli::parse();
     match run(&cli) {
         Ok(()) => ExitCode::SUCCESS,

@@ -15,6 +15,7 @@ pub mod env;
 pub mod error;
 pub mod eval;
 pub mod oracle;
+pub mod output;
 pub mod study;
 pub mod tune;
 
@@ -24,4 +25,5 @@ pub use distribution::{DistributionSpec, Episode, Split};
 pub use error::{EnvError, SnapshotError};
 pub use eval::{EvalRow, RegulatorFactory};
 pub use oracle::{Behaviour, OracleSettings};
+pub use output::{AtomicFile, OutputError, OutputFolder};
 pub use study::{FlightJob, Part, StudyError, StudyRow, StudySpec};

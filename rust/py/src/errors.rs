@@ -3,7 +3,7 @@
 //! The exception classes live in `quadgain.exceptions` (Python), because configuration errors
 //! must subclass both the package's base error and `ValueError`, which needs multiple
 //! inheritance. Each core error variant maps to one class here.
-use pyo3::exceptions::{PyIndexError, PyRuntimeError};
+use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
 use pyo3::sync::GILOnceCell;
 use pyo3::types::PyType;
@@ -46,7 +46,7 @@ pub fn control(py: Python<'_>, e: &ControlError) -> PyErr {
 pub fn env(py: Python<'_>, e: &EnvError) -> PyErr {
     let name = match e {
         EnvError::Control(c) => return control(py, c),
-        EnvError::EnvIndex { .. } => return PyIndexError::new_err(e.to_string()),
+        EnvError::EnvIndex { .. } => "EnvIndexError",
         EnvError::Scenario(_) | EnvError::Path(_) | EnvError::PlantDt { .. } => "ScenarioError",
         EnvError::Snapshot(_) => "SnapshotError",
         _ => "ConfigError",
@@ -93,4 +93,11 @@ pub fn study(py: Python<'_>, e: &quadgain_env::StudyError) -> PyErr {
         _ => "ConfigError",
     };
     raise(py, name, e.to_string())
+}
+
+/// Map an output error to its Python exception, an `OutputError` (a subclass of `OSError`):
+/// an output that is an input, not a regular file, in a missing or busy folder, or a failed
+/// write (the message names the path).
+pub fn output(py: Python<'_>, e: &quadgain_env::OutputError) -> PyErr {
+    raise(py, "OutputError", e.to_string())
 }

@@ -78,7 +78,13 @@ pub fn oracle_episodes<'py>(
         (None, "zero") => Behaviour::Zero,
         (None, _) => Behaviour::Oracle,
     };
-    let results = py.allow_threads(|| run_episodes(&eps, &settings, &behaviour, label, num_threads)).py_err(py)?;
+    // episodes fly in chunks of a few per thread with the GIL released; Ctrl-C is checked
+    // between chunks (KeyboardInterrupt), and results do not depend on the chunking
+    let mut results = Vec::with_capacity(eps.len());
+    for chunk in eps.chunks(num_threads.clamp(1, quadgain_env::MAX_NUM_THREADS).saturating_mul(2)) {
+        results.extend(py.allow_threads(|| run_episodes(chunk, &settings, &behaviour, label, num_threads)).py_err(py)?);
+        py.check_signals()?;
+    }
 
     let window = quadgain_control::config_for(settings.controller).window;
     let n: usize = results.iter().map(|r| r.labels.len()).sum();

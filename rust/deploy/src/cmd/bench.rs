@@ -50,9 +50,10 @@ pub enum BenchCommand {
         intensity_scale: Option<f64>,
         /// also fly the flight this many more times without the MPC time budget (identical
         /// flights) and report the fastest time of each period (`control_step_fastest_*`);
-        /// the first flight runs under the real-time budget (`MpcConfig::REAL_TIME_BUDGET_US`)
-        #[arg(long, default_value_t = 0)]
-        repeats: usize,
+        /// the first flight runs under the real-time budget (`MpcConfig::REAL_TIME_BUDGET_US`);
+        /// 0 to 1000
+        #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u64).range(0..=1000))]
+        repeats: u64,
     },
 }
 

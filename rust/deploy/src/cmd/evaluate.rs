@@ -4,6 +4,7 @@ use std::path::PathBuf;
 
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
+use quadgain_env::output::OutputFolder;
 use quadgain_env::study::{self, StudySpec};
 use quadgain_sim::Perturbation;
 
@@ -16,13 +17,15 @@ use crate::error::CliError;
 ///
 /// Writes into `--out`: `rows.json` (one row per flight), `summary.md`, one table per part
 /// (`euroc.md`, `sweep.md`, `monte_carlo.md`, `urban_canyon.md`, `step.md`, `metrics.md`),
-/// `report.md` (all tables), `spec.json` (the spec flown) and `traces/` (one flight per
-/// controller of the scenario table's last scenario and of the step, as `fly --log` CSV).
+/// `report.md` (all tables), `spec.json` (the spec flown, written last: a folder with it holds
+/// one consistent set) and `traces/` (one flight per controller of the scenario table's last
+/// scenario and of the step, as `fly --log` CSV). The folder is locked while the study runs
+/// (`.quadgain.lock`): a second run into it is refused as busy.
 /// `training/figures.py DIR` draws the figures from them. Flags override the spec (the
 /// built-in default, `--quick`, or `--spec FILE`).
 #[derive(Debug, Args)]
 pub struct EvaluateArgs {
-    /// output folder (created if missing)
+    /// output folder (created if missing; locked while the study runs)
     #[arg(long, default_value = "out")]
     pub out: PathBuf,
     /// the small preset (CI, a first look): 1 seed, a 4-point sweep, 20 Monte Carlo draws, 20 urban-canyon seeds
@@ -117,18 +120,57 @@ impl EvaluateArgs {
     }
 }
 
+/// Every file a run of `spec` reads, besides the regulator: the spec file, the scenario files
+/// it names (a name with `/` or ending in `.json`) and the trajectory files its jobs fly.
+fn input_files(args: &EvaluateArgs, spec: &StudySpec, jobs: &[study::FlightJob]) -> Vec<PathBuf> {
+    let mut files: Vec<PathBuf> = [&args.spec, &args.scenario_file, &args.path_file].into_iter().flatten().cloned().collect();
+    let names = spec
+        .euroc
+        .scenarios
+        .iter()
+        .chain([&spec.sweep.scenario, &spec.monte_carlo.scenario, &spec.urban_canyon.scenario, &spec.step.scenario]);
+    files.extend(names.filter(|n| n.contains('/') || n.ends_with(".json")).map(PathBuf::from));
+    files.extend(spec.overrides.path_file.iter().map(PathBuf::from));
+    files.extend(jobs.iter().filter_map(|j| common::path_file(&j.scenario)).map(PathBuf::from));
+    files.sort();
+    files.dedup();
+    files
+}
+
 /// Run `evaluate`.
 ///
+/// The output folder is locked for the whole run (a second `evaluate` into it is refused by
+/// name); `spec.json` of an earlier run is removed before flying and the new one is written
+/// last, after the rows, tables and traces: a folder with a `spec.json` holds one consistent
+/// set, and no output replaces an input (the spec, scenario, trajectory or regulator files).
+///
 /// # Errors
-/// A bad spec, scenario, regulator or flag; an output file that cannot be written. A flight
-/// that crashes is a row with `success: false`, not an error.
+/// A bad spec, scenario, regulator or flag; a busy output folder; an output file that is an
+/// input or cannot be written. A flight that crashes is a row with `success: false`, not an
+/// error.
 pub fn run(args: &EvaluateArgs) -> Result<(), CliError> {
     let regulators = common::regulators(args.regulator.as_ref())?;
     let spec = args.spec()?;
     let jobs = spec.plan()?;
-    std::fs::create_dir_all(&args.out).map_err(|e| CliError::File(args.out.clone(), e))?;
-    let spec_path = args.out.join("spec.json");
-    std::fs::write(&spec_path, serde_json::to_string_pretty(&spec)?).map_err(|e| CliError::File(spec_path, e))?;
+    if jobs.is_empty() {
+        return Err(CliError::EmptyStudy);
+    }
+    let mut inputs = input_files(args, &spec, &jobs);
+    inputs.extend(regulators.files().iter().cloned());
+    let out = OutputFolder::lock(&args.out, &inputs)?;
+    // every fixed output name is checked now, not after flying
+    for name in ["spec.json", "rows.json", "traces/index.json"].into_iter().chain(study::report::TABLE_FILES) {
+        quadgain_env::output::ensure_not_input(&args.out.join(name), &inputs)?;
+    }
+    if let Some(input) = inputs.iter().find(|i| {
+        std::fs::canonicalize(i).ok().and_then(|c| c.parent().map(std::path::Path::to_path_buf))
+            == std::fs::canonicalize(args.out.join("traces")).ok()
+    }) {
+        return Err(quadgain_env::OutputError::OverwritesInput { output: args.out.join("traces"), input: input.clone() }.into());
+    }
+    // the marker of a complete set goes first, and comes back last
+    out.remove_stale("spec.json")?;
+    let spec_text = serde_json::to_string_pretty(&spec)?;
     let bar = ProgressBar::new(jobs.len() as u64);
     bar.set_style(
         ProgressStyle::with_template("{bar:40} {pos}/{len} flights  {elapsed_precise} (eta {eta})")
@@ -145,11 +187,12 @@ pub fn run(args: &EvaluateArgs) -> Result<(), CliError> {
     };
     bar.finish_and_clear();
     let (rows, traces) = result?;
-    let report = study::write_report(&rows, &traces, &args.out).map_err(|e| CliError::File(args.out.clone(), e))?;
-    let mut out = std::io::stdout().lock();
+    let report = study::write_report(&rows, &traces, &out)?;
+    out.write("spec.json", spec_text.as_bytes())?;
+    let mut stdout = std::io::stdout().lock();
     if let Some((_, summary)) = report.tables.first() {
-        writeln!(out, "{summary}")?;
+        writeln!(stdout, "{summary}")?;
     }
-    writeln!(out, "{} flights; tables, rows.json and traces in {}", rows.len(), args.out.display())?;
+    writeln!(stdout, "{} flights; tables, rows.json and traces in {}", rows.len(), args.out.display())?;
     Ok(())
 }

@@ -9,7 +9,7 @@ use quadgain_control::ControllerKind;
 
 use super::common;
 use crate::error::CliError;
-use crate::output::AtomicFile;
+use quadgain_env::output::AtomicFile;
 
 /// Fly one scenario with one controller and print its metrics.
 ///
@@ -45,7 +45,8 @@ pub struct FlyArgs {
     #[arg(long)]
     pub json: bool,
     /// write the per-period flight log as CSV (columns in docs/CLI.md); its folder must
-    /// exist, it must not be an input, and it is written atomically
+    /// exist, it must not be an input (nor a link to one), nor a FIFO or device; it is
+    /// written atomically (a symbolic link to a regular file is written through)
     #[arg(long)]
     pub log: Option<PathBuf>,
 }
@@ -62,8 +63,12 @@ pub fn run(args: &FlyArgs) -> Result<(), CliError> {
         args.duration,
     )?;
     let path_file = common::path_file(&scenario).map(str::to_owned);
-    // the log file is opened (as a temporary file beside it) before flying, so a bad folder
-    // or an input named as the log fails now, not after the flight
+    let kind = ControllerKind::from_name(&args.controller)?;
+    // the regulator is loaded (quickly) first, so the files it read are known as inputs
+    let regulators = common::regulators(args.regulator.as_ref())?;
+    // the log file is opened (as a temporary file beside it) before flying, so a bad folder,
+    // a FIFO or device, or an input named as the log (any file read: scenario, path,
+    // regulator manifest or weights, through links) fails now, not after the flight
     let log_file = match &args.log {
         Some(target) => {
             let mut inputs: Vec<&Path> = [&args.scenario_file, &args.path_file, &args.regulator]
@@ -74,12 +79,11 @@ pub fn run(args: &FlyArgs) -> Result<(), CliError> {
             if let Some(p) = &path_file {
                 inputs.push(Path::new(p));
             }
+            inputs.extend(regulators.files().iter().map(PathBuf::as_path));
             Some(AtomicFile::create(target, &inputs)?)
         }
         None => None,
     };
-    let kind = ControllerKind::from_name(&args.controller)?;
-    let regulators = common::regulators(args.regulator.as_ref())?;
     let seed = args.seed.unwrap_or(scenario.seed);
     let path = Arc::new(scenario.path.build(&scenario.path_options)?);
     let factory = || regulators.make(kind);

@@ -9,7 +9,7 @@ use quadgain_control::ControllerKind;
 
 use super::common;
 use crate::error::CliError;
-use crate::output::AtomicFile;
+use quadgain_env::output::AtomicFile;
 
 /// Tune the controllers' fixed gains (CEM, same budget for each) on the training scenarios
 /// and seeds, and write the gains file that the build embeds (tuned/gains.json).
@@ -23,14 +23,14 @@ pub struct TuneArgs {
     /// controllers to tune (comma list or `all`; `hybrid` flies hybrid-fixed's gains)
     #[arg(long, default_value = "all")]
     pub controllers: String,
-    /// CEM iterations
-    #[arg(long, default_value_t = TuneConfig::default().iterations)]
+    /// CEM iterations, 1 to 1000 (MAX_ITERATIONS)
+    #[arg(long, default_value_t = TuneConfig::default().iterations, value_parser = bounded(1, MAX_ITERATIONS))]
     pub iterations: usize,
-    /// candidates per iteration
-    #[arg(long, default_value_t = TuneConfig::default().population)]
+    /// candidates per iteration, 2 to 1000 (MAX_POPULATION)
+    #[arg(long, default_value_t = TuneConfig::default().population, value_parser = bounded(2, MAX_POPULATION))]
     pub population: usize,
-    /// elite size
-    #[arg(long, default_value_t = TuneConfig::default().elite)]
+    /// elite size, 1 to the population
+    #[arg(long, default_value_t = TuneConfig::default().elite, value_parser = bounded(1, MAX_POPULATION))]
     pub elite: usize,
     /// seed of the candidate stream
     #[arg(long, default_value_t = TuneConfig::default().seed)]
@@ -40,13 +40,34 @@ pub struct TuneArgs {
     pub out: PathBuf,
 }
 
+/// Most CEM iterations `tune` accepts (the default is 10).
+pub const MAX_ITERATIONS: usize = 1000;
+/// Most candidates per iteration `tune` accepts (the default is 16): with [`MAX_ITERATIONS`],
+/// at most a million candidates, each a handful of training flights.
+pub const MAX_POPULATION: usize = 1000;
+/// Largest existing gains file `tune --out` reads to keep its other entries (1 MiB; the
+/// shipped one is about 10 kB).
+pub const MAX_GAINS_FILE_BYTES: u64 = 1 << 20;
+
+/// A clap parser of an integer in `lo..=hi` (the message names the range; clap adds the flag).
+fn bounded(lo: usize, hi: usize) -> impl Fn(&str) -> Result<usize, String> + Clone {
+    move |text: &str| {
+        let n: usize = text.trim().parse().map_err(|e| format!("`{text}`: {e} (a whole number in {lo}..={hi})"))?;
+        if (lo..=hi).contains(&n) {
+            Ok(n)
+        } else {
+            Err(format!("{n} is not in {lo}..={hi}"))
+        }
+    }
+}
+
 /// Run `tune`.
 ///
 /// # Errors
 /// Bad names or budget, output errors.
 pub fn run(args: &TuneArgs) -> Result<(), CliError> {
     // opened before the (long) tuning run, so that a missing folder fails now
-    let out = AtomicFile::create(&args.out, &[])?;
+    let out = AtomicFile::create(&args.out, &[] as &[&Path])?;
     let config = TuneConfig {
         iterations: args.iterations,
         population: args.population,
@@ -122,11 +143,21 @@ const SCORE: &str = "mean over training flights of RMSE [m] + 10 * crashed";
 /// The file cannot be read or parsed, or it was tuned with another budget than `config`
 /// ([`CliError::TuneBudgetMismatch`]: every controller is tuned with the same budget).
 fn kept_entries(out: &Path, config: &TuneConfig, kinds: &[ControllerKind]) -> Result<Option<TunedGains>, CliError> {
-    let text = match std::fs::read_to_string(out) {
-        Ok(t) => t,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
-        Err(e) => return Err(CliError::File(out.to_path_buf(), e)),
-    };
+    if !out.exists() {
+        return Ok(None);
+    }
+    let text = quadgain_sim::limits::read_text_bounded(out, MAX_GAINS_FILE_BYTES).map_err(|e| {
+        CliError::File(
+            out.to_path_buf(),
+            match e {
+                quadgain_sim::limits::BoundedReadError::Io(e) => e,
+                quadgain_sim::limits::BoundedReadError::TooLarge(n) => {
+                    std::io::Error::other(format!("larger than {n} bytes (MAX_GAINS_FILE_BYTES)"))
+                }
+                quadgain_sim::limits::BoundedReadError::NotUtf8(e) => std::io::Error::new(std::io::ErrorKind::InvalidData, e),
+            },
+        )
+    })?;
     let old = TunedGains::from_json(&text, &out.display().to_string())?;
     if old.controllers.keys().all(|name| kinds.iter().any(|k| k.name() == name)) {
         return Ok(None);

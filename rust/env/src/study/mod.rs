@@ -39,6 +39,9 @@ pub use report::{wilson_interval, write_report, Report};
 
 /// Most seeds (or Monte Carlo flights) per part.
 pub const MAX_SEEDS_PER_PART: u64 = 10_000;
+/// Largest study spec file read, bytes (1 MiB; the default spec is about 2 kB): a bounded
+/// read, so `--spec /dev/zero` stops there.
+pub const MAX_SPEC_FILE_BYTES: u64 = 1 << 20;
 /// Most jobs one spec may expand into.
 pub const MAX_JOBS: usize = 200_000;
 /// Largest sweep intensity (a factor on the scenario's `intensity_scale`).
@@ -334,11 +337,19 @@ impl StudySpec {
     /// Read a spec file.
     ///
     /// # Errors
-    /// [`StudyError::Io`] or as [`StudySpec::from_json_str`].
+    /// [`StudyError::Io`] (also for a file over [`MAX_SPEC_FILE_BYTES`]) or as
+    /// [`StudySpec::from_json_str`].
     pub fn from_file(path: impl AsRef<FsPath>) -> Result<Self, StudyError> {
         let path = path.as_ref();
         let name = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| StudyError::Io { path: name.clone(), message: e.to_string() })?;
+        let text = quadgain_sim::limits::read_text_bounded(path, MAX_SPEC_FILE_BYTES).map_err(|e| StudyError::Io {
+            path: name.clone(),
+            message: match e {
+                quadgain_sim::limits::BoundedReadError::Io(e) => e.to_string(),
+                quadgain_sim::limits::BoundedReadError::TooLarge(n) => format!("larger than {n} bytes (MAX_SPEC_FILE_BYTES)"),
+                quadgain_sim::limits::BoundedReadError::NotUtf8(e) => format!("not UTF-8 text: {e}"),
+            },
+        })?;
         Self::from_json_str(&text, &name)
     }
 

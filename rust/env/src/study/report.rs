@@ -14,6 +14,8 @@ use std::path::Path as FsPath;
 
 use quadgain_control::log::FlightLog;
 
+use crate::output::{OutputError, OutputFolder};
+
 use super::fly::StudyRow;
 use super::Part;
 
@@ -439,37 +441,43 @@ pub fn trace_file_name(id: &str) -> String {
     format!("{}.csv", id.replace('/', "__"))
 }
 
+/// Every table file a report can hold (`summary.md`, one per part, `metrics.md`,
+/// `report.md`), whether or not a given report writes it.
+pub const TABLE_FILES: [&str; 8] =
+    ["summary.md", "euroc.md", "sweep.md", "monte_carlo.md", "urban_canyon.md", "step.md", "metrics.md", "report.md"];
+
 /// Write `rows.json`, every table (`*.md`, `report.md` with all of them) and the traces
 /// (`traces/<id>.csv`, `FlightLog` CSV columns, plus `traces/index.json` mapping each file to
-/// its job id, part, scenario and controller) into `out_dir` (created if missing).
+/// its job id, part, scenario and controller) into the locked folder `out`. Each file is
+/// written atomically and none replaces an input of `out` (see [`crate::output`]); tables of
+/// parts this report does not have and traces it does not list, left by an earlier run, are
+/// removed, so that the folder holds one consistent set.
 ///
 /// # Errors
 /// A file cannot be written (the error names it).
-pub fn write_report(rows: &[StudyRow], traces: &[(String, FlightLog)], out_dir: &FsPath) -> io::Result<Report> {
-    let named = |p: &FsPath, e: io::Error| io::Error::new(e.kind(), format!("{}: {e}", p.display()));
-    std::fs::create_dir_all(out_dir).map_err(|e| named(out_dir, e))?;
+pub fn write_report(rows: &[StudyRow], traces: &[(String, FlightLog)], out: &OutputFolder) -> Result<Report, OutputError> {
     let report = Report::from_rows(rows);
-    let write = |name: &str, text: &str| {
-        let p = out_dir.join(name);
-        std::fs::write(&p, text).map_err(|e| named(&p, e))
-    };
-    write("rows.json", &serde_json::to_string_pretty(rows).map_err(io::Error::other)?)?;
+    let json = |path: &str, e: serde_json::Error| OutputError::Io { path: out.path().join(path), source: io::Error::other(e) };
+    out.write("rows.json", serde_json::to_string_pretty(rows).map_err(|e| json("rows.json", e))?.as_bytes())?;
     for (name, md) in &report.tables {
-        write(name, md)?;
+        out.write(name, md.as_bytes())?;
     }
-    write("report.md", &report.markdown())?;
+    out.write("report.md", report.markdown().as_bytes())?;
+    for stale in TABLE_FILES {
+        if stale != "report.md" && !report.tables.iter().any(|(n, _)| n == stale) {
+            out.remove_stale(stale)?;
+        }
+    }
+    let dir = out.path().join("traces");
+    let written: Vec<String> = traces.iter().map(|(id, _)| trace_file_name(id)).collect();
     if !traces.is_empty() {
-        let dir = out_dir.join("traces");
-        std::fs::create_dir_all(&dir).map_err(|e| named(&dir, e))?;
+        out.subfolder("traces")?;
         let mut index = Vec::new();
-        for (id, log) in traces {
-            let file = trace_file_name(id);
-            let p = dir.join(&file);
-            let mut w = io::BufWriter::new(std::fs::File::create(&p).map_err(|e| named(&p, e))?);
-            log.write_csv(&mut w).map_err(|e| named(&p, e))?;
+        for ((id, log), file) in traces.iter().zip(&written) {
+            out.file(FsPath::new("traces").join(file))?.commit(|mut w| log.write_csv(&mut w))?;
             let row = rows.iter().find(|r| &r.id == id);
             let mut entry = BTreeMap::new();
-            entry.insert("file", file);
+            entry.insert("file", file.clone());
             entry.insert("id", id.clone());
             if let Some(r) = row {
                 entry.insert("part", r.part.name().to_string());
@@ -478,8 +486,19 @@ pub fn write_report(rows: &[StudyRow], traces: &[(String, FlightLog)], out_dir: 
             }
             index.push(entry);
         }
-        let p = dir.join("index.json");
-        std::fs::write(&p, serde_json::to_string_pretty(&index).map_err(io::Error::other)?).map_err(|e| named(&p, e))?;
+        let text = serde_json::to_string_pretty(&index).map_err(|e| json("traces/index.json", e))?;
+        out.write(FsPath::new("traces").join("index.json"), text.as_bytes())?;
+    }
+    // traces of an earlier run into this folder (the study writes only `*.csv` and
+    // `index.json` there)
+    if let Ok(entries) = std::fs::read_dir(&dir) {
+        for e in entries.filter_map(Result::ok) {
+            let name = e.file_name().to_string_lossy().into_owned();
+            let stale_csv = name.ends_with(".csv") && !written.contains(&name);
+            if stale_csv || (traces.is_empty() && name == "index.json") {
+                out.remove_stale(FsPath::new("traces").join(&name))?;
+            }
+        }
     }
     Ok(report)
 }
