@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from quadgain import _core
-from quadgain._checks import check_int, entropy_seed
+from quadgain._checks import check_index, check_int, check_snapshot, entropy_seed
 from quadgain.env import build_config
 
 #: per-env attributes read from the Rust batch (``get_attr`` / ``call``)
@@ -49,13 +49,13 @@ class BatchOwner:
 
     def snapshot(self, index: int) -> bytes:
         """Env ``index``'s state as bytes (as ``QuadgainEnv.snapshot``)."""
-        return bytes(self._batch.snapshot(index))
+        return bytes(self._batch.snapshot(check_index("index", index, self.num_envs)))
 
     def restore(self, index: int, snapshot: bytes) -> None:
         """Continue env ``index`` from snapshot bytes of an env of the same configuration (a
         single env built with the same arguments qualifies); an ended episode is reset on the
         env's next step."""
-        self._batch.restore(index, bytes(snapshot))
+        self._batch.restore(check_index("index", index, self.num_envs), check_snapshot(snapshot))
 
     def _env_state(self, name: str, indices: list[int]) -> list[Any]:
         return [self._batch.env_state(i)[name] for i in indices]

@@ -17,9 +17,12 @@ from typing import Any
 
 import numpy as np
 
-from quadgain.exceptions import ConfigError, InvalidActionError
+from quadgain.exceptions import ConfigError, EnvIndexError, InvalidActionError, SnapshotError
 
 U64 = 2**64
+# Deepest nesting of a dict / list argument (a scenario document, reward, options): deeper, or a
+# container that holds itself, is refused by name instead of Python's RecursionError.
+MAX_NESTING = 32
 
 
 def check_int(name: str, value: Any, *, minimum: int | None = None, maximum: int | None = None) -> int:
@@ -44,9 +47,38 @@ def check_float(name: str, value: Any) -> float:
     return v
 
 
-def plain(name: str, value: Any) -> Any:
+def check_bool(name: str, value: Any) -> bool:
+    """``value`` as a ``bool``: ``True`` / ``False`` (numpy's included) only; a string, number or
+    array is refused (``bool("no")`` would be True)."""
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    raise ConfigError(f"{name} must be True or False, got {type(value).__name__} {value!r}")
+
+
+def check_index(name: str, index: Any, n: int) -> int:
+    """An env index in ``0 .. n - 1``: an int (numpy's included; no bool), not negative."""
+    if isinstance(index, (bool, np.bool_)) or not isinstance(index, numbers.Integral):
+        raise EnvIndexError(f"{name} must be an int env index in 0..{n - 1}, got {type(index).__name__} {index!r}")
+    i = int(index)
+    if not 0 <= i < n:
+        raise EnvIndexError(f"{name} = {i} is out of range: the envs are numbered 0..{n - 1}")
+    return i
+
+
+def check_snapshot(value: Any) -> bytes:
+    """Snapshot bytes (``bytes``, ``bytearray`` or ``memoryview``): anything else is a
+    :class:`SnapshotError` (a ``str`` is not a snapshot, even a JSON one)."""
+    if isinstance(value, (bytes, bytearray, memoryview)):
+        return bytes(value)
+    raise SnapshotError(f"a snapshot is the bytes of snapshot(), got {type(value).__name__}")
+
+
+def plain(name: str, value: Any, _depth: int = 0) -> Any:
     """A JSON-ready copy of ``value``: numpy scalars and arrays become Python numbers and lists;
-    NaN, infinity, non-string keys and other types raise :class:`ConfigError` naming the path."""
+    NaN, infinity, non-string keys, other types and nesting deeper than ``MAX_NESTING`` (or a
+    container holding itself) raise :class:`ConfigError` naming the path."""
+    if _depth > MAX_NESTING:
+        raise ConfigError(f"{name}: nested deeper than {MAX_NESTING} levels (or a container that holds itself)")
     if value is None or isinstance(value, str):
         return value
     if isinstance(value, (bool, np.bool_)):
@@ -56,16 +88,16 @@ def plain(name: str, value: Any) -> Any:
     if isinstance(value, numbers.Real):
         return check_float(name, value)
     if isinstance(value, np.ndarray):
-        return plain(name, value.tolist())
+        return plain(name, value.tolist(), _depth + 1)
     if isinstance(value, Mapping):
         out = {}
         for k, v in value.items():
             if not isinstance(k, str):
                 raise ConfigError(f"{name}: keys must be strings, got {type(k).__name__} {k!r}")
-            out[k] = plain(f"{name}.{k}", v)
+            out[k] = plain(f"{name}.{k}", v, _depth + 1)
         return out
     if isinstance(value, (list, tuple)):
-        return [plain(f"{name}[{i}]", v) for i, v in enumerate(value)]
+        return [plain(f"{name}[{i}]", v, _depth + 1) for i, v in enumerate(value)]
     raise ConfigError(f"{name}: {type(value).__name__} {value!r} is not a number, string, list or dict")
 
 

@@ -18,7 +18,9 @@ from quadgain._checks import (
     check_action,
     check_float,
     check_int,
+    check_bool,
     check_seed,
+    check_snapshot,
     has_display,
     options_json,
     plain,
@@ -292,7 +294,7 @@ class QuadgainEnv(gym.Env):
         distribution: str | dict | None = None,
     ) -> None:
         """Build the environment (see the class docstring for the arguments)."""
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+        if render_mode is not None and (not isinstance(render_mode, str) or render_mode not in self.metadata["render_modes"]):
             raise ConfigError(f"render_mode {render_mode!r} is not one of {self.metadata['render_modes']}")
         self._config_json = build_config(
             scenario,
@@ -308,7 +310,7 @@ class QuadgainEnv(gym.Env):
         )
         self._core = _core.Env(self._config_json, 0)
         self.window = int(window)
-        self.report_timing = bool(report_timing)
+        self.report_timing = check_bool("report_timing", report_timing)
         self.render_mode = render_mode
         self.action_space = spaces.Box(-1.0, 1.0, shape=(12,), dtype=np.float32)
         self.observation_space = spaces.Box(-_core.FEATURE_CLIP, _core.FEATURE_CLIP, shape=(self.window, FEATURES), dtype=np.float32)
@@ -379,8 +381,11 @@ class QuadgainEnv(gym.Env):
         return bytes(self._core.snapshot())
 
     def restore(self, snapshot: bytes) -> None:
-        """Continue bit-identically from :meth:`snapshot` bytes."""
-        self._core.restore(bytes(snapshot))
+        """Continue bit-identically from :meth:`snapshot` bytes, also in a fresh env before any
+        :meth:`reset` (the snapshot carries the episode and the seed stream)."""
+        self._core.restore(check_snapshot(snapshot))
+        self._needs_reset = False
+        self._stream_seeded = True
 
     def render(self) -> np.ndarray | None:
         """A 3D view of the path, the reference point and the vehicle."""

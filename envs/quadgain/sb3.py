@@ -11,7 +11,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices,
 
 from quadgain import _core
 from quadgain._batch import ENV_STATE, OBJECT_KEYS, BatchOwner
-from quadgain._checks import U64, check_action, check_seed, options_json
+from quadgain._checks import U64, check_action, check_bool, check_index, check_seed, options_json
 from quadgain.env import FEATURES
 from quadgain.exceptions import NoAsyncCallError, ResetNeededError
 
@@ -84,7 +84,7 @@ class QuadgainVecEnv(BatchOwner, VecEnv):
         self._actions: np.ndarray | None = None
         self._needs_reset = True
         self.window = int(window)
-        self.report_timing = bool(report_timing)
+        self.report_timing = check_bool("report_timing", report_timing)
         obs_space = spaces.Box(-_core.FEATURE_CLIP, _core.FEATURE_CLIP, shape=(self.window, FEATURES), dtype=np.float32)
         act_space = spaces.Box(-1.0, 1.0, shape=(12,), dtype=np.float32)
         super().__init__(n, obs_space, act_space)
@@ -161,7 +161,7 @@ class QuadgainVecEnv(BatchOwner, VecEnv):
             raise AttributeError(f"cannot set {attr_name!r} on the Rust batch's envs (only 'report_timing')")
         if indices is not None and sorted(self._indices(indices)) != list(range(self.num_envs)):
             raise AttributeError("report_timing is batch-wide: set it for all envs (indices=None)")
-        self.report_timing = bool(value)
+        self.report_timing = check_bool("report_timing", value)
 
     def env_method(self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any) -> list[Any]:
         """``snapshot`` (no arguments) or ``restore`` (one snapshot) on the selected envs."""
@@ -179,9 +179,16 @@ class QuadgainVecEnv(BatchOwner, VecEnv):
         """The batch's envs are never wrapped."""
         return [False] * len(self._indices(indices))
 
+    def seed(self, seed: int | None = None) -> list[int | None]:
+        """Seed env ``i`` with ``seed + i`` at the next :meth:`reset` (SB3's rule); ``seed`` is
+        ``None`` or a non-negative int, as for the single env."""
+        return super().seed(check_seed("seed", seed))
+
     def _indices(self, indices: VecEnvIndices) -> list[int]:
         if indices is None:
             return list(range(self.num_envs))
-        if isinstance(indices, int):
-            return [indices]
-        return list(indices if isinstance(indices, Iterable) else [indices])
+        if isinstance(indices, np.ndarray):
+            indices = indices.tolist()
+        if not isinstance(indices, Iterable) or isinstance(indices, (str, bytes)):
+            indices = [indices]
+        return [check_index(f"indices[{k}]", i, self.num_envs) for k, i in enumerate(indices)]

@@ -12,7 +12,7 @@ from gymnasium.vector.utils import batch_space
 
 from quadgain import _core
 from quadgain._batch import ENV_STATE, BatchOwner, object_arrays
-from quadgain._checks import check_action, options_json, vector_seeds
+from quadgain._checks import check_action, check_bool, options_json, vector_seeds
 from quadgain.env import FEATURES
 from quadgain.exceptions import ConfigError, ResetNeededError
 
@@ -85,7 +85,7 @@ class QuadgainVectorEnv(BatchOwner, VectorEnv):
             (scenario, scenarios, scenario_json, controller, window, perturbation, wind_scale, reward, max_episode_steps, mpc_time_budget_us, distribution),
         )
         self.window = int(window)
-        self.report_timing = bool(report_timing)
+        self.report_timing = check_bool("report_timing", report_timing)
         self.single_action_space = spaces.Box(-1.0, 1.0, shape=(12,), dtype=np.float32)
         self.single_observation_space = spaces.Box(-_core.FEATURE_CLIP, _core.FEATURE_CLIP, shape=(self.window, FEATURES), dtype=np.float32)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
@@ -152,6 +152,7 @@ class QuadgainVectorEnv(BatchOwner, VectorEnv):
         if name != "report_timing":
             raise AttributeError(f"QuadgainVectorEnv can set only 'report_timing', not {name!r}")
         vals = list(values) if isinstance(values, list | tuple) else [values]
-        if len({bool(v) for v in vals}) != 1:
+        flags = [check_bool("report_timing", v) for v in vals]
+        if len(set(flags)) != 1:
             raise ConfigError(f"report_timing is batch-wide: give one value, got {vals!r}")
-        self.report_timing = bool(vals[0])
+        self.report_timing = flags[0]

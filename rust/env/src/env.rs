@@ -204,11 +204,12 @@ impl EnvConfig {
             .into());
         }
         let [lo, hi] = self.wind_scale;
-        if !(lo.is_finite() && hi.is_finite() && lo >= 0.0 && lo <= hi) {
+        let max = quadgain_sim::limits::MAX_INTENSITY_FACTOR;
+        if !(lo.is_finite() && hi.is_finite() && lo >= 0.0 && lo <= hi && hi <= max) {
             return Err(ControlError::InvalidParameter {
                 name: "wind_scale",
-                value: lo,
-                reason: format!("must be [lo, hi] with 0 <= lo <= hi, got [{lo}, {hi}]"),
+                value: if hi > max { hi } else { lo },
+                reason: format!("must be [lo, hi] with 0 <= lo <= hi <= {max} (MAX_INTENSITY_FACTOR, the CLI's --intensity cap), got [{lo}, {hi}]"),
             }
             .into());
         }
@@ -499,8 +500,13 @@ impl Env {
         let perturbation = options.perturbation.unwrap_or(drawn);
         perturbation.validate().map_err(EnvError::Perturbation)?;
         let wind = options.wind_scale.unwrap_or(wind);
-        if !(wind.is_finite() && wind >= 0.0) {
-            return Err(ControlError::InvalidParameter { name: "options.wind_scale", value: wind, reason: "must be finite and >= 0".into() }.into());
+        if !(wind.is_finite() && (0.0..=quadgain_sim::limits::MAX_INTENSITY_FACTOR).contains(&wind)) {
+            return Err(ControlError::InvalidParameter {
+                name: "options.wind_scale",
+                value: wind,
+                reason: format!("must be in [0, {}] (MAX_INTENSITY_FACTOR)", quadgain_sim::limits::MAX_INTENSITY_FACTOR),
+            }
+            .into());
         }
         scenario.perturbation = compose(&scenario.perturbation, &perturbation);
         scenario.disturbance.intensity_scale *= wind;

@@ -75,7 +75,7 @@ mod paths;
 pub use error::NnError;
 pub use manifest::{
     Activation, Architecture, Manifest, FORMAT_NAME, FORMAT_VERSION, MAX_MANIFEST_BYTES, MAX_PARAMETERS,
-    MAX_WEIGHTS_BYTES, MAX_WORKSPACE_VALUES, OUTPUTS, OUTPUT_NAMES,
+    MAX_WEIGHTS_BYTES, MAX_WORKSPACE_VALUES, MIN_NORMALIZATION_STD, OUTPUTS, OUTPUT_NAMES,
 };
 pub use model::{BatchWorkspace, Transformer, Workspace};
 pub use checksum::sha256_hex;

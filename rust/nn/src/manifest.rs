@@ -15,6 +15,9 @@ pub const OUTPUT_NAMES: [&str; OUTPUTS] = [
     "kp_roll", "kp_pitch", "kp_yaw", "kp_thrust", "ki_roll", "ki_pitch", "ki_yaw", "ki_thrust", "kd_roll",
     "kd_pitch", "kd_yaw", "kd_thrust",
 ];
+/// Smallest `normalization.std` entry accepted: `1 / std` scales an input, and below this the
+/// normalised features of any real flight overflow `f32` or are meaningless.
+pub const MIN_NORMALIZATION_STD: f32 = 1e-6;
 /// Largest manifest file read, bytes (4 MiB; the Table-2 manifest is about 7 kB).
 pub const MAX_MANIFEST_BYTES: u64 = 4 << 20;
 /// Largest weights file read, bytes (256 MiB; the Table-2 weights are about 0.6 MB).
@@ -397,10 +400,12 @@ impl Manifest {
             .ok_or_else(|| field_err("normalization", "must be an object"))?;
         let mean = get_f32_vec(norm, "normalization.", "mean", a.features)?;
         let std = get_f32_vec(norm, "normalization.", "std", a.features)?;
-        if let Some(i) = std.iter().position(|s| *s <= 0.0) {
+        // 1/std multiplies every input: a subnormal or tiny std overflows to infinity (NaN
+        // alphas downstream), so it must be a normal, not absurdly small, scale
+        if let Some(i) = std.iter().position(|s| !(s.is_finite() && *s >= MIN_NORMALIZATION_STD)) {
             return Err(field_err(
                 &format!("normalization.std[{i}]"),
-                format!("must be positive, got {}", std[i]),
+                format!("must be a finite scale of at least {MIN_NORMALIZATION_STD:e} (MIN_NORMALIZATION_STD), got {:e}", std[i]),
             ));
         }
         let names = get(root, "", "outputs")?

@@ -12,6 +12,8 @@
 //! | [`MAX_COORDINATE_M`] | 10 000 m | every position coordinate (files and synthetic paths), radii and half-widths |
 //! | [`MAX_SAMPLE_SPEED_MPS`], [`SAMPLE_JUMP_SLACK_M`] | 50 m/s, 0.5 m | consecutive samples: `|p_i - p_{i-1}| <= 50 (t_i - t_{i-1}) + 0.5` m |
 //! | [`MAX_SCENARIO_FILE_BYTES`] | 1 MiB | the bytes read from one scenario file |
+//! | [`MAX_INTENSITY_FACTOR`] | 100 | a factor on a scenario's disturbance intensity (the env's `wind_scale`, the CLI's `--intensity`) |
+//! | [`MAX_REFERENCE_SPEED_MPS`] | 50 m/s | the reference speed of every path as flown (after `time_scale`) |
 //! | [`MAX_KNOTS`](crate::path::MAX_KNOTS) | 2 000 000 | the resampling grid of a recorded path |
 //!
 //! 3600 s at the 50 ms control period is 72 000 periods, about 30 MB of flight log.
@@ -32,6 +34,11 @@ pub const MAX_SAMPLE_SPEED_MPS: f64 = 50.0;
 /// Jump allowed between consecutive samples on top of [`MAX_SAMPLE_SPEED_MPS`] times their
 /// spacing (measurement noise at high sample rates), m.
 pub const SAMPLE_JUMP_SLACK_M: f64 = 0.5;
+/// Largest factor on a scenario's disturbance intensity (the env's `wind_scale`).
+pub const MAX_INTENSITY_FACTOR: f64 = 100.0;
+/// Fastest reference speed of a path as flown, m/s (after `time_scale`; a quadrotor of this
+/// model tops out well below it, so a faster reference is a mistake, not a hard flight).
+pub const MAX_REFERENCE_SPEED_MPS: f64 = MAX_SAMPLE_SPEED_MPS;
 /// Largest scenario file read, bytes (1 MiB).
 pub const MAX_SCENARIO_FILE_BYTES: u64 = 1 << 20;
 

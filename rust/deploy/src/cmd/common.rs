@@ -91,16 +91,29 @@ pub fn parse_perturbation(text: &str) -> Result<Perturbation, String> {
         serde_json::from_str(text).map_err(|e| format!("{e}"))?
     } else {
         let mut p = Perturbation::default();
-        for item in text.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+        let mut seen: [Option<&str>; 4] = [None; 4];
+        if text.trim().is_empty() {
+            return Err("empty: write KEY=FACTOR items separated by commas (keys mass, inertia, kf, km)".into());
+        }
+        for (i, item) in text.split(',').map(str::trim).enumerate() {
+            if item.is_empty() {
+                return Err(format!("item {i} is empty (a doubled or trailing comma?): write KEY=FACTOR items separated by commas"));
+            }
             let (key, value) = item.split_once('=').ok_or_else(|| format!("`{item}`: write KEY=FACTOR (keys mass, inertia, kf, km)"))?;
             let v: f64 = value.trim().parse().map_err(|e| format!("`{item}`: {e}"))?;
-            match key.trim() {
-                "mass" | "mass_scale" => p.mass_scale = v,
-                "inertia" | "inertia_scale" => p.inertia_scale = v,
-                "kf" | "kf_scale" => p.kf_scale = v,
-                "km" | "km_scale" => p.km_scale = v,
+            let key = key.trim();
+            let (slot, field) = match key {
+                "mass" | "mass_scale" => (0, &mut p.mass_scale),
+                "inertia" | "inertia_scale" => (1, &mut p.inertia_scale),
+                "kf" | "kf_scale" => (2, &mut p.kf_scale),
+                "km" | "km_scale" => (3, &mut p.km_scale),
                 other => return Err(format!("unknown key `{other}`: use mass, inertia, kf, km")),
+            };
+            if let Some(first) = seen[slot] {
+                return Err(format!("`{key}` repeats `{first}`: give each factor once"));
             }
+            seen[slot] = Some(key);
+            *field = v;
         }
         p
     };
@@ -141,3 +154,65 @@ pub fn parse_sweep(text: &str) -> Result<SweepList, String> {
 /// A `--sweep` list of intensity factors (a newtype, so clap takes one comma list).
 #[derive(Debug, Clone, PartialEq)]
 pub struct SweepList(pub Vec<f64>);
+
+#[cfg(test)]
+mod tests {
+    use super::parse_perturbation;
+    use proptest::prelude::*;
+
+    const KEYS: [(&str, &str); 4] = [("mass", "mass_scale"), ("inertia", "inertia_scale"), ("kf", "kf_scale"), ("km", "km_scale")];
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+
+        /// A `KEY=FACTOR` list is accepted exactly when no factor is given twice (under
+        /// either name), no item is empty and every factor is valid; then each factor is the
+        /// one given and the others stay 1.
+        #[test]
+        fn perturbation_lists_are_accepted_exactly_when_unambiguous(
+            items in prop::collection::vec((0..4usize, any::<bool>(), 0.6f64..1.4), 0..6),
+            empty_at in prop::option::of(0..7usize),
+            spaces in any::<bool>(),
+        ) {
+            let mut parts: Vec<String> = items
+                .iter()
+                .map(|(k, long, v)| format!("{}={v}", if *long { KEYS[*k].1 } else { KEYS[*k].0 }))
+                .collect();
+            if let Some(i) = empty_at {
+                parts.insert(i.min(parts.len()), String::new());
+            }
+            let text = parts.join(if spaces { " , " } else { "," });
+            let mut slots: Vec<usize> = items.iter().map(|(k, _, _)| *k).collect();
+            slots.sort_unstable();
+            let duplicate = slots.windows(2).any(|w| w[0] == w[1]);
+            let valid = !duplicate && empty_at.is_none() && !items.is_empty();
+            match parse_perturbation(&text) {
+                Ok(p) => {
+                    prop_assert!(valid, "accepted `{text}`");
+                    let got = [p.mass_scale, p.inertia_scale, p.kf_scale, p.km_scale];
+                    for (k, g) in got.iter().enumerate() {
+                        let want = items.iter().find(|(i, _, _)| *i == k).map_or(1.0, |(_, _, v)| *v);
+                        prop_assert!((g - want).abs() < 1e-12, "`{text}`: factor {k} = {g}, want {want}");
+                    }
+                }
+                Err(m) => prop_assert!(!valid, "refused `{text}`: {m}"),
+            }
+        }
+
+        /// No text panics the parser, and every refusal says something.
+        #[test]
+        fn arbitrary_perturbation_text_never_panics(text in "[ -~]{0,40}") {
+            if let Err(m) = parse_perturbation(&text) {
+                prop_assert!(!m.is_empty());
+            }
+        }
+    }
+
+    #[test]
+    fn the_issue_forms_are_refused() {
+        for text in ["", " ", "mass=1.1,mass=1.2", "mass=1.1,mass_scale=1.2", "mass=1.1,", ",mass=1.1", "mass=1.1,,kf=1"] {
+            assert!(parse_perturbation(text).is_err(), "`{text}` accepted");
+        }
+        assert!(parse_perturbation(r#"{"mass_scale": 1.1, "mass_scale": 1.2}"#).is_err(), "duplicate JSON key accepted");
+    }
+}

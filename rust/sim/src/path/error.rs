@@ -156,6 +156,17 @@ pub enum PathError {
         /// the limit, s
         limit_s: f64,
     },
+    /// The reference as flown (after `time_scale`) is faster than
+    /// [`MAX_REFERENCE_SPEED_MPS`](crate::limits::MAX_REFERENCE_SPEED_MPS).
+    #[error("the path's reference reaches {speed_mps:.3} m/s as flown (time scale {time_scale}), more than the {limit_mps} m/s limit (MAX_REFERENCE_SPEED_MPS)")]
+    FlownTooFast {
+        /// the fastest reference speed as flown, m/s
+        speed_mps: f64,
+        /// the time scale applied
+        time_scale: f64,
+        /// the limit, m/s
+        limit_mps: f64,
+    },
     /// The file holds nothing but blank lines.
     #[error("{file}:{line}: empty file: no header and no samples")]
     Empty {

@@ -6,7 +6,7 @@ use super::builtin::builtin_trajectory;
 use super::error::PathError;
 use super::load::load_trajectory;
 use super::reference::{Path, Shape};
-use crate::limits::{MAX_COORDINATE_M, MAX_DURATION_S, MAX_SAMPLE_SPEED_MPS};
+use crate::limits::{MAX_COORDINATE_M, MAX_DURATION_S, MAX_REFERENCE_SPEED_MPS, MAX_SAMPLE_SPEED_MPS};
 
 /// Which layout a trajectory file is in.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -263,8 +263,18 @@ impl PathSpec {
     /// ## Errors
     /// Those of [`PathSpec::validate`], [`PathError::UnknownSequence`], the loader errors of
     /// [`load_trajectory`](super::load_trajectory), [`PathError::TooShort`] and
-    /// [`PathError::FlownTooLong`].
+    /// [`PathError::FlownTooLong`], [`PathError::FlownTooFast`] (a reference faster than
+    /// [`MAX_REFERENCE_SPEED_MPS`] as flown, e.g. after a huge `time_scale`).
     pub fn build(&self, opts: &PathOptions) -> Result<Path, PathError> {
+        let path = self.build_unchecked(opts)?;
+        let v = path.info().max_speed_mps;
+        if !(v.is_finite() && v <= MAX_REFERENCE_SPEED_MPS) {
+            return Err(PathError::FlownTooFast { speed_mps: v, time_scale: opts.time_scale, limit_mps: MAX_REFERENCE_SPEED_MPS });
+        }
+        Ok(path)
+    }
+
+    fn build_unchecked(&self, opts: &PathOptions) -> Result<Path, PathError> {
         self.validate(opts)?;
         let s = opts.time_scale;
         let v3 = |p: &[f64; 3]| Vector3::new(p[0], p[1], p[2]);
