@@ -83,18 +83,23 @@ fn an_output_never_replaces_a_file_the_command_reads() {
     assert_eq!(std::fs::read_to_string(d.join("spec.json")).expect("read"), STEP_SPEC, "the user's spec is untouched");
     std::fs::write(d.join("rows.json"), r#"{"name": "x", "path": {"kind": "hover", "position": [0, 0, 1], "duration_s": 1}}"#)
         .expect("write scenario");
-    std::fs::write(dir.join("spec2.json"), STEP_SPEC.replace(r#""scenario": "step""#, r#""scenario": "study/rows.json""#))
-        .expect("write spec");
+    std::fs::write(
+        dir.join("spec2.json"),
+        r#"{"controllers": ["cascade-pid"], "euroc": {"scenarios": ["study/rows.json"], "seeds": 1}, "sweep": {"seeds": 0},
+  "monte_carlo": {"flights": 0}, "urban_canyon": {"scenario": "urban_canyon", "seeds": 0},
+  "step": {"scenario": "step", "seeds": 0}}"#,
+    )
+    .expect("write spec");
     let o = run_in(&dir, &["evaluate", "--spec", "spec2.json", "--out", "study"]);
     assert_refused(&o, &["refusing to write", "rows.json"]);
     std::fs::remove_dir_all(dir).ok();
 }
 
-/// Run `quadgain args` in `cwd` under a 4 KiB file-size limit with SIGXFSZ ignored, so a
+/// Run `quadgain args` in `cwd` under a 1 KiB file-size limit with SIGXFSZ ignored, so a
 /// write past it fails with EFBIG as on a full disk.
 fn run_with_small_disk(cwd: &Path, args: &[&str]) -> Output {
     let bin = env!("CARGO_BIN_EXE_quadgain");
-    let mut script = format!("trap '' XFSZ; ulimit -f 4; exec '{bin}'");
+    let mut script = format!("trap '' XFSZ; ulimit -f 1; exec '{bin}'");
     for a in args {
         script.push_str(&format!(" '{a}'"));
     }
@@ -104,11 +109,12 @@ fn run_with_small_disk(cwd: &Path, args: &[&str]) -> Output {
 #[test]
 fn a_failed_write_leaves_the_previous_output_whole() {
     let dir = temp("fulldisk");
-    std::fs::write(dir.join("spec.json"), STEP_SPEC).expect("write spec");
+    // four step flights: rows.json is several KiB
+    std::fs::write(dir.join("spec.json"), STEP_SPEC.replace(r#""seeds": 1}}"#, r#""seeds": 4}}"#)).expect("write spec");
     let o = run_in(&dir, &["evaluate", "--spec", "spec.json", "--out", "out"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let rows = std::fs::read(dir.join("out/rows.json")).expect("rows written");
-    assert!(rows.len() > 4096, "the rows are larger than the limit of this test ({} bytes)", rows.len());
+    assert!(rows.len() > 1024, "the rows are larger than the limit of this test ({} bytes)", rows.len());
     let o = run_with_small_disk(&dir, &["evaluate", "--spec", "spec.json", "--out", "out"]);
     assert_refused(&o, &["rows.json"]);
     assert_eq!(std::fs::read(dir.join("out/rows.json")).expect("rows still there"), rows, "the good rows.json is whole");

@@ -415,6 +415,13 @@ impl OutputFolder {
 mod tests {
     use super::*;
 
+    /// [`remove_pending_temp_files`] acts on the whole process: these tests run one at a time.
+    static SERIAL: Mutex<()> = Mutex::new(());
+
+    fn serial() -> std::sync::MutexGuard<'static, ()> {
+        SERIAL.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+    }
+
     fn scratch(name: &str) -> PathBuf {
         let d = std::env::temp_dir().join(format!("quadgain-output-{name}-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&d);
@@ -433,6 +440,7 @@ mod tests {
 
     #[test]
     fn commit_replaces_whole_and_drop_leaves_target_untouched() {
+        let _serial = serial();
         let d = scratch("commit");
         let t = d.join("a.txt");
         std::fs::write(&t, "old").unwrap();
@@ -456,6 +464,7 @@ mod tests {
 
     #[test]
     fn pending_temp_files_are_removed_as_on_sigint() {
+        let _serial = serial();
         let d = scratch("sigint");
         let f = AtomicFile::create(&d.join("b.csv"), &[] as &[&Path]).unwrap();
         assert_eq!(leftovers(&d).len(), 1);
@@ -468,6 +477,7 @@ mod tests {
     #[cfg(unix)]
     #[test]
     fn inputs_are_refused_through_links() {
+        let _serial = serial();
         let d = scratch("links");
         let input = d.join("in.json");
         std::fs::write(&input, "{}").unwrap();
@@ -483,6 +493,7 @@ mod tests {
     #[cfg(unix)]
     #[test]
     fn non_regular_targets_are_refused_and_links_written_through() {
+        let _serial = serial();
         let d = scratch("nonregular");
         let e = AtomicFile::create(Path::new("/dev/null"), &[] as &[&Path]).unwrap_err();
         assert!(matches!(e, OutputError::NotRegularFile { kind: "a character device", .. }), "{e}");
@@ -502,6 +513,7 @@ mod tests {
 
     #[test]
     fn a_locked_folder_is_busy_until_released() {
+        let _serial = serial();
         let d = scratch("lock");
         let held = OutputFolder::lock(&d, &[] as &[&Path]).unwrap();
         let e = OutputFolder::lock(&d, &[] as &[&Path]).unwrap_err();

@@ -5,7 +5,6 @@
 //! inputs never change; a refused or failed write leaves the target as it was and no
 //! temporary file behind; a committed write holds exactly the new bytes. Bounded: 96 cases.
 #![cfg(unix)]
-use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
