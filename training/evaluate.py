@@ -25,6 +25,7 @@ if __package__ in (None, ""):
     sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent.parent))
 
 from quadgain import _core  # noqa: E402
+from training.files import write_text_atomic  # noqa: E402
 from training.label import parse_range, regulator_manifest  # noqa: E402
 
 
@@ -88,7 +89,7 @@ def main(argv: list[str] | None = None) -> int:
     result = evaluate(args.split, args.episodes, regs, threads=args.threads, oracle=args.oracle)
     text = json.dumps(result, indent=2)
     if args.out:
-        pathlib.Path(args.out).write_text(text + "\n")
+        write_text_atomic(args.out, text + "\n")
     print(text)
     return 0
 

@@ -50,3 +50,8 @@ def read_bounded(path: str | os.PathLike[str], limit: int) -> str:
         return data.decode("utf-8")
     except UnicodeDecodeError as e:
         raise FileFieldError(path, "encoding", f"not UTF-8 text: {e}") from e
+
+
+def write_text_atomic(path: str | os.PathLike[str], text: str) -> pathlib.Path:
+    """:func:`atomic_write` of UTF-8 ``text``: a reader sees the old file or the whole new one."""
+    return atomic_write(path, lambda f: f.write(text.encode("utf-8")))

@@ -40,7 +40,7 @@ if __package__ in (None, ""):
 
 from training import export as export_mod  # noqa: E402
 from training import label  # noqa: E402
-from training.files import FileFieldError, atomic_write  # noqa: E402
+from training.files import FileFieldError, atomic_write, write_text_atomic  # noqa: E402
 from training.model import GainTransformer, ModelConfig, build_model  # noqa: E402
 
 CHECKPOINT_FORMAT = "quadgain-imitation-checkpoint"
@@ -251,7 +251,7 @@ def run(args: argparse.Namespace) -> dict:
         selected = {"round": best["round"], "epoch": best["epoch"], "val_loss": best["val_loss"]}
     model.eval()
     export_mod.export(model, out)
-    (out / "imitation.json").write_text(json.dumps({"run": run_args, "datasets": datasets, "selected": selected,
+    write_text_atomic(out / "imitation.json", json.dumps({"run": run_args, "datasets": datasets, "selected": selected,
                                                      "model": dataclasses.asdict(cfg)}, indent=2) + "\n")
     return {"history": history, "stopped": False, "selected": selected}
 

@@ -38,6 +38,7 @@ if __package__ in (None, ""):
     sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent.parent))
 
 from training import export as export_mod  # noqa: E402
+from training.files import write_text_atomic  # noqa: E402
 
 HERE = pathlib.Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -91,7 +92,7 @@ class Pipeline:
         subprocess.run(cmd, check=True, cwd=ROOT, env={**os.environ, "OMP_NUM_THREADS": "1"})
         shown = [os.path.relpath(c, ROOT) if os.path.isabs(c) and c.startswith(str(ROOT)) else c for c in cmd[1:]]
         self.log[name] = {"command": "python " + shlex.join(shown), "wall_s": round(time.perf_counter() - t0, 1)}
-        self.log_path.write_text(json.dumps(self.log, indent=2) + "\n")
+        write_text_atomic(self.log_path, json.dumps(self.log, indent=2) + "\n")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -160,7 +161,7 @@ def main(argv: list[str] | None = None) -> int:
         # the stages' own wall times, summed (a resumed run adds only what it ran itself)
         "wall_s": round(sum(v["wall_s"] for v in pipe.log.values()), 1),
     }
-    (out / "provenance.json").write_text(json.dumps(provenance, indent=2) + "\n")
+    write_text_atomic(out / "provenance.json", json.dumps(provenance, indent=2) + "\n")
     print(json.dumps(evals, indent=2))
     if args.install:
         model = export_mod.load(imit)

@@ -46,6 +46,7 @@ if __package__ in (None, ""):
 
 from training.distributed import init_ray, require_ray  # noqa: E402
 from training.export import export  # noqa: E402
+from training.files import write_text_atomic  # noqa: E402
 from training.model import GainTransformer, ModelConfig  # noqa: E402
 from training.train_sb3 import (  # noqa: E402
     DEFAULT_HYPERPARAMS,
@@ -235,8 +236,8 @@ def train(
         algo.stop()
     summary = {"env_id": env_id, "iterations": iterations, "env_runners": env_runners, "seed": seed,
                "hyperparams": hp, "progress": progress}
-    (out / "progress.json").write_text(json.dumps(progress, indent=2) + "\n")
-    (out / "config.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
+    write_text_atomic(out / "progress.json", json.dumps(progress, indent=2) + "\n")
+    write_text_atomic(out / "config.json", json.dumps(summary, indent=2, default=str) + "\n")
     return summary
 
 

@@ -15,6 +15,8 @@ from typing import Any
 
 import numpy as np
 
+from training.files import write_text_atomic
+
 #: Plot titles per algorithm.
 TITLES = {
     "ppo": "PPO with the Table-2 GainTransformer as actor",
@@ -200,6 +202,6 @@ def heldout_report(
         "flights_policy": flights,
         "flights_alpha0": zero,
     }
-    (out / "heldout.json").write_text(json.dumps(summary, indent=2) + "\n")
+    write_text_atomic(out / "heldout.json", json.dumps(summary, indent=2) + "\n")
     plot_learning_curve(out, summary["return_alpha0_eval_seeds"], algo)
     return summary

@@ -69,6 +69,7 @@ if __package__ in (None, ""):
     sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent.parent))
 
 from training.export import export, load  # noqa: E402
+from training.files import write_text_atomic  # noqa: E402
 from training.model import GainTransformer, ModelConfig  # noqa: E402
 from training.sb3_heldout import (  # noqa: E402,F401  (re-exported: the PPO API before the split)
     heldout_flights,
@@ -541,7 +542,7 @@ def train(
         "torch": torch.__version__,
         "argv": sys.argv,
     }
-    (out / "config.json").write_text(json.dumps(config, indent=2, default=str) + "\n")
+    write_text_atomic(out / "config.json", json.dumps(config, indent=2, default=str) + "\n")
 
     t0 = time.perf_counter()
     try:
