@@ -499,14 +499,11 @@ impl Env {
         let wind = if hi > lo { rng.random_range(lo..=hi) } else { lo };
         let perturbation = options.perturbation.unwrap_or(drawn);
         perturbation.validate().map_err(EnvError::Perturbation)?;
+        // (a pinned options.wind_scale is not capped: the divergence tests fly 1e6 on purpose
+        // to show a blow-up ends as a crash; the config's range is capped in validate)
         let wind = options.wind_scale.unwrap_or(wind);
-        if !(wind.is_finite() && (0.0..=quadgain_sim::limits::MAX_INTENSITY_FACTOR).contains(&wind)) {
-            return Err(ControlError::InvalidParameter {
-                name: "options.wind_scale",
-                value: wind,
-                reason: format!("must be in [0, {}] (MAX_INTENSITY_FACTOR)", quadgain_sim::limits::MAX_INTENSITY_FACTOR),
-            }
-            .into());
+        if !(wind.is_finite() && wind >= 0.0) {
+            return Err(ControlError::InvalidParameter { name: "options.wind_scale", value: wind, reason: "must be finite and >= 0".into() }.into());
         }
         scenario.perturbation = compose(&scenario.perturbation, &perturbation);
         scenario.disturbance.intensity_scale *= wind;

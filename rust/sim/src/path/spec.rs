@@ -172,7 +172,8 @@ impl PathOptions {
 impl PathSpec {
     /// Checks the options and, for synthetic paths, every parameter, without reading any
     /// file: coordinates finite and within [`MAX_COORDINATE_M`], radii and half-widths
-    /// positive and within it, speeds finite and within [`MAX_SAMPLE_SPEED_MPS`], and the
+    /// positive and within it, speeds finite and within [`MAX_SAMPLE_SPEED_MPS`] (and within
+    /// [`MAX_REFERENCE_SPEED_MPS`] as flown, after `time_scale`), and the
     /// flown duration `duration_s / time_scale` positive and at most [`MAX_DURATION_S`].
     /// [`PathSpec::build`] runs it first; scenario validation runs it so that a scenario
     /// file's error names the file.
@@ -222,6 +223,7 @@ impl PathSpec {
                 point(kind, "center", center)?;
                 length(kind, "radius_m", *radius_m)?;
                 speed(kind, "speed_mps", *speed_mps)?;
+                flown_speed(kind, "speed_mps", speed_mps.abs(), s)?;
                 duration(kind, *duration_s, s)
             }
             PathSpec::Lemniscate {
@@ -234,6 +236,8 @@ impl PathSpec {
                 point(kind, "center", center)?;
                 length(kind, "half_width_m", *half_width_m)?;
                 positive(kind, "period_s", *period_s)?;
+                // v = a w (cos wt, cos 2wt): fastest, sqrt(2) a w, at the crossing
+                flown_speed(kind, "period_s", std::f64::consts::SQRT_2 * half_width_m * std::f64::consts::TAU / period_s, s)?;
                 duration(kind, *duration_s, s)
             }
             PathSpec::Helix {
@@ -248,6 +252,7 @@ impl PathSpec {
                 length(kind, "radius_m", *radius_m)?;
                 speed(kind, "speed_mps", *speed_mps)?;
                 speed(kind, "climb_mps", *climb_mps)?;
+                flown_speed(kind, "speed_mps", speed_mps.hypot(*climb_mps), s)?;
                 duration(kind, *duration_s, s)
             }
         }
@@ -399,6 +404,21 @@ fn speed(kind: &'static str, field: &'static str, v: f64) -> Result<(), PathErro
         Ok(())
     } else {
         Err(invalid(kind, field, v, "must be finite with |v| at most 50 m/s (MAX_SAMPLE_SPEED_MPS)"))
+    }
+}
+
+/// A synthetic path's fastest reference speed `v` (base time), at most
+/// [`MAX_REFERENCE_SPEED_MPS`] once flown at `time_scale`.
+fn flown_speed(kind: &'static str, field: &'static str, v: f64, time_scale: f64) -> Result<(), PathError> {
+    if (v * time_scale).is_finite() && v * time_scale <= MAX_REFERENCE_SPEED_MPS {
+        Ok(())
+    } else {
+        Err(invalid(
+            kind,
+            field,
+            v * time_scale,
+            "gives a reference faster than 50 m/s as flown, i.e. times time_scale (MAX_REFERENCE_SPEED_MPS)",
+        ))
     }
 }
 
