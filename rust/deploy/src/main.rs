@@ -73,7 +73,7 @@ fn main() -> ExitCode {
     // file beside its target; remove them (the targets stay as they were) and exit. A
     // handler that cannot be installed (one already is) leaves the default behaviour.
     let _ = ctrlc::set_handler(|| {
-        quadgain_env::output::remove_pending_temp_files();
+        let _removed = quadgain_env::output::remove_pending_temp_files();
         eprintln!("error: interrupted; the unfinished outputs were removed");
         std::process::exit(INTERRUPTED);
     });

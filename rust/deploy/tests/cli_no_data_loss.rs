@@ -4,6 +4,7 @@
 //! is replaced, and every size-bearing input is bounded. One test per class; each fails on the
 //! code before the fix.
 #![cfg(unix)]
+use std::fmt::Write as _;
 use std::io::Read as _;
 use std::os::unix::fs::MetadataExt as _;
 use std::path::{Path, PathBuf};
@@ -101,7 +102,7 @@ fn run_with_small_disk(cwd: &Path, args: &[&str]) -> Output {
     let bin = env!("CARGO_BIN_EXE_quadgain");
     let mut script = format!("trap '' XFSZ; ulimit -f 1; exec '{bin}'");
     for a in args {
-        script.push_str(&format!(" '{a}'"));
+        let _ = write!(script, " '{a}'");
     }
     Command::new("bash").arg("-c").arg(script).current_dir(cwd).output().expect("bash runs")
 }

@@ -101,6 +101,7 @@ fn pending() -> std::sync::MutexGuard<'static, BTreeSet<PathBuf>> {
 /// Remove every temporary file of an [`AtomicFile`] of this process not yet committed or
 /// dropped; returns how many were removed. Meant for a signal handler that then exits (a
 /// process killed by SIGINT runs no destructors): the targets are left as they were.
+#[must_use = "the count says whether anything was left to remove"]
 pub fn remove_pending_temp_files() -> usize {
     let mut set = pending();
     let n = set.iter().filter(|p| std::fs::remove_file(p).is_ok()).count();

@@ -129,6 +129,8 @@ fn input_files(args: &EvaluateArgs, spec: &StudySpec, jobs: &[study::FlightJob])
         .scenarios
         .iter()
         .chain([&spec.sweep.scenario, &spec.monte_carlo.scenario, &spec.urban_canyon.scenario, &spec.step.scenario]);
+    // the rule of the study's scenario loader (a name with `/` or ending in `.json` is a file)
+    #[allow(clippy::case_sensitive_file_extension_comparisons)]
     files.extend(names.filter(|n| n.contains('/') || n.ends_with(".json")).map(PathBuf::from));
     files.extend(spec.overrides.path_file.iter().map(PathBuf::from));
     files.extend(jobs.iter().filter_map(|j| common::path_file(&j.scenario)).map(PathBuf::from));

@@ -494,6 +494,8 @@ pub fn write_report(rows: &[StudyRow], traces: &[(String, FlightLog)], out: &Out
     if let Ok(entries) = std::fs::read_dir(&dir) {
         for e in entries.filter_map(Result::ok) {
             let name = e.file_name().to_string_lossy().into_owned();
+            // the study's own names are lower case (`trace_file_name`)
+            #[allow(clippy::case_sensitive_file_extension_comparisons)]
             let stale_csv = name.ends_with(".csv") && !written.contains(&name);
             if stale_csv || (traces.is_empty() && name == "index.json") {
                 out.remove_stale(FsPath::new("traces").join(&name))?;
