@@ -82,7 +82,7 @@
 //! (gyroscopic and Euler-rate terms vanish at hover), the MPC above the channel (it changes the
 //! reference at 20 Hz; it is not inside this loop), and time variation of `alpha` (a certificate
 //! for frozen gains; the regulator holds `alpha` for a 50 ms outer period).
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 use std::sync::{Arc, Mutex, OnceLock};
 
 use nalgebra::DMatrix;
@@ -107,7 +107,7 @@ pub struct CertificateConfig {
     pub phase_margin_deg: f64,
     /// required gain margin (rise and fall) at every vertex and every `c`, dB
     pub gain_margin_db: f64,
-    /// half-width `r` of every parameter's range `1 +- r` (mass, inertia, k_f, k_m)
+    /// half-width `r` of every parameter's range `1 +- r` (mass, inertia, `k_f`, `k_m`)
     pub parameter_range: f64,
     /// points of the geometric grid over the effectiveness family (odd: includes `c = 1`)
     pub effectiveness_points: usize,
@@ -147,7 +147,7 @@ impl CertificateConfig {
         if !(self.parameter_range.is_finite() && (0.0..0.9).contains(&self.parameter_range)) {
             return Err(bad("certificate.parameter_range", self.parameter_range, "must be in [0, 0.9)"));
         }
-        if !(1..=101).contains(&self.effectiveness_points) || self.effectiveness_points % 2 == 0 {
+        if !(1..=101).contains(&self.effectiveness_points) || self.effectiveness_points.is_multiple_of(2) {
             return Err(bad("certificate.effectiveness_points", self.effectiveness_points as f64, "must be odd, in 1..=101"));
         }
         if !(self.motor_tau_s.is_finite() && (0.0..=1.0).contains(&self.motor_tau_s)) {
@@ -590,7 +590,11 @@ pub fn certify_channel(model: &ChannelModel, base: (f64, f64, f64), spec: &Certi
     let (paper_worst, _) = worst_vertex(model, base, &full, spec, &mut cache);
     let mut b = full;
     let (mut worst, mut worst_a) = (paper_worst, [0.0; 3]);
-    if !paper_worst.passes(spec) {
+    if paper_worst.passes(spec) {
+        let (m, a) = worst_vertex(model, base, &b, spec, &mut cache);
+        worst = m;
+        worst_a = a;
+    } else {
         loop {
             let mut best: Option<([[f64; 2]; 3], Margins, [f64; 3])> = None;
             for p in 0..3 {
@@ -621,10 +625,6 @@ pub fn certify_channel(model: &ChannelModel, base: (f64, f64, f64), spec: &Certi
             worst = base_m;
             worst_a = [0.0; 3];
         }
-    } else {
-        let (m, a) = worst_vertex(model, base, &b, spec, &mut cache);
-        worst = m;
-        worst_a = a;
     }
     for bound in b.iter_mut().flatten() {
         // the search walks in steps of 0.05: keep the printed bounds exact
@@ -673,12 +673,12 @@ impl CertificateInput<'_> {
 /// [`ControlError::GainMargin`] naming the first channel whose base gains fail, or a bad
 /// [`CertificateConfig`].
 pub fn check_base(input: &CertificateInput<'_>) -> Result<(), ControlError> {
-    static CACHE: OnceLock<Mutex<HashMap<Vec<u64>, ()>>> = OnceLock::new();
+    static CACHE: OnceLock<Mutex<HashSet<Vec<u64>>>> = OnceLock::new();
     input.certificate.validate()?;
     input.pid.base.validate()?;
     let key = input.key();
-    let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
-    if cache.lock().map_err(|_| ControlError::CertificateCache)?.contains_key(&key) {
+    let cache = CACHE.get_or_init(|| Mutex::new(HashSet::new()));
+    if cache.lock().map_err(|_| ControlError::CertificateCache)?.contains(&key) {
         return Ok(());
     }
     for i in 0..4 {
@@ -693,7 +693,7 @@ pub fn check_base(input: &CertificateInput<'_>) -> Result<(), ControlError> {
     if guard.len() > 65536 {
         guard.clear();
     }
-    guard.insert(key, ());
+    guard.insert(key);
     Ok(())
 }
 

@@ -200,7 +200,7 @@ impl HoverThrustEstimator {
     pub fn update(&mut self, v0: f64, v1: f64, dt: f64, tilt: f64, gravity: f64, drag_per_mass: f64) {
         let samples = std::mem::take(&mut self.samples);
         let sum = std::mem::take(&mut self.sum_specific_thrust);
-        if !self.config.enabled || samples == 0 || !(dt > 0.0) {
+        if !self.config.enabled || samples == 0 || dt.is_nan() || dt <= 0.0 {
             return;
         }
         let c = &self.config;
