@@ -140,7 +140,8 @@ def test_actions(env, action):
     assert a.shape == (12,) and a.dtype.kind in "fiu" and np.isfinite(a.astype(np.float64)).all()
     assert_finite_obs(obs, env.window)
     assert math.isfinite(reward) and reward <= 1.0
-    assert np.array_equal(info["alpha"], np.clip(a.astype(np.float64), -1, 1))
+    lo, hi = env.alpha_bounds()
+    assert np.array_equal(info["alpha"], np.clip(np.clip(a.astype(np.float64), -1, 1), lo, hi))
     if terminated or truncated:
         env.reset()
 

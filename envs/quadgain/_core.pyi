@@ -94,6 +94,8 @@ class Env:
     def elapsed_steps(self) -> int: ...
     @property
     def config_fingerprint(self) -> int: ...
+    def alpha_bounds(self) -> tuple[list[float], list[float]]:
+        """The certified gain box ``(lower, upper)`` every action is projected into."""
 
 @final
 class BatchEnv:

@@ -150,7 +150,10 @@ class QuadgainEnv(gym.Env):
     sensor noise and actuator faults from the scenario. Each step the agent chooses the
     **gain-adjustment factor** ``alpha`` (what the paper's Transformer outputs) for the next
     50 ms: ``Kp = Kp0 (1 + 0.6 alpha[0:4])``, ``Ki = Ki0 (1 + 0.7 alpha[4:8])``,
-    ``Kd = Kd0 (1 + 0.4 alpha[8:12])`` for the roll, pitch, yaw and thrust channels.
+    ``Kd = Kd0 (1 + 0.4 alpha[8:12])`` for the roll, pitch, yaw and thrust channels. Every action
+    is clipped to ``[-1, 1]`` and then projected into the **certified gain box**
+    (:meth:`alpha_bounds`; docs/CONTROL.md): the part of the paper's box where the lower layer
+    keeps 30 deg of phase and 6 dB of gain margin over the +-25 % parameter family.
 
     ## Action Space
 
@@ -205,7 +208,7 @@ class QuadgainEnv(gym.Env):
     ``position_ref`` (m), ``position_error_m``, ``mpc_status`` (``fast_path``, ``active_set``,
     ``solved``, ``almost_solved``, ``budget_exceeded``, ``infeasible``, ``max_iterations``,
     ``numerical_error``), ``mpc_fallback`` (this period's command came from the fallback),
-    ``mpc_fallbacks`` (fallbacks so far in the episode), ``chattering``, ``control_increment``, ``alpha`` (as applied, clipped),
+    ``mpc_fallbacks`` (fallbacks so far in the episode), ``chattering``, ``control_increment``, ``alpha`` (as applied: clipped, then projected into the certified box),
     ``crash_reason`` (None while flying) and, with ``report_timing``, ``mpc_solve_time_us``.
 
     ## Episode End
@@ -377,6 +380,12 @@ class QuadgainEnv(gym.Env):
         self.__dict__.update(state)
         self._core = _core.Env(self._config_json, 0)
         self._core.restore(snapshot)
+
+    def alpha_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """The certified gain box ``(lower, upper)`` (12 values each) that every action is
+        projected into after clipping to ``[-1, 1]`` (docs/CONTROL.md, the gain certificate)."""
+        lo, hi = self._core.alpha_bounds()
+        return np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64)
 
     def snapshot(self) -> bytes:
         """The whole simulation state as bytes (picklable); see :meth:`restore`."""

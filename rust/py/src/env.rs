@@ -193,6 +193,16 @@ impl PyEnv {
     fn config_fingerprint(&self) -> u64 {
         self.inner.config().fingerprint()
     }
+
+    /// The certified gain box every action is projected into, `(lower, upper)`, 12 values
+    /// each (docs/CONTROL.md, the gain certificate).
+    fn alpha_bounds(&self, py: Python<'_>) -> PyResult<([f64; 12], [f64; 12])> {
+        match self.inner.flight().gain_certificate() {
+            Ok(Some(c)) => Ok((c.alpha_lo(), c.alpha_hi())),
+            Ok(None) => Ok(([-1.0; 12], [1.0; 12])),
+            Err(e) => Err(crate::errors::control(py, &e)),
+        }
+    }
 }
 
 /// `N` environments stepped in one call, in parallel, with the GIL released.
