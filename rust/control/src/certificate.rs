@@ -80,8 +80,12 @@
 //! `d_max`), the sliding-mode observer outside its boundary layer (there its injection gain is
 //! lower: the feedforward loop is weaker than modelled), the coupling between channels
 //! (gyroscopic and Euler-rate terms vanish at hover), the MPC above the channel (it changes the
-//! reference at 20 Hz; it is not inside this loop), and time variation of `alpha` (a certificate
-//! for frozen gains; the regulator holds `alpha` for a 50 ms outer period).
+//! reference at 20 Hz; it is not inside this loop), time variation of `alpha` (a certificate
+//! for frozen gains; the regulator holds `alpha` for a 50 ms outer period), and the slow
+//! adaptation loop of the hover-thrust estimate (its `eta` is frozen here; it moves every 50 ms).
+//! The sweep stops at 0.999 of Nyquist and starts at 0.01 rad/s: a crossing outside that band
+//! (none for these plants) is not seen. The box search runs on the first non-zero `alpha` of a
+//! loop (then cached per process), so that step takes up to seconds for a new configuration.
 use std::collections::{HashMap, HashSet};
 use std::sync::{Arc, Mutex, OnceLock};
 
@@ -396,7 +400,9 @@ impl ChannelModel {
         let v = lin(&[(1.0, &delta), (-1.0 / t, &s), (1.0 / t, &sp)]);
         let dh = lin(&[(1.0 - gamma, &dp), (gamma, &v)]);
         let ff = lin(&[(1.0 - gf, &fp), (gf, &dh)]);
-        let i_new = lin(&[(1.0, &ip), (-t, &y)]);
+        // with Ki = 0 the integral does not feed back: its state (eigenvalue 1, neither
+        // reachable from nor seen by the loop) is dropped, so a PD channel is judged on its loop
+        let i_new = if ki == 0.0 { vec![0.0; n] } else { lin(&[(1.0, &ip), (-t, &y)]) };
         let d_new = lin(&[(1.0 - beta, &dd), (-beta, &w)]);
         let u = lin(&[(-kp, &y), (ki, &i_new), (kd, &d_new), (-self.kff, &ff)]);
         let applied = if self.delay_steps == 0 { u.clone() } else { basis(10 + self.delay_steps - 1) };
@@ -434,7 +440,10 @@ impl ChannelModel {
         let g = (kp, ki, kd);
         let pd = plant_zoh(self.dt, self.motor_tau, c);
         let a = self.closed_loop(g, b, &pd);
-        let radius = a.complex_eigenvalues().iter().map(|l| l.norm()).fold(0.0, f64::max);
+        // bounded Schur iterations: a decomposition that does not converge is "not stable"
+        // (never a hang inside a control step)
+        let radius = nalgebra::linalg::Schur::try_new(a, f64::EPSILON, 10_000)
+            .map_or(f64::INFINITY, |schur| schur.complex_eigenvalues().iter().map(|l| l.norm()).fold(0.0, f64::max));
         let stable = radius.is_finite() && radius < 1.0 - 1e-9;
         let nyquist = std::f64::consts::PI / self.dt;
         let w_max = 0.999 * nyquist;
@@ -843,6 +852,14 @@ mod tests {
         assert!((29.0..33.0).contains(&defaults.phase_margin_deg), "{defaults:?}");
         let ff = model(0.9).margins(343.0, 468.0, 18.9, 0.6);
         assert!(ff.stable && ff.phase_margin_deg < 4.0, "{ff:?}");
+    }
+
+    /// A PD channel (`Ki = 0`, which the gains allow) is judged on its loop: the dropped
+    /// integral state does not make it "unstable".
+    #[test]
+    fn a_pd_channel_is_certified_on_its_loop() {
+        let m = model(0.0).margins(120.0, 0.0, 16.0, 1.0);
+        assert!(m.stable && m.phase_margin_deg > 30.0, "{m:?}");
     }
 
     /// Raising the loop gain by the computed upper gain margin makes the loop unstable.

@@ -36,6 +36,11 @@
 //! * the PID's thrust correction `dT` is **not** scaled: its loop gain stays the plant's `c`,
 //!   which is what the gain certificate covers.
 //!
+//! Known limits: the tilt gate reads the attitude at the end of the period, not its largest
+//! value over it; `initial_std = 0.1` is narrow for a family spanning +-0.67, so on the heaviest,
+//! weakest vehicle the first updates are gated out for about 1.5 s (the variance grows by `q^2`
+//! per second) before the estimate moves.
+//!
 //! Defaults: `q = 0.05 /sqrt(s)` (a 5 % change of `eta` is tracked within about a second),
 //! `r = 1 m/s^2` (velocity noise differenced over 50 ms, plus turbulence), gate 3 sigma,
 //! `P0 = 0.1^2`.
@@ -166,6 +171,16 @@ impl HoverThrustEstimator {
     #[must_use]
     pub fn rejected(&self) -> u64 {
         self.rejected
+    }
+
+    /// Fly with `config` from now on, keeping the state (`eta` clamped into its range): a
+    /// restored snapshot keeps its estimate but never brings its own settings.
+    pub fn set_config(&mut self, config: HoverThrustConfig) {
+        self.config = config;
+        self.eta = self.eta.clamp(config.eta_min, config.eta_max);
+        if !self.variance.is_finite() || self.variance <= 0.0 {
+            self.variance = config.initial_std * config.initial_std;
+        }
     }
 
     /// Back to `eta = 1`.

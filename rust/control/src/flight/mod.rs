@@ -547,6 +547,8 @@ impl FlightLoop {
             m.restore_memory(mem)?;
         }
         self.s = snapshot.clone();
+        // the estimator's settings are the loop's, whatever the snapshot carried
+        self.s.hover.set_config(self.config.hover_thrust);
         self.s.mpc = None;
         self.mpc_input = None;
         Ok(())
