@@ -556,17 +556,16 @@ impl GainCertificate {
             alpha[j].clamp(lo, hi)
         })
     }
+}
 
-    /// Whether the whole paper box `[-1, 1]^12` is certified.
-    #[must_use]
-    pub fn is_full_box(&self) -> bool {
-        self.channels.iter().all(|c| c.alpha_bounds.iter().all(|b| b[0] <= -1.0 && b[1] >= 1.0))
-    }
+/// `(Kp, Ki, Kd)` of one channel at factors `a` (Eqs. 13-15).
+fn scaled(base: (f64, f64, f64), a: [f64; 3]) -> (f64, f64, f64) {
+    (base.0 * (1.0 + KP_SPAN * a[0]), base.1 * (1.0 + KI_SPAN * a[1]), base.2 * (1.0 + KD_SPAN * a[2]))
 }
 
 fn vertex_gains(base: (f64, f64, f64), b: &[[f64; 2]; 3], v: usize) -> ((f64, f64, f64), [f64; 3]) {
     let a = [b[0][v & 1], b[1][(v >> 1) & 1], b[2][(v >> 2) & 1]];
-    ((base.0 * (1.0 + KP_SPAN * a[0]), base.1 * (1.0 + KI_SPAN * a[1]), base.2 * (1.0 + KD_SPAN * a[2])), a)
+    (scaled(base, a), a)
 }
 
 type VertexCache = HashMap<[u64; 3], Margins>;
@@ -751,7 +750,7 @@ pub fn certify(input: &CertificateInput<'_>) -> Result<Arc<GainCertificate>, Con
 /// The effective gains of channel `i` at factors `alpha` (Kp, Ki, Kd), for reports.
 #[must_use]
 pub fn channel_gains(base: &PidGains, i: usize, a: [f64; 3]) -> (f64, f64, f64) {
-    (base.kp[i] * (1.0 + KP_SPAN * a[0]), base.ki[i] * (1.0 + KI_SPAN * a[1]), base.kd[i] * (1.0 + KD_SPAN * a[2]))
+    scaled((base.kp[i], base.ki[i], base.kd[i]), a)
 }
 
 #[cfg(test)]

@@ -161,12 +161,6 @@ impl HoverThrustEstimator {
         }
     }
 
-    /// The estimate's standard deviation.
-    #[must_use]
-    pub fn std(&self) -> f64 {
-        self.variance.sqrt()
-    }
-
     /// Updates rejected by the innovation gate so far.
     #[must_use]
     pub fn rejected(&self) -> u64 {

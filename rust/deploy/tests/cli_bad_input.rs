@@ -3,41 +3,14 @@
 //! atomically; a closed stdout pipe is not an error.
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::{Output, Stdio};
 use std::time::{Duration, Instant};
 
-fn quadgain() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_quadgain"))
-}
-
-/// Runs `quadgain args` in `cwd`.
-fn run_in(cwd: &Path, args: &[&str]) -> Output {
-    quadgain().args(args).current_dir(cwd).output().expect("quadgain runs")
-}
+mod common;
+use common::{assert_refused, quadgain, run_in, stderr, temp};
 
 fn run(args: &[&str]) -> Output {
     run_in(&std::env::temp_dir(), args)
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-/// Exit status 2 and a stderr containing every one of `parts`.
-fn assert_refused(o: &Output, parts: &[&str]) {
-    let err = stderr(o);
-    assert_eq!(o.status.code(), Some(2), "exit status 2 expected; stderr: {err}");
-    for p in parts {
-        assert!(err.contains(p), "stderr should contain `{p}`: {err}");
-    }
-}
-
-/// A fresh temporary folder for one test.
-fn temp(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("quadgain-cli-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).expect("temp dir");
-    d
 }
 
 /// A 4 s straight line at 0.1 m/s, 50 Hz, in quadgain CSV.

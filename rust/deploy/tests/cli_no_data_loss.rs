@@ -7,35 +7,11 @@
 use std::fmt::Write as _;
 use std::io::Read as _;
 use std::os::unix::fs::MetadataExt as _;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Child, Command, Output, Stdio};
 
-fn quadgain() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_quadgain"))
-}
-
-fn run_in(cwd: &Path, args: &[&str]) -> Output {
-    quadgain().args(args).current_dir(cwd).output().expect("quadgain runs")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn assert_refused(o: &Output, parts: &[&str]) {
-    let err = stderr(o);
-    assert_eq!(o.status.code(), Some(2), "exit status 2 expected; stderr: {err}");
-    for p in parts {
-        assert!(err.contains(p), "stderr should contain `{p}`: {err}");
-    }
-}
-
-fn temp(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("quadgain-noloss-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).expect("temp dir");
-    d
-}
+mod common;
+use common::{assert_refused, quadgain, run_in, stderr, temp};
 
 fn regulator_fixture(dir: &Path) {
     let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("../nn/tests/fixtures");
