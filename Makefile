@@ -40,8 +40,10 @@ build-bin:
 
 build: build-py build-bin
 
+# --release: the tests share the dependencies' artifacts with the binary and the extension
+# (one optimised build; Cargo.toml), and the closed-loop tests fly at full speed.
 test-rs:
-	cargo test --workspace
+	cargo test --release --workspace
 
 test-py: build-py
 	$(PY) -m pytest -q
@@ -71,7 +73,10 @@ regulator: build
 	cargo build --release -p quadgain-deploy
 	$(VENV)/bin/maturin develop --release --quiet
 
-bench: build
+# Benchmarks measure the `perf` profile (fat LTO; Cargo.toml): the binary is built by
+# benchmarks/common.py, the extension here. `make build` afterwards restores the release one.
+bench: install
+	$(VENV)/bin/maturin develop --profile perf --quiet
 	$(PY) benchmarks/run.py --all --json
 
 # The peers that `benchmarks/run.py env` runs side by side, each in its own virtualenv and driven

@@ -1,4 +1,4 @@
-"""Closed-loop real-time factor of every controller (one core), from the release binary.
+"""Closed-loop real-time factor of every controller (one core), from the benchmark binary (cargo profile `perf`).
 
 ``python benchmarks/run.py loop --json`` -> ``{"rtf": {controller: simulated s per wall s}, ...}``
 (medians over ``--repeats`` flights of ``--scenario``). The adaptive controllers fly the
@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 import subprocess
 
-from common import ROOT
+from common import PROFILE, ROOT, binary
 
 FIXTURE = ROOT / "rust/nn/tests/fixtures/model.json"
 
@@ -24,10 +24,9 @@ def add_arguments(parser):
 
 
 def run(args) -> dict:
-    """Build the binary (release) and run ``quadgain bench loop``."""
-    subprocess.run(["cargo", "build", "--release", "--quiet", "-p", "quadgain-deploy"], cwd=ROOT, check=True)
+    """Build the binary (profile :data:`common.PROFILE`) and run ``quadgain bench loop``."""
     cmd = [
-        str(ROOT / "target/release/quadgain"),
+        str(binary()),
         "bench",
         "loop",
         "--scenario",
@@ -38,4 +37,4 @@ def run(args) -> dict:
         args.regulator,
     ]
     out = subprocess.run(cmd, cwd=ROOT, check=True, capture_output=True, text=True, env={"RAYON_NUM_THREADS": "1", "PATH": "/usr/bin:/bin"}).stdout
-    return json.loads(out)
+    return {**json.loads(out), "cargo_profile": PROFILE}

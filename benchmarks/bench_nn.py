@@ -3,7 +3,7 @@
 Batch 1, window 16, the Table-2 network, one thread on both sides. A randomly initialised
 model is exported with ``training/export.py``; PyTorch's outputs on random windows are
 passed to the Rust example ``nn_bench``, which reports its latency and the max abs
-difference of its alpha from PyTorch's. The same export is then flown by the release binary
+difference of its alpha from PyTorch's. The same export is then flown by the benchmark binary (cargo profile `perf`)
 (``quadgain bench nn --regulator``, built first): the latency of a whole control period
 (regulator forward + MPC + 25 PID/SMDOB steps + 50 RK4 physics steps) over a V1_02_medium
 flight of the ``hybrid`` controller gives ``control_step_p50_us`` / ``control_step_p99_us``.
@@ -24,7 +24,7 @@ import time
 
 import numpy as np
 import torch
-from common import ROOT, cargo_example_json
+from common import PROFILE, ROOT, binary, cargo_example_json
 from safetensors.torch import save_file
 
 sys.path.insert(0, str(ROOT))
@@ -77,7 +77,7 @@ def _torch_latency(model: torch.nn.Module, x: torch.Tensor, iters: int) -> np.nd
 
 
 def _control_step(manifest: pathlib.Path, scenario: str, intensity: float | None = None, repeats: int = 0) -> dict:
-    """Run ``quadgain bench nn`` (release binary, built first) on an export.
+    """Run ``quadgain bench nn`` (the benchmark binary, built first) on an export.
 
     Args:
         manifest: The export's ``.json`` manifest.
@@ -89,8 +89,7 @@ def _control_step(manifest: pathlib.Path, scenario: str, intensity: float | None
     Returns:
         The binary's JSON figures (``control_step_p50_us``, ``control_step_p99_us``, ...).
     """
-    subprocess.run(["cargo", "build", "--release", "--quiet", "-p", "quadgain-deploy"], cwd=ROOT, check=True)
-    cmd = [str(ROOT / "target" / "release" / "quadgain"), "bench", "nn", "--regulator", str(manifest),
+    cmd = [str(binary()), "bench", "nn", "--regulator", str(manifest),
            "--scenario", scenario]
     if intensity is not None:
         cmd += ["--intensity-scale", str(intensity)]
@@ -163,5 +162,6 @@ def run(args: argparse.Namespace) -> dict:
         "control_step_fastest_p99_us": loop.get("control_step_fastest_p99_us"),
         "control_step_fastest_max_us": loop.get("control_step_fastest_max_us"),
         "control_step_fastest_of": args.flight_repeats,
+        "cargo_profile": PROFILE,
         **extra,
     }
