@@ -377,7 +377,7 @@ struct Replay {
     fast: usize,
     fallbacks: usize,
     iterations: u64,
-    active_set_steps: usize,
+    working_set_steps: usize,
     max_qp_diff: f64,
     max_z_diff: f64,
     status_mismatches: usize,
@@ -432,7 +432,7 @@ fn replay_steps(
         out.times.push(sol.solve_time_us);
         out.statuses.push((sol.status, sol.solve_time_us, sol.iterations));
         out.zs.push(mpc.qp_vectors().z.to_vec());
-        if sol.status == MpcStatus::ActiveSet {
+        if sol.status == MpcStatus::DualActiveSet {
             let certified = mpc.last_kkt().is_some_and(|k| k.certified());
             let qp = mpc.qp_data();
             let row = worst_row(&qp.a, &qp.b, mpc.qp_vectors().z);
@@ -443,7 +443,7 @@ fn replay_steps(
         }
         if sol.status == MpcStatus::FastPath {
             out.fast += 1;
-            out.active_set_steps += usize::from(mpc.last_active_set() > 0);
+            out.working_set_steps += usize::from(mpc.last_working_set() > 0);
         } else if matches!(sol.status, MpcStatus::Solved | MpcStatus::AlmostSolved) {
             out.clarabel_times.push(sol.solve_time_us);
         }
@@ -484,7 +484,7 @@ fn worst_row(a: &quadgain_control::mpc::CscData, b: &[f64], z: &[f64]) -> f64 {
 fn tier_table(statuses: &[(MpcStatus, f64, u32)]) -> serde_json::Value {
     let mut out = serde_json::Map::new();
     let total = statuses.len().max(1) as f64;
-    for tier in [MpcStatus::FastPath, MpcStatus::ActiveSet, MpcStatus::Solved, MpcStatus::AlmostSolved, MpcStatus::BudgetExceeded, MpcStatus::Infeasible, MpcStatus::MaxIterations, MpcStatus::NumericalError] {
+    for tier in [MpcStatus::FastPath, MpcStatus::DualActiveSet, MpcStatus::Solved, MpcStatus::AlmostSolved, MpcStatus::BudgetExceeded, MpcStatus::Infeasible, MpcStatus::MaxIterations, MpcStatus::NumericalError] {
         let t = sorted(statuses.iter().filter(|(s, _, _)| *s == tier).map(|(_, t, _)| *t).collect());
         let it = sorted(statuses.iter().filter(|(s, _, _)| *s == tier).map(|(_, _, i)| f64::from(*i)).collect());
         if !t.is_empty() {
@@ -553,7 +553,7 @@ fn run() -> Result<serde_json::Value, String> {
                         times_in_flight.fast += r.fast;
                         times_in_flight.fallbacks += r.fallbacks;
                         times_in_flight.iterations += r.iterations;
-                        times_in_flight.active_set_steps += r.active_set_steps;
+                        times_in_flight.working_set_steps += r.working_set_steps;
                     }
                     Err(e) => err = Some(e),
                 }
@@ -591,7 +591,7 @@ fn run() -> Result<serde_json::Value, String> {
             // not solve itself in the tiered replay)
             let (mut max_dz, mut max_rel_j, mut compared) = (0.0_f64, 0.0_f64, 0_usize);
             for (k, ((st, _, _), z)) in r.statuses.iter().zip(&r.zs).enumerate() {
-                if !matches!(st, MpcStatus::FastPath | MpcStatus::ActiveSet) || forced.statuses[k].0 != MpcStatus::Solved {
+                if !matches!(st, MpcStatus::FastPath | MpcStatus::DualActiveSet) || forced.statuses[k].0 != MpcStatus::Solved {
                     continue;
                 }
                 let zc = &forced.zs[k];
@@ -658,7 +658,7 @@ fn run() -> Result<serde_json::Value, String> {
         "clarabel_p99_us": percentile(&clarabel_times, 0.99),
         "clarabel_mean_iterations": replay.iterations as f64 / clarabel_times.len().max(1) as f64,
         "fallbacks": replay.fallbacks,
-        "active_set_steps": replay.active_set_steps,
+        "working_set_steps": replay.working_set_steps,
         "tiers": tier_table(&replay.statuses),
         "kkt_failures": replay.kkt_failures,
         "time_budget_us": config.time_budget_us,

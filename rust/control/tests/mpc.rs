@@ -10,7 +10,7 @@ use rand_chacha::ChaCha8Rng;
 
 /// The default configuration without the wall-time budget: these tests compare against
 /// Clarabel, which takes milliseconds in test builds; the budget has its own tests
-/// (`tests/mpc_active_set.rs`).
+/// (`tests/mpc_dual_active_set.rs`).
 fn unbudgeted() -> MpcConfig {
     MpcConfig { time_budget_us: None, ..MpcConfig::default() }
 }
@@ -283,7 +283,7 @@ fn constrained_solutions_respect_every_bound() {
         let u_prev = mpc.previous_input();
         let sol = mpc.solve(&x0, yaw, &reference, &Vector3::new(0.2, -0.1, 0.1));
         assert!(sol.status.is_ok(), "step {step}: status {:?}", sol.status);
-        if sol.status != MpcStatus::FastPath || mpc.last_active_set() > 0 {
+        if sol.status != MpcStatus::FastPath || mpc.last_working_set() > 0 {
             clarabel_steps += 1;
         }
         let plan = mpc.plan();
@@ -352,7 +352,7 @@ fn receding_horizon_converges_to_set_point_on_linear_model() {
 }
 
 #[test]
-fn active_set_fast_path_equals_clarabel_on_constrained_states() {
+fn working_set_fast_path_equals_clarabel_on_constrained_states() {
     let vehicle = VehicleModel::default();
     let tight = MpcConfig { tol_gap: 1e-10, tol_feas: 1e-10, ..unbudgeted() };
     let mut fast = Mpc::new(tight.clone(), vehicle).expect("fast");
@@ -377,13 +377,13 @@ fn active_set_fast_path_equals_clarabel_on_constrained_states() {
         let a = fast.solve(&x0, yaw, &reference, &d);
         let b = forced.solve(&x0, yaw, &reference, &d);
         assert_eq!(b.status, MpcStatus::Solved, "trial {trial}: forced Clarabel");
-        if a.status == MpcStatus::FastPath && fast.last_active_set() > 0 {
+        if a.status == MpcStatus::FastPath && fast.last_working_set() > 0 {
             certified += 1;
             let (za, zb) = (fast.qp_vectors().z.to_vec(), forced.qp_vectors().z.to_vec());
             let diff = za.iter().zip(&zb).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
-            // the interior-point iterate stays ~1e-6 inside active bounds; the active-set point is
+            // the interior-point iterate stays ~1e-6 inside active bounds; the working-set point is
             // exactly on them, so compare objectives too: the certified point must not be worse
-            assert!(diff <= 1e-5, "trial {trial}: active set of {} rows: |z - z_clarabel| = {diff:e}", fast.last_active_set());
+            assert!(diff <= 1e-5, "trial {trial}: working set of {} rows: |z - z_clarabel| = {diff:e}", fast.last_working_set());
             let qp = fast.qp_data();
             let (ja, jb) = (qp.objective(&za), qp.objective(&zb));
             assert!(ja <= jb + 1e-9 * jb.abs().max(1.0), "trial {trial}: objective active set {ja} vs Clarabel {jb}");

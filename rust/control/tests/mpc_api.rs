@@ -11,7 +11,7 @@ use stats_alloc::{Region, StatsAlloc, INSTRUMENTED_SYSTEM};
 
 /// The default configuration without the wall-time budget: these tests compare against
 /// Clarabel, which takes milliseconds in test builds; the budget has its own tests
-/// (`tests/mpc_active_set.rs`).
+/// (`tests/mpc_dual_active_set.rs`).
 fn unbudgeted() -> MpcConfig {
     MpcConfig { time_budget_us: None, ..MpcConfig::default() }
 }
@@ -233,7 +233,7 @@ fn solve_loop_allocates_nothing_after_setup() {
         (certified, clarabel) = (0, 0);
         for k in 0..10 {
             let sol = active.solve(&Vector6::zeros(), 0.2 + 0.01 * f64::from(k), &step_ref, &Vector3::zeros());
-            certified += usize::from(sol.status == MpcStatus::FastPath && active.last_active_set() > 0);
+            certified += usize::from(sol.status == MpcStatus::FastPath && active.last_working_set() > 0);
             clarabel += usize::from(sol.status != MpcStatus::FastPath);
         }
     });
@@ -252,8 +252,8 @@ fn solve_loop_allocates_nothing_after_setup() {
         tier2_steps = 0;
         for k in 0..10 {
             let sol = tier2.solve(&fast_x0, 0.3 + 0.02 * f64::from(k), &refs[1], &Vector3::new(0.5, 0.0, 0.0));
-            assert!(matches!(sol.status, MpcStatus::FastPath | MpcStatus::ActiveSet), "step {k}: {sol:?}");
-            tier2_steps += usize::from(sol.status == MpcStatus::ActiveSet);
+            assert!(matches!(sol.status, MpcStatus::FastPath | MpcStatus::DualActiveSet), "step {k}: {sol:?}");
+            tier2_steps += usize::from(sol.status == MpcStatus::DualActiveSet);
         }
     });
     assert!(tier2_steps > 0, "the active-set tier was exercised");

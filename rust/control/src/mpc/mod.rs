@@ -52,27 +52,34 @@
 //! disabled (a presolved problem refuses updates) and zero dropping is off; equilibration
 //! stays on: Clarabel's update path reapplies the scaling computed at setup.
 //!
-//! # Fast path
+//! # Files
+//! Split along the solve: `status.rs` (what a step reports), `assemble.rs` (the QP:
+//! its constant structure in [`MpcShared::new`], its per-step vectors), `fast_path.rs` (tier 1
+//! and its working set), `dual.rs` (tier 2, the dual active set), `fallback.rs` (tier 3,
+//! Clarabel, and the fallback policy); this file holds the types, the public API and the tier
+//! order of one step.
+//!
+//! # Fast path (tier 1)
 //! The unconstrained optimum `U* = -(2H)^{-1} q_U`, `eps = 0` is computed with the
 //! prefactorised Cholesky factor. If `A z* <= b` holds row by row it satisfies the KKT
 //! conditions of the QP (the slack rows are the only active ones and their multipliers are
 //! `rho >= 0`), so it is the QP's optimum and Clarabel is not called ([`MpcStatus::FastPath`]).
 //!
-//! If it violates only hard rows (input or increment bounds), a short primal active-set
-//! sequence follows: add the most violated hard row to the working set `W`, solve the
+//! If it violates only hard rows (input or increment bounds), the fast path's own working set
+//! follows (a short primal active-set sequence, distinct from tier 2's dual active set): add the most violated hard row to the working set `W`, solve the
 //! equality-constrained problem `U = U* - (2H)^{-1} A_W^T lambda`,
 //! `(A_W (2H)^{-1} A_W^T) lambda = A_W U* - b_W` with the same factor, and repeat (at most
-//! [`MpcConfig::active_set_max`] rows). The result is returned, again as `FastPath`, only when
+//! [`MpcConfig::active_set_max`] rows, the config's name for this working set's cap). The result is returned, again as `FastPath`, only when
 //! it is certified optimal by the KKT conditions: stationarity holds by construction, every row
 //! holds (`A z <= b`, soft rows with `eps = 0`) and `lambda >= 0`. Otherwise (a negative
 //! multiplier, a violated soft row, a singular working set, or too many rows) the step goes to
-//! Clarabel. [`Mpc::last_active_set`] tells how many rows were held active.
+//! Clarabel. [`Mpc::last_working_set`] tells how many rows were held active.
 //!
 //! # Tier 2: warm-started dual active set
-//! When the fast path cannot certify the step, the dual active-set method of `active_set.rs`
+//! When the fast path cannot certify the step, the dual active-set method of `dual.rs`
 //! (DAQP-style, on the least-distance form `min 1/2 ||v||^2 s.t. A L^{-T} v <= b - A z_u`
 //! with the same Cholesky factor) starts from the previous period's active set, shifted one
-//! stage, and returns [`MpcStatus::ActiveSet`] only after an independent KKT check of the
+//! stage, and returns [`MpcStatus::DualActiveSet`] only after an independent KKT check of the
 //! point on the original QP ([`Mpc::last_kkt`]). It allocates nothing. An iteration cap
 //! ([`MpcConfig::active_set_iterations`]) guards against cycling; then Clarabel solves the step.
 //! After a step with active constraints the fast path only tries the unconstrained optimum.
@@ -107,178 +114,39 @@
 //! allocates nothing on the fast path and nothing in its own code on the Clarabel path, whose
 //! data updates (`update_q`, `update_b`, `update_A`) copy into the solver built at setup.
 //! Measured with a counting allocator (`tests/mpc_api.rs`): 0 allocations per fast-path or
-//! active-set step;
+//! dual active-set step;
 //! 1 short-lived block (about 400 bytes, freed within the call) per Clarabel step, made by
 //! Clarabel 0.11's own timer bookkeeping (`InnerTimer::reset` drops and rebuilds a nested timer
 //! map on every `solve()`), which cannot be switched off from outside.
-mod active_set;
+mod assemble;
 pub mod config;
+mod dual;
+mod fallback;
+mod fast_path;
 pub mod model;
 pub mod prediction;
 pub mod qp;
+mod status;
 
-use std::sync::{Arc, Mutex, MutexGuard};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use clarabel::algebra::CscMatrix;
-use clarabel::solver::{
-    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
-};
 use nalgebra::{Cholesky, DMatrix, DVector, Dyn, Vector2, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
 
+pub use assemble::QpVectors;
 pub use config::{AttitudeModel, Geofence, MpcConfig, VehicleModel};
+pub use dual::KktResiduals;
 pub use model::{continuous_model, discrete_model, discretize_zoh, rotation_zyx, translational_acceleration, LinearModel};
 pub use prediction::Prediction;
-pub use active_set::KktResiduals;
 pub use qp::{CscData, QpData, QpStructure};
+pub use status::{MpcCounters, MpcSolution, MpcStatus};
 
 use crate::error::ControlError;
-use active_set::{DualData, DualSetup, DualWorkspace, Outcome, Problem};
+use assemble::{yaw_zero_values, SoftRow};
+use dual::{DualData, DualWorkspace, Outcome, Problem};
+use fallback::SolverSlot;
 use model::NU;
-use qp::{assemble, csc_mul, Entry};
-
-/// Outcome of one MPC step: which tier produced the command, or why a fallback was used.
-///
-/// The one status vocabulary of the MPC, the flight log ([`crate::log::MpcStepStatus`] is this
-/// type) and the bindings ([`MpcStatus::as_str`]). The tiers, cheapest first: [`FastPath`],
-/// [`ActiveSet`], Clarabel ([`Solved`], [`AlmostSolved`]); the fallbacks: [`BudgetExceeded`],
-/// [`Infeasible`], [`MaxIterations`], [`NumericalError`].
-///
-/// [`FastPath`]: MpcStatus::FastPath
-/// [`ActiveSet`]: MpcStatus::ActiveSet
-/// [`Solved`]: MpcStatus::Solved
-/// [`AlmostSolved`]: MpcStatus::AlmostSolved
-/// [`BudgetExceeded`]: MpcStatus::BudgetExceeded
-/// [`Infeasible`]: MpcStatus::Infeasible
-/// [`MaxIterations`]: MpcStatus::MaxIterations
-/// [`NumericalError`]: MpcStatus::NumericalError
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
-pub enum MpcStatus {
-    /// No MPC solve in this control period (the MPC runs at a lower rate and its plan is
-    /// held); used by the flight log, never returned by [`Mpc::solve`].
-    #[default]
-    NotRun,
-    /// Tier 1: the optimum was found without an iterative solver: the unconstrained optimum
-    /// satisfied every constraint, or a small active set of input/increment bounds was
-    /// certified optimal by the KKT conditions ([`Mpc::last_active_set`] tells which).
-    FastPath,
-    /// Tier 2: the warm-started dual active-set method found the optimum and it passed the
-    /// KKT check ([`Mpc::last_kkt`]).
-    ActiveSet,
-    /// Tier 3: Clarabel converged to full accuracy.
-    Solved,
-    /// Tier 3: Clarabel converged to reduced accuracy; the solution is used.
-    AlmostSolved,
-    /// Fallback: the step's time budget ([`MpcConfig::time_budget_us`]) ran out before a tier
-    /// finished; the shifted previous plan (else hover) is applied.
-    BudgetExceeded,
-    /// Fallback: Clarabel found the problem (primal or dual) infeasible.
-    Infeasible,
-    /// Fallback: Clarabel hit its iteration limit.
-    MaxIterations,
-    /// Fallback: non-finite input, non-finite result or a numerical failure inside Clarabel.
-    NumericalError,
-}
-
-impl MpcStatus {
-    /// `true` for the outcomes whose input is the QP's (approximate) optimum.
-    #[must_use]
-    pub fn is_ok(self) -> bool {
-        matches!(self, Self::Solved | Self::AlmostSolved | Self::FastPath | Self::ActiveSet)
-    }
-
-    /// `true` when the command came from the fallback policy (shifted plan or hover).
-    #[must_use]
-    pub fn is_fallback(self) -> bool {
-        matches!(self, Self::BudgetExceeded | Self::Infeasible | Self::MaxIterations | Self::NumericalError)
-    }
-
-    /// `true` when Clarabel reported infeasibility.
-    #[must_use]
-    pub fn is_infeasible(self) -> bool {
-        matches!(self, Self::Infeasible)
-    }
-
-    /// Name used in CSV logs, JSON reports and the Python env's info.
-    #[must_use]
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Self::NotRun => "not_run",
-            Self::FastPath => "fast_path",
-            Self::ActiveSet => "active_set",
-            Self::Solved => "solved",
-            Self::AlmostSolved => "almost_solved",
-            Self::BudgetExceeded => "budget_exceeded",
-            Self::Infeasible => "infeasible",
-            Self::MaxIterations => "max_iterations",
-            Self::NumericalError => "numerical_error",
-        }
-    }
-
-    fn from_clarabel(status: SolverStatus) -> Self {
-        match status {
-            SolverStatus::Solved => Self::Solved,
-            SolverStatus::AlmostSolved => Self::AlmostSolved,
-            SolverStatus::PrimalInfeasible
-            | SolverStatus::DualInfeasible
-            | SolverStatus::AlmostPrimalInfeasible
-            | SolverStatus::AlmostDualInfeasible => Self::Infeasible,
-            SolverStatus::MaxIterations => Self::MaxIterations,
-            SolverStatus::MaxTime => Self::BudgetExceeded,
-            _ => Self::NumericalError,
-        }
-    }
-}
-
-/// Per-instance counts of MPC steps by outcome (see [`Mpc::counters`]); zeroed by
-/// [`Mpc::reset`] and [`Mpc::reset_counters`], so after a flight they are that flight's.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
-pub struct MpcCounters {
-    /// steps solved ([`Mpc::solve`] and its variants, bad input included)
-    pub solves: u64,
-    /// steps solved by the fast path ([`MpcStatus::FastPath`])
-    pub fast_path: u64,
-    /// steps solved by the active-set tier ([`MpcStatus::ActiveSet`])
-    pub active_set: u64,
-    /// steps solved by Clarabel ([`MpcStatus::Solved`], [`MpcStatus::AlmostSolved`])
-    pub clarabel: u64,
-    /// fallbacks because the time budget ran out ([`MpcStatus::BudgetExceeded`])
-    pub budget_fallbacks: u64,
-    /// other fallbacks: infeasible, iteration limit, numerical error, bad input
-    pub failure_fallbacks: u64,
-}
-
-impl MpcCounters {
-    fn record(&mut self, status: MpcStatus) {
-        self.solves += 1;
-        match status {
-            MpcStatus::FastPath => self.fast_path += 1,
-            MpcStatus::ActiveSet => self.active_set += 1,
-            MpcStatus::Solved | MpcStatus::AlmostSolved => self.clarabel += 1,
-            MpcStatus::BudgetExceeded => self.budget_fallbacks += 1,
-            MpcStatus::Infeasible | MpcStatus::MaxIterations | MpcStatus::NumericalError | MpcStatus::NotRun => {
-                self.failure_fallbacks += 1;
-            }
-        }
-    }
-}
-
-/// The result of [`Mpc::solve`].
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct MpcSolution {
-    /// outcome of the step
-    pub status: MpcStatus,
-    /// command to apply: `[phi_ref rad, theta_ref rad, thrust N]` (absolute thrust)
-    pub u: Vector3<f64>,
-    /// wall time of the whole step (setup of q, b, fast path and/or Clarabel), microseconds
-    pub solve_time_us: f64,
-    /// iterations of the tier that produced the solution: active-set iterations
-    /// ([`MpcStatus::ActiveSet`]) or Clarabel iterations; 0 on the fast path
-    pub iterations: u32,
-    /// `true` when `u` comes from the fallback policy, not from this step's QP
-    pub fallback: bool,
-}
 
 /// The last successful plan, world frame (see [`Mpc::plan`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -305,22 +173,10 @@ pub struct MpcMemory {
     attitude_est: Vector2<f64>,
     /// the last plan
     plan: MpcPlan,
-    /// rows active at the last solution (QP row indices), the next step's warm start
-    #[serde(default)]
-    active_set: Vec<usize>,
-}
-
-/// The per-step QP vectors in the workspace (see [`Mpc::qp_vectors`]).
-#[derive(Debug, Clone, Copy)]
-pub struct QpVectors<'a> {
-    /// yaw the QP was built for, rad
-    pub yaw: f64,
-    /// linear cost `q`
-    pub q: &'a [f64],
-    /// constraint right-hand side `b`
-    pub b: &'a [f64],
-    /// the decision vector `z = [U; eps]` of the last successful solve
-    pub z: &'a [f64],
+    /// rows active at the last solution (QP row indices), the next step's warm start;
+    /// serialized as `active_set`
+    #[serde(default, rename = "active_set")]
+    warm_rows: Vec<usize>,
 }
 
 /// The part of an MPC that depends only on its [`MpcConfig`] and [`VehicleModel`]: the
@@ -360,16 +216,9 @@ pub struct MpcShared {
     u_max: Vector3<f64>,
     /// dense hard rows (input and increment bounds), `soft_start x 3Nc`
     a_hard: DMatrix<f64>,
-    /// constant data of the active-set tier
+    /// constant data of the dual active-set tier
     dual: DualData,
     solver: Mutex<SolverSlot>,
-}
-
-/// The shared Clarabel solver and the yaw its constraint matrix holds.
-struct SolverSlot {
-    solver: DefaultSolver<f64>,
-    /// yaw whose `A(psi)` values the solver holds (NaN: unknown, rewrite before use)
-    a_yaw: f64,
 }
 
 /// H-infinity robust MPC on Clarabel.
@@ -401,7 +250,7 @@ pub struct Mpc {
     z: Vec<f64>,
     az: Vec<f64>,
     last_yaw: f64,
-    /// working set of the active-set fast path
+    /// working set of the fast path (its own primal active set of hard rows)
     w_rows: Vec<usize>,
     /// `(2H)^{-1} a_j` for each working row, columns
     hinv_awt: DMatrix<f64>,
@@ -410,30 +259,17 @@ pub struct Mpc {
     s_chol: Vec<f64>,
     lambda: Vec<f64>,
     col_tmp: DVector<f64>,
-    active_rows: usize,
-    /// workspace of the active-set tier
+    /// rows the fast path held active in the last step
+    working_set_len: usize,
+    /// workspace of the dual active-set tier
     dual: DualWorkspace,
     counters: MpcCounters,
     // state
     u_prev: Vector3<f64>,
     attitude_est: Vector2<f64>,
     plan: MpcPlan,
-    /// rows active at the last solution (warm start of the active-set tier)
+    /// rows active at the last solution (warm start of the dual active-set tier)
     warm_rows: Vec<usize>,
-}
-
-#[derive(Debug, Clone, Copy)]
-struct SoftRow {
-    /// state index within a stage (0..6)
-    state: usize,
-    step: usize,
-    sign: f64,
-    bound: f64,
-}
-
-/// `A`'s values at yaw 0 (`a_const + a_cos`), the values Clarabel is set up with.
-fn yaw_zero_values(a_const: &[f64], a_cos: &[f64]) -> Vec<f64> {
-    a_const.iter().zip(a_cos).map(|(a0, ac)| a0 + ac).collect()
 }
 
 impl std::fmt::Debug for MpcShared {
@@ -457,235 +293,6 @@ impl std::fmt::Debug for Mpc {
             .field("m", &self.shared.m)
             .field("gamma_min", &self.shared.prediction.gamma_min)
             .finish_non_exhaustive()
-    }
-}
-
-impl MpcShared {
-    /// Build the prediction, check the H-infinity condition, assemble and factorise the QP,
-    /// and set up Clarabel.
-    ///
-    /// # Errors
-    /// [`ControlError::InvalidParameter`] naming a bad config or vehicle field,
-    /// [`ControlError::InadmissibleGamma`] with the smallest admissible gamma,
-    /// [`ControlError::NotPositiveDefinite`] or [`ControlError::SolverSetup`] if the QP cannot
-    /// be set up.
-    pub fn new(config: MpcConfig, vehicle: VehicleModel) -> Result<Self, ControlError> {
-        config.validate_with(&vehicle)?;
-        let prediction = Prediction::new(&config, &vehicle)?;
-        let (np, nc, nx) = (config.np, config.nc, config.nx());
-        let nu_total = nc * NU;
-        let n = nu_total + np;
-
-        let kq = prediction.phi.transpose() * &prediction.qtilde * 2.0;
-        let two_h = &prediction.hessian * 2.0;
-        let chol = two_h
-            .clone()
-            .cholesky()
-            .ok_or(ControlError::NotPositiveDefinite { what: "MPC reduced Hessian Phi^T Qtilde Phi + Rbar" })?;
-
-        // P: upper triangle of blkdiag(2H, 2 sigma I)
-        let mut p_colptr = vec![0usize];
-        let mut p_rowval = Vec::new();
-        let mut p_nzval = Vec::new();
-        for j in 0..n {
-            if j < nu_total {
-                for i in 0..=j {
-                    p_rowval.push(i);
-                    p_nzval.push(two_h[(i, j)]);
-                }
-            } else {
-                p_rowval.push(j);
-                p_nzval.push(2.0 * config.slack_weight);
-            }
-            p_colptr.push(p_rowval.len());
-        }
-        let p_csc = CscData { m: n, n, colptr: p_colptr, rowval: p_rowval, nzval: p_nzval };
-
-        // A
-        let hover = vehicle.hover_thrust_n();
-        let u_min = Vector3::new(-config.tilt_max_rad, -config.tilt_max_rad, config.thrust_min_n - hover);
-        let u_max = Vector3::new(config.tilt_max_rad, config.tilt_max_rad, config.thrust_max_n - hover);
-        let mut entries = Vec::new();
-        let mut row = 0;
-        let constant = |row, col, v| Entry { row, col, a_const: v, a_cos: 0.0, a_sin: 0.0 };
-        for i in 0..nc {
-            for ch in 0..NU {
-                for j in 0..=i {
-                    entries.push(constant(row, j * NU + ch, 1.0));
-                    entries.push(constant(row + 1, j * NU + ch, -1.0));
-                }
-                row += 2;
-            }
-        }
-        for i in 0..nc {
-            for ch in 0..NU {
-                entries.push(constant(row, i * NU + ch, 1.0));
-                entries.push(constant(row + 1, i * NU + ch, -1.0));
-                row += 2;
-            }
-        }
-        let soft_start = row;
-        let mut soft_rows = Vec::new();
-        for k in 0..np {
-            for a in 0..3 {
-                for sign in [1.0, -1.0] {
-                    soft_rows.push(SoftRow { state: 3 + a, step: k, sign, bound: config.v_max_mps[a] });
-                }
-            }
-            if let Some(g) = &config.geofence {
-                for a in 0..3 {
-                    soft_rows.push(SoftRow { state: a, step: k, sign: 1.0, bound: g.max_m[a] });
-                    soft_rows.push(SoftRow { state: a, step: k, sign: -1.0, bound: -g.min_m[a] });
-                }
-            }
-        }
-        let phi = &prediction.phi;
-        for sr in &soft_rows {
-            let base = sr.step * nx;
-            let s = sr.state;
-            for j in 0..nu_total {
-                let (a_const, a_cos, a_sin, present) = match s {
-                    0 | 3 => {
-                        let (px, py) = (phi[(base + s, j)], phi[(base + s + 1, j)]);
-                        (0.0, sr.sign * px, -sr.sign * py, px != 0.0 || py != 0.0)
-                    }
-                    1 | 4 => {
-                        let (px, py) = (phi[(base + s - 1, j)], phi[(base + s, j)]);
-                        (0.0, sr.sign * py, sr.sign * px, px != 0.0 || py != 0.0)
-                    }
-                    _ => {
-                        let pz = phi[(base + s, j)];
-                        (sr.sign * pz, 0.0, 0.0, pz != 0.0)
-                    }
-                };
-                if present {
-                    entries.push(Entry { row, col: j, a_const, a_cos, a_sin });
-                }
-            }
-            entries.push(constant(row, nu_total + sr.step, -1.0));
-            row += 1;
-        }
-        for k in 0..np {
-            entries.push(constant(row, nu_total + k, -1.0));
-            row += 1;
-        }
-        let m = row;
-        let asm = assemble(n, entries);
-        let mut a_hard = DMatrix::zeros(soft_start, nu_total);
-        for j in 0..nu_total {
-            for k in asm.colptr[j]..asm.colptr[j + 1] {
-                if asm.rowval[k] < soft_start {
-                    a_hard[(asm.rowval[k], j)] = asm.a_const[k];
-                }
-            }
-        }
-        // the soft rows' U parts, dense, for the active-set tier
-        let nsoft = soft_rows.len();
-        let mut a_soft = [DMatrix::zeros(nsoft, nu_total), DMatrix::zeros(nsoft, nu_total), DMatrix::zeros(nsoft, nu_total)];
-        for j in 0..nu_total {
-            for k in asm.colptr[j]..asm.colptr[j + 1] {
-                let r = asm.rowval[k];
-                if (soft_start..soft_start + nsoft).contains(&r) {
-                    a_soft[0][(r - soft_start, j)] = asm.a_const[k];
-                    a_soft[1][(r - soft_start, j)] = asm.a_cos[k];
-                    a_soft[2][(r - soft_start, j)] = asm.a_sin[k];
-                }
-            }
-        }
-        let dual = DualData::new(DualSetup {
-            nc,
-            np,
-            nu: NU,
-            soft_start,
-            soft_per_step: nsoft / np,
-            a_hard: &a_hard,
-            a_soft: [&a_soft[0], &a_soft[1], &a_soft[2]],
-            soft_step: soft_rows.iter().map(|r| r.step).collect(),
-            l_u: chol.l(),
-            two_h,
-            sigma: config.slack_weight,
-            rho: config.slack_weight_linear,
-        });
-        let a_nz = yaw_zero_values(&asm.a_const, &asm.a_cos);
-
-        let settings = solver_settings(&config)?;
-        let p_mat = CscMatrix::new(n, n, p_csc.colptr.clone(), p_csc.rowval.clone(), p_csc.nzval.clone());
-        let a_mat = CscMatrix::new(m, n, asm.colptr.clone(), asm.rowval.clone(), a_nz.clone());
-        let q0 = vec![0.0; n];
-        let b0 = vec![1.0; m];
-        let cones = [SupportedConeT::NonnegativeConeT(m)];
-        let mut solver = DefaultSolver::new(&p_mat, &q0, &a_mat, &b0, &cones, settings)
-            .map_err(|e| ControlError::SolverSetup(e.into()))?;
-        if !solver.is_data_update_allowed() {
-            return Err(ControlError::SolverSetup(crate::error::SolverSetupError::UpdatesRefused));
-        }
-        // Setup equilibrates A by successive in-place scalings, an update scales the raw values
-        // once by the final factors: the two differ in the last bits. Pass A through the update
-        // path now, so the solver's A is always the update path's function of its values and a
-        // solve depends only on (q, b, A values), never on whether A was rewritten before.
-        solver.update_A(&a_nz).map_err(|e| ControlError::SolverSetup(e.into()))?;
-
-        Ok(Self {
-            config,
-            vehicle,
-            prediction,
-            n,
-            m,
-            nu_total,
-            kq,
-            chol,
-            p_csc,
-            a_colptr: asm.colptr,
-            a_rowval: asm.rowval,
-            a_const: asm.a_const,
-            a_cos: asm.a_cos,
-            a_sin: asm.a_sin,
-            soft_rows,
-            soft_start,
-            u_min,
-            u_max,
-            a_hard,
-            dual,
-            solver: Mutex::new(SolverSlot { solver, a_yaw: 0.0 }),
-        })
-    }
-
-    /// The configuration this part was built for.
-    #[must_use]
-    pub fn config(&self) -> &MpcConfig {
-        &self.config
-    }
-
-    /// The vehicle data this part was built for.
-    #[must_use]
-    pub fn vehicle(&self) -> &VehicleModel {
-        &self.vehicle
-    }
-
-    /// Stacked prediction and weights (yaw-aligned frame).
-    #[must_use]
-    pub fn prediction(&self) -> &Prediction {
-        &self.prediction
-    }
-
-    /// Number of QP variables `n = 3 Nc + Np` and constraint rows `m`.
-    #[must_use]
-    pub fn qp_size(&self) -> (usize, usize) {
-        (self.n, self.m)
-    }
-
-    /// The solver, locked. A lock poisoned by a panic inside an earlier solve is taken over:
-    /// its `A` is marked unknown (rewritten before the next solve; `q` and `b` always are).
-    fn lock_solver(&self) -> MutexGuard<'_, SolverSlot> {
-        match self.solver.lock() {
-            Ok(guard) => guard,
-            Err(poisoned) => {
-                let mut guard = poisoned.into_inner();
-                guard.a_yaw = f64::NAN;
-                self.solver.clear_poison();
-                guard
-            }
-        }
     }
 }
 
@@ -737,7 +344,7 @@ impl Mpc {
             s_chol: vec![0.0; asm * asm],
             lambda: vec![0.0; asm],
             col_tmp: DVector::zeros(nu_total),
-            active_rows: 0,
+            working_set_len: 0,
             dual: DualWorkspace::new(&sh.dual),
             counters: MpcCounters::default(),
             u_prev: Vector3::zeros(),
@@ -857,7 +464,7 @@ impl Mpc {
     }
 
     /// KKT residuals of the active-set tier's last candidate point (`None` when the tier did
-    /// not reach a candidate in the last step). A step with [`MpcStatus::ActiveSet`] had
+    /// not reach a candidate in the last step). A step with [`MpcStatus::DualActiveSet`] had
     /// [`KktResiduals::certified`] residuals.
     #[must_use]
     pub fn last_kkt(&self) -> Option<KktResiduals> {
@@ -869,7 +476,7 @@ impl Mpc {
     /// [`restore_memory`](Self::restore_memory) continues exactly as this one.
     #[must_use]
     pub fn memory(&self) -> MpcMemory {
-        MpcMemory { u_prev: self.u_prev, attitude_est: self.attitude_est, plan: self.plan.clone(), active_set: self.warm_rows.clone() }
+        MpcMemory { u_prev: self.u_prev, attitude_est: self.attitude_est, plan: self.plan.clone(), warm_rows: self.warm_rows.clone() }
     }
 
     /// Continue from [`memory`](Self::memory) taken from an `Mpc` of the same configuration.
@@ -890,7 +497,7 @@ impl Mpc {
         self.attitude_est = memory.attitude_est;
         self.plan.clone_from(&memory.plan);
         self.warm_rows.clear();
-        self.warm_rows.extend(memory.active_set.iter().copied().filter(|&r| r < self.shared.m));
+        self.warm_rows.extend(memory.warm_rows.iter().copied().filter(|&r| r < self.shared.m));
         Ok(())
     }
 
@@ -934,49 +541,6 @@ impl Mpc {
     #[must_use]
     pub fn qp_size(&self) -> (usize, usize) {
         (self.shared.n, self.shared.m)
-    }
-
-    /// The QP of the last step, as given (or as it would be given) to Clarabel. Allocates.
-    #[must_use]
-    pub fn qp_data(&self) -> QpData {
-        QpData {
-            n: self.shared.n,
-            m: self.shared.m,
-            p: self.shared.p_csc.clone(),
-            q: self.q.clone(),
-            a: CscData {
-                m: self.shared.m,
-                n: self.shared.n,
-                colptr: self.shared.a_colptr.clone(),
-                rowval: self.shared.a_rowval.clone(),
-                nzval: self.a_nz.clone(),
-            },
-            b: self.b.clone(),
-            nonnegative_cone: self.shared.m,
-        }
-    }
-
-    /// The yaw-independent structure of the QP (constant `P`, `A = a_const + cos a_cos + sin a_sin`).
-    /// Allocates.
-    #[must_use]
-    pub fn qp_structure(&self) -> QpStructure {
-        QpStructure {
-            n: self.shared.n,
-            m: self.shared.m,
-            p: self.shared.p_csc.clone(),
-            a_colptr: self.shared.a_colptr.clone(),
-            a_rowval: self.shared.a_rowval.clone(),
-            a_const: self.shared.a_const.clone(),
-            a_cos: self.shared.a_cos.clone(),
-            a_sin: self.shared.a_sin.clone(),
-            nonnegative_cone: self.shared.m,
-        }
-    }
-
-    /// The per-step vectors of the last QP and its solution, borrowed from the workspace.
-    #[must_use]
-    pub fn qp_vectors(&self) -> QpVectors<'_> {
-        QpVectors { yaw: self.last_yaw, q: &self.q, b: &self.b, z: &self.z }
     }
 
     fn check_input(
@@ -1045,67 +609,12 @@ impl Mpc {
         reference: &[Vector6<f64>],
         d_hat: &Vector3<f64>,
     ) -> MpcSolution {
-        let (np, nx, nut) = (self.shared.config.np, self.shared.prediction.nx, self.shared.nu_total);
+        self.update_qp(x0, attitude, yaw, reference, d_hat);
+        let np = self.shared.config.np;
         let (s, c) = yaw.sin_cos();
-        self.last_yaw = yaw;
-        // initial state and disturbance in the yaw-aligned frame (rotate by -yaw)
-        for pair in [0, 3] {
-            self.x0_yaw[pair] = c * x0[pair] + s * x0[pair + 1];
-            self.x0_yaw[pair + 1] = -s * x0[pair] + c * x0[pair + 1];
-            self.x0_yaw[pair + 2] = x0[pair + 2];
-        }
-        let att = attitude.copied().unwrap_or(self.attitude_est);
-        if nx == 8 {
-            self.x0_yaw[6] = att[0];
-            self.x0_yaw[7] = att[1];
-        }
-        self.d_yaw[0] = c * d_hat[0] + s * d_hat[1];
-        self.d_yaw[1] = -s * d_hat[0] + c * d_hat[1];
-        self.d_yaw[2] = d_hat[2];
-        for i in 0..NU {
-            self.u_prev_vec[i] = self.u_prev[i];
-        }
-        // c = Psi x0 + O u_prev + Gamma_held d_hat   (prediction with U = 0)
-        let pr = &self.shared.prediction;
-        self.c.gemv(1.0, &pr.psi, &self.x0_yaw, 0.0);
-        self.c.gemv(1.0, &pr.offset_u, &self.u_prev_vec, 1.0);
-        self.c.gemv(1.0, &pr.gamma_held, &self.d_yaw, 1.0);
-        // E_0 = c - X_ref (yaw frame) and the world-frame constant c_world = S c
-        for (k, r) in reference.iter().enumerate().take(np) {
-            let o = k * nx;
-            for pair in [0, 3] {
-                let rx = c * r[pair] + s * r[pair + 1];
-                let ry = -s * r[pair] + c * r[pair + 1];
-                self.e0[o + pair] = self.c[o + pair] - rx;
-                self.e0[o + pair + 1] = self.c[o + pair + 1] - ry;
-                self.e0[o + pair + 2] = self.c[o + pair + 2] - r[pair + 2];
-                let (cx, cy) = (self.c[o + pair], self.c[o + pair + 1]);
-                self.c_world[o + pair] = c * cx - s * cy;
-                self.c_world[o + pair + 1] = s * cx + c * cy;
-                self.c_world[o + pair + 2] = self.c[o + pair + 2];
-            }
-            for i in 6..nx {
-                self.e0[o + i] = self.c[o + i];
-                self.c_world[o + i] = self.c[o + i];
-            }
-        }
-        self.qu.gemv(1.0, &self.shared.kq, &self.e0, 0.0);
-        for i in 0..nut {
-            self.q[i] = self.qu[i];
-        }
-        for i in nut..self.shared.n {
-            self.q[i] = self.shared.config.slack_weight_linear;
-        }
-        self.fill_b();
-        if yaw != self.a_yaw {
-            for (((v, a0), ac), as_) in self.a_nz.iter_mut().zip(&self.shared.a_const).zip(&self.shared.a_cos).zip(&self.shared.a_sin) {
-                *v = a0 + c * ac + s * as_;
-            }
-            self.a_yaw = yaw;
-        }
 
         // tier 1, fast path: unconstrained optimum, accepted if it satisfies every row
-        self.active_rows = 0;
+        self.working_set_len = 0;
         self.dual.last_kkt = None;
         let (force_clarabel, max_iterations) = (self.shared.config.force_clarabel, self.shared.config.active_set_iterations);
         // `force_clarabel` asks for Clarabel's answer (reference solutions): no budget
@@ -1122,7 +631,7 @@ impl Mpc {
             let constrained_before = self.warm_rows.iter().any(|&r| r < eps_start)
                 || (!self.warm_rows.is_empty() && self.warm_rows.iter().filter(|&&r| r >= eps_start).count() < np);
             let max_rows = if constrained_before && max_iterations > 0 { 0 } else { self.shared.config.active_set_max };
-            if self.active_set(max_rows) {
+            if self.certify_working_set(max_rows) {
                 self.warm_rows.clear();
                 self.warm_rows.extend_from_slice(&self.w_rows);
                 self.warm_rows.extend(self.shared.m - np..self.shared.m);
@@ -1144,7 +653,7 @@ impl Mpc {
                         self.z.copy_from_slice(&self.dual.z);
                         self.warm_rows.clear();
                         self.warm_rows.extend_from_slice(&self.dual.rows);
-                        return self.accept(start, MpcStatus::ActiveSet, iterations);
+                        return self.accept(start, MpcStatus::DualActiveSet, iterations);
                     }
                     Outcome::Deadline => return self.fail(start, MpcStatus::BudgetExceeded, 0),
                     Outcome::Failed => {}
@@ -1152,189 +661,8 @@ impl Mpc {
             }
         }
 
-        // tier 3: Clarabel on the updated data, under the shared solver's lock, with what is
-        // left of the budget as its time limit
-        let remaining_s = deadline.map(|d| d.saturating_duration_since(Instant::now()).as_secs_f64());
-        if remaining_s.is_some_and(|r| r <= 0.0) {
-            return self.fail(start, MpcStatus::BudgetExceeded, 0);
-        }
-        let (status, iterations) = {
-            let mut slot = self.shared.lock_solver();
-            let slot = &mut *slot;
-            let mut updated = slot.solver.update_q(&self.q).and_then(|()| slot.solver.update_b(&self.b));
-            if updated.is_ok() && slot.a_yaw != self.a_yaw {
-                // whatever the outcome, A no longer holds the values of `slot.a_yaw`
-                slot.a_yaw = f64::NAN;
-                updated = slot.solver.update_A(&self.a_nz);
-                if updated.is_ok() {
-                    slot.a_yaw = self.a_yaw;
-                }
-            }
-            let limited = match remaining_s {
-                // Clarabel checks `time_limit` (seconds, from the start of `solve()`) after each
-                // iteration; the settings clone copies two short strings (clarabel-0.11.1
-                // `DefaultSettings::direct_solve_method`, `chordal_decomposition_merge_method`)
-                Some(limit) => {
-                    let mut settings = slot.solver.settings().clone();
-                    settings.time_limit = limit;
-                    slot.solver.update_settings(settings).is_ok()
-                }
-                None => true,
-            };
-            if updated.is_err() || !limited {
-                (MpcStatus::NumericalError, None)
-            } else {
-                slot.solver.solve();
-                let status = MpcStatus::from_clarabel(slot.solver.solution.status);
-                let iterations = slot.solver.solution.iterations;
-                let x = &slot.solver.solution.x;
-                if status.is_ok() && x.len() == self.shared.n && x.iter().all(|v| v.is_finite()) {
-                    self.z.copy_from_slice(x);
-                    // warm start of the next step: rows with a positive multiplier
-                    let zdual = &slot.solver.solution.z;
-                    self.warm_rows.clear();
-                    let scale = zdual.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
-                    self.warm_rows.extend(zdual.iter().enumerate().filter(|(_, &y)| y > 1e-6 * scale.max(1.0)).map(|(r, _)| r));
-                    (status, Some(iterations))
-                } else {
-                    (if status.is_ok() { MpcStatus::NumericalError } else { status }, Some(iterations))
-                }
-            }
-        };
-        match iterations {
-            None => self.fail(start, status, 0),
-            Some(it) if status.is_ok() => self.accept(start, status, it),
-            Some(it) => self.fail(start, status, it),
-        }
-    }
-
-    /// Rows held active by the active-set fast path in the last step (0: the unconstrained
-    /// optimum was feasible, or the step did not end on the fast path).
-    #[must_use]
-    pub fn last_active_set(&self) -> usize {
-        self.active_rows
-    }
-
-    /// Starting from the unconstrained optimum in `u_fast`, try to certify the QP optimum on a
-    /// small working set of at most `max_rows` hard rows (see the module documentation). On
-    /// success `z` holds it.
-    fn active_set(&mut self, max_rows: usize) -> bool {
-        let nut = self.shared.nu_total;
-        self.w_rows.clear();
-        loop {
-            // candidate z = [U; 0]
-            for i in 0..nut {
-                self.z[i] = self.u_fast[i];
-            }
-            for i in nut..self.shared.n {
-                self.z[i] = 0.0;
-            }
-            {
-                let (w, k) = (self.w_rows.len(), &mut self.col_tmp);
-                k.copy_from(&self.u_fast);
-                for j in 0..w {
-                    for i in 0..nut {
-                        k[i] -= self.hinv_awt[(i, j)] * self.lambda[j];
-                    }
-                }
-                for i in 0..nut {
-                    self.z[i] = k[i];
-                }
-            }
-            if !self.z.iter().all(|v| v.is_finite()) {
-                return false;
-            }
-            csc_mul(&self.shared.a_colptr, &self.shared.a_rowval, &self.a_nz, &self.z, &mut self.az);
-            let mut worst = None;
-            let mut worst_violation = 0.0;
-            for (r, (ax, bi)) in self.az.iter().zip(&self.b).enumerate() {
-                let violation = ax - bi;
-                if violation > 0.0 {
-                    if r >= self.shared.soft_start {
-                        return false; // a soft row (or slack sign) would need eps > 0: Clarabel
-                    }
-                    if self.w_rows.contains(&r) {
-                        continue; // held with equality; round-off only
-                    }
-                    if violation > worst_violation {
-                        worst_violation = violation;
-                        worst = Some(r);
-                    }
-                }
-            }
-            let Some(r) = worst else {
-                if self.lambda[..self.w_rows.len()].iter().all(|&l| l >= 0.0) {
-                    self.active_rows = self.w_rows.len();
-                    return true;
-                }
-                return false;
-            };
-            let w = self.w_rows.len();
-            if w >= max_rows {
-                return false;
-            }
-            // append row r: column (2H)^{-1} a_r
-            for i in 0..nut {
-                self.col_tmp[i] = self.shared.a_hard[(r, i)];
-            }
-            self.shared.chol.solve_mut(&mut self.col_tmp);
-            for i in 0..nut {
-                self.hinv_awt[(i, w)] = self.col_tmp[i];
-            }
-            self.w_rows.push(r);
-            let wn = w + 1;
-            let cap = self.shared.config.active_set_max;
-            for a in 0..wn {
-                for b in 0..wn {
-                    let ra = self.w_rows[a];
-                    let mut acc = 0.0;
-                    for i in 0..nut {
-                        acc += self.shared.a_hard[(ra, i)] * self.hinv_awt[(i, b)];
-                    }
-                    self.s_mat[a * cap + b] = acc;
-                }
-            }
-            // rhs = A_W U* - b_W
-            for a in 0..wn {
-                let ra = self.w_rows[a];
-                let mut acc = -self.b[ra];
-                for i in 0..nut {
-                    acc += self.shared.a_hard[(ra, i)] * self.u_fast[i];
-                }
-                self.lambda[a] = acc;
-            }
-            if !small_cholesky_solve(&self.s_mat, &mut self.s_chol, cap, wn, &mut self.lambda) {
-                return false;
-            }
-        }
-    }
-
-    fn fill_b(&mut self) {
-        let nc = self.shared.config.nc;
-        let mut row = 0;
-        for _ in 0..nc {
-            for ch in 0..NU {
-                self.b[row] = self.shared.u_max[ch] - self.u_prev[ch];
-                self.b[row + 1] = self.u_prev[ch] - self.shared.u_min[ch];
-                row += 2;
-            }
-        }
-        for _ in 0..nc {
-            for ch in 0..NU {
-                self.b[row] = self.shared.config.du_max[ch];
-                self.b[row + 1] = self.shared.config.du_max[ch];
-                row += 2;
-            }
-        }
-        debug_assert_eq!(row, self.shared.soft_start);
-        let nx = self.shared.prediction.nx;
-        for (i, sr) in self.shared.soft_rows.iter().enumerate() {
-            self.b[self.shared.soft_start + i] = sr.bound - sr.sign * self.c_world[sr.step * nx + sr.state];
-        }
-        let eps_start = self.shared.soft_start + self.shared.soft_rows.len();
-        for v in &mut self.b[eps_start..] {
-            *v = 0.0;
-        }
+        // tier 3: Clarabel, then the fallback
+        self.clarabel_tier(start, deadline)
     }
 
     /// Use `self.z` as the step's solution: apply the first increment, store the plan.
@@ -1376,28 +704,6 @@ impl Mpc {
         MpcSolution { status, u: u_abs, solve_time_us: elapsed_us(start), iterations, fallback: false }
     }
 
-    fn fail(&mut self, start: Instant, status: MpcStatus, iterations: u32) -> MpcSolution {
-        let u = self.fallback_input();
-        self.counters.record(status);
-        MpcSolution { status, u, solve_time_us: elapsed_us(start), iterations, fallback: true }
-    }
-
-    /// The fallback command (shifted plan, else hover), clipped to the input bounds; applied.
-    fn fallback_input(&mut self) -> Vector3<f64> {
-        let hover = self.shared.vehicle.hover_thrust_n();
-        let mut u = Vector3::new(0.0, 0.0, hover);
-        if self.plan.valid && self.plan.age + 1 < self.shared.config.np {
-            self.plan.age += 1;
-            u = self.plan.inputs[self.plan.age];
-        } else {
-            self.plan.valid = false;
-        }
-        let off = Vector3::new(0.0, 0.0, hover);
-        let clipped = (u - off).zip_zip_map(&self.shared.u_min, &self.shared.u_max, f64::clamp) + off;
-        self.apply(clipped);
-        clipped
-    }
-
     /// Record the applied absolute input: previous input and the attitude estimate.
     fn apply(&mut self, u_abs: Vector3<f64>) {
         let hover = self.shared.vehicle.hover_thrust_n();
@@ -1412,45 +718,6 @@ impl Mpc {
             self.attitude_est = Vector2::new(self.u_prev[0], self.u_prev[1]);
         }
     }
-}
-
-fn solver_settings(config: &MpcConfig) -> Result<DefaultSettings<f64>, ControlError> {
-    DefaultSettingsBuilder::default()
-        .verbose(false)
-        .presolve_enable(false)
-        .input_sparse_dropzeros(false)
-        .max_iter(config.max_iterations)
-        .tol_gap_abs(config.tol_gap)
-        .tol_gap_rel(config.tol_gap)
-        .tol_feas(config.tol_feas)
-        .build()
-        .map_err(|e| ControlError::SolverSetup(e.into()))
-}
-
-/// Solve `S x = rhs` in place for the leading `n x n` block of the row-major `cap x cap`
-/// matrix `s` (symmetric positive definite) with a dense Cholesky factor written to `l`.
-/// Returns `false` if a pivot is not safely positive.
-fn small_cholesky_solve(s: &[f64], l: &mut [f64], cap: usize, n: usize, rhs: &mut [f64]) -> bool {
-    for i in 0..n {
-        for j in 0..=i {
-            let mut sum = s[i * cap + j];
-            for k in 0..j {
-                sum -= l[i * cap + k] * l[j * cap + k];
-            }
-            if i == j {
-                let floor = 1e-12 * s[i * cap + i].abs().max(1e-300);
-                if sum.is_nan() || sum <= floor {
-                    return false;
-                }
-                l[i * cap + i] = sum.sqrt();
-            } else {
-                l[i * cap + j] = sum / l[j * cap + j];
-            }
-        }
-    }
-    active_set::forward_substitute(l, cap, n, rhs);
-    active_set::backward_substitute(l, cap, n, rhs);
-    rhs[..n].iter().all(|v| v.is_finite())
 }
 
 fn elapsed_us(start: Instant) -> f64 {

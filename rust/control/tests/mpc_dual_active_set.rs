@@ -109,7 +109,7 @@ fn compare(config: &MpcConfig, seqs: &[Vec<Case>]) -> Agreement {
             assert_eq!(b.status, MpcStatus::Solved, "{label}: Clarabel solved the step");
             agg.steps += 1;
             match a.status {
-                MpcStatus::ActiveSet => {
+                MpcStatus::DualActiveSet => {
                     agg.active_set += 1;
                     let kkt = tiered.last_kkt().expect("an accepted active-set point has residuals");
                     assert!(kkt.certified(), "{label}: accepted point not certified: {kkt:?}");
@@ -142,7 +142,7 @@ fn compare(config: &MpcConfig, seqs: &[Vec<Case>]) -> Agreement {
 }
 
 #[test]
-fn active_set_tier_agrees_with_clarabel_on_random_binding_qps() {
+fn dual_active_set_tier_agrees_with_clarabel_on_random_binding_qps() {
     let config = MpcConfig::default();
     let mut rng = ChaCha8Rng::seed_from_u64(10);
     let seqs: Vec<_> = (0..120).map(|_| sequence(&mut rng, config.np, 10)).collect();
@@ -221,7 +221,7 @@ fn cycling_guard_hands_the_step_to_clarabel() {
             clarabel += 1;
             assert_eq!(a.u, b.u, "seed {seed}: the same Clarabel solve");
         } else {
-            assert_eq!(a.status, MpcStatus::ActiveSet, "seed {seed}");
+            assert_eq!(a.status, MpcStatus::DualActiveSet, "seed {seed}");
             assert!(a.iterations <= 1, "seed {seed}: {} iterations under a cap of 1", a.iterations);
         }
     }
@@ -284,16 +284,16 @@ fn counters_add_up_per_tier() {
     let get = |s| by_status.get(&s).copied().unwrap_or(0);
     assert_eq!(n.solves, 31);
     assert_eq!(n.fast_path, get(MpcStatus::FastPath));
-    assert_eq!(n.active_set, get(MpcStatus::ActiveSet));
+    assert_eq!(n.dual_active_set, get(MpcStatus::DualActiveSet));
     assert_eq!(n.clarabel, get(MpcStatus::Solved) + get(MpcStatus::AlmostSolved));
     assert_eq!(n.failure_fallbacks, 1);
-    assert_eq!(n.solves, n.fast_path + n.active_set + n.clarabel + n.budget_fallbacks + n.failure_fallbacks);
+    assert_eq!(n.solves, n.fast_path + n.dual_active_set + n.clarabel + n.budget_fallbacks + n.failure_fallbacks);
     mpc.reset_counters();
     assert_eq!(mpc.counters().solves, 0);
 }
 
 #[test]
-fn active_set_tier_agrees_with_clarabel_on_recorded_strong_wind_qps() {
+fn dual_active_set_tier_agrees_with_clarabel_on_recorded_strong_wind_qps() {
     use quadgain_control::config_for;
     use quadgain_control::{ControllerKind, FlightLoop, FlightStatus};
     use quadgain_sim::Scenario;
@@ -317,7 +317,7 @@ fn active_set_tier_agrees_with_clarabel_on_recorded_strong_wind_qps() {
         let mpc = flight.mpc().expect("mpc");
         assert_eq!(mpc.qp_vectors().q, forced.qp_vectors().q, "step {steps}: same QP");
         assert!(status.is_ok(), "step {steps}: {status:?}");
-        if status == MpcStatus::ActiveSet {
+        if status == MpcStatus::DualActiveSet {
             active_set += 1;
             assert!(mpc.last_kkt().is_some_and(|k| k.certified()), "step {steps}");
         }

@@ -71,7 +71,7 @@ pub(crate) enum Outcome {
     Failed,
 }
 
-/// The KKT residuals of the active-set tier's last candidate point, on the original QP
+/// The KKT residuals of the dual active-set tier's last candidate point, on the original QP
 /// (see [`Mpc::last_kkt`](super::Mpc::last_kkt)).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct KktResiduals {
