@@ -73,7 +73,6 @@
 //! immutable and not part of it.
 mod cascade;
 mod config;
-mod inner_stats;
 mod period;
 mod status;
 
@@ -86,7 +85,7 @@ use serde::{Deserialize, Serialize};
 
 pub use cascade::{CascadeGains, CascadeOuter};
 pub use config::{ControllerGains, ControllerKind, FlightConfig, SafetyLimits};
-pub use inner_stats::{InnerRateStats, InnerSample};
+pub use crate::metrics::{InnerRateStats, InnerSample};
 pub use status::{CrashReason, FlightStatus, StepInfo};
 
 use crate::certificate::GainCertificate;

@@ -52,7 +52,11 @@
 //!
 //! **The calm twin** (`quadgain_env::eval::calm_twin`) switches off wind, gusts, turbulence and
 //! disturbance torques and removes motor faults; sensor noise stays (same draws).
+mod inner_rate;
+
 use serde::{Deserialize, Serialize};
+
+pub use inner_rate::{InnerRateStats, InnerSample};
 
 use crate::error::ControlError;
 use crate::log::FlightLog;
@@ -473,10 +477,10 @@ impl Metrics {
     /// Replace the attitude oscillation and the PID / rotor chattering, which [`compute`]
     /// takes from the log's records (one per outer period: they alias the inner loop), by the
     /// same figures accumulated at the inner rate by the closed loop
-    /// ([`crate::flight::InnerRateStats`]). `FlightLoop::metrics` always does this.
+    /// ([`InnerRateStats`]). `FlightLoop::metrics` always does this.
     ///
     /// [`compute`]: Self::compute
-    pub fn use_inner_rate(&mut self, stats: &crate::flight::InnerRateStats) {
+    pub fn use_inner_rate(&mut self, stats: &InnerRateStats) {
         if let Some(a) = stats.attitude_oscillation() {
             self.attitude_oscillation_rad_s = a;
         }

@@ -5,8 +5,8 @@
 //! outputs and rotor commands) change at the inner rate (500 Hz): sampled at 20 Hz they alias.
 //! [`InnerRateStats`] is fed once per inner step with the true body rates at the end of the step,
 //! the PID outputs computed in it and the rotor commands it held, and gives exactly what
-//! [`crate::metrics::high_pass_rms`] and a total variation would give on a 500 Hz trace of the
-//! same samples (a test checks this against [`super::FlightLoop::inner_trace`]).
+//! [`super::high_pass_rms`] and a total variation would give on a 500 Hz trace of the same
+//! samples (a test checks this against the closed loop's 500 Hz trace, `FlightLoop::inner_trace`).
 use serde::{Deserialize, Serialize};
 
 /// One inner-step sample (only recorded when a trace is asked for).
