@@ -24,258 +24,32 @@
 //!   fingerprint of the [`EnvConfig`] they were taken under ([`EnvConfig::fingerprint`]);
 //!   restoring into an env of another configuration, of another version, with unknown keys or
 //!   with a step counter beyond the episode is refused ([`SnapshotError`]).
+//!
+//! Files: `config.rs` (the configuration, its validation and fingerprint, the reset options),
+//! `reward.rs`, `snapshot.rs` (the snapshot schema); this file holds the env itself.
+mod config;
+mod reward;
+mod snapshot;
+
 use quadgain_control::features::FEATURES_PER_STEP;
-use quadgain_control::flight::{ControllerKind, FlightConfig, FlightLoop, FlightSnapshot, FlightStatus, StepInfo};
+use quadgain_control::flight::{FlightConfig, FlightLoop, FlightStatus, StepInfo};
 use quadgain_control::ControlError;
 use quadgain_sim::{Perturbation, Scenario};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
+
+pub use config::{EnvConfig, EnvDistribution, ResetOptions};
+pub use reward::RewardConfig;
+pub use snapshot::EnvSnapshot;
 
 use crate::cache;
-use crate::distribution::{DistributionSpec, Split};
 use crate::error::{EnvError, SnapshotError};
 
 /// Stream id of the env's randomisation generator (the flight itself uses the world's streams).
 pub(crate) const STREAM_RANDOMISATION: u64 = 0x5eed_0001;
 /// Stream id of the episode stream (the core seed of each episode; see the module docs).
 pub(crate) const STREAM_EPISODES: u64 = STREAM_RANDOMISATION + 1;
-
-/// Reward weights and scales (see the module docs).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct RewardConfig {
-    /// position-error scale `e0`, m
-    pub error_scale_m: f64,
-    /// weight `w_i` of the control-increment term
-    pub increment_weight: f64,
-    /// increment scale `du0` (normalised PID output units)
-    pub increment_scale: f64,
-    /// weight `w_c` of the chattering term
-    pub chattering_weight: f64,
-    /// chattering scale `c0` (normalised PID output units per inner step)
-    pub chattering_scale: f64,
-    /// reward of the period in which the vehicle crashes (negated)
-    pub crash_penalty: f64,
-}
-
-impl Default for RewardConfig {
-    fn default() -> Self {
-        Self {
-            error_scale_m: 0.3,
-            increment_weight: 0.1,
-            increment_scale: 0.5,
-            chattering_weight: 0.1,
-            chattering_scale: 0.05,
-            crash_penalty: 10.0,
-        }
-    }
-}
-
-impl RewardConfig {
-    fn validate(&self) -> Result<(), EnvError> {
-        for (name, v) in [
-            ("reward.error_scale_m", self.error_scale_m),
-            ("reward.increment_scale", self.increment_scale),
-            ("reward.chattering_scale", self.chattering_scale),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(ControlError::InvalidParameter { name, value: v, reason: "must be positive and finite".into() }.into());
-            }
-        }
-        for (name, v) in [
-            ("reward.increment_weight", self.increment_weight),
-            ("reward.chattering_weight", self.chattering_weight),
-            ("reward.crash_penalty", self.crash_penalty),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(ControlError::InvalidParameter { name, value: v, reason: "must be non-negative and finite".into() }.into());
-            }
-        }
-        Ok(())
-    }
-
-    /// The reward of one period.
-    #[must_use]
-    pub fn reward(&self, info: &StepInfo) -> f64 {
-        if matches!(info.status, FlightStatus::Crashed(_)) {
-            return -self.crash_penalty;
-        }
-        1.0 - (info.position_error_m / self.error_scale_m).tanh()
-            - self.increment_weight * (info.control_increment / self.increment_scale).tanh()
-            - self.chattering_weight * (info.chattering / self.chattering_scale).tanh()
-    }
-}
-
-/// Everything the env is built from (the Python constructor kwargs, as JSON).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct EnvConfig {
-    /// built-in scenario names drawn from at each reset (uniformly); one name = no choice
-    pub scenarios: Vec<String>,
-    /// a full scenario (JSON object) instead of built-in names
-    pub scenario_json: Option<Scenario>,
-    /// controller whose PID the action adapts: `hybrid`, `hybrid-no-smdob` or `hybrid-no-hinf`
-    pub controller: ControllerKind,
-    /// observation window W, outer periods
-    pub window: usize,
-    /// MPC + regulator rate, Hz (the env's step period is `1 / outer_hz`)
-    pub outer_hz: u32,
-    /// truncate after this many steps (`None`: when the scenario's duration is flown)
-    pub max_episode_steps: Option<u64>,
-    /// half-width `p` of the parameter perturbation, fraction (0 = nominal; paper: up to 0.25)
-    pub perturbation: f64,
-    /// range of the disturbance intensity factor drawn at reset
-    pub wind_scale: [f64; 2],
-    /// reward weights
-    pub reward: RewardConfig,
-    /// the MPC's hard time budget per solve, us (`None`: none, the default, so that a seeded
-    /// episode is bit-identical whatever the machine's load; `MpcConfig::REAL_TIME_BUDGET_US`
-    /// = 500 for real-time use). A solve that would exceed it flies the shifted previous plan
-    /// (`mpc_status` `budget_exceeded`).
-    pub mpc_time_budget_us: Option<f64>,
-    /// draw every episode from a split of the regulator's training distribution
-    /// ([`DistributionSpec`]) instead of from `scenarios`: the episode index is drawn uniformly
-    /// over the split's seed range and the episode (path, perturbation, wind, fault, flight
-    /// seed) is exactly the one `label.py` and `evaluate.py` fly for that index. Excludes
-    /// `perturbation > 0`, a `wind_scale` other than `[1, 1]` and `scenario_json`.
-    pub distribution: Option<EnvDistribution>,
-}
-
-impl Default for EnvConfig {
-    fn default() -> Self {
-        Self {
-            scenarios: vec!["V1_02_medium".into()],
-            scenario_json: None,
-            controller: ControllerKind::Hybrid,
-            window: quadgain_control::features::DEFAULT_WINDOW,
-            outer_hz: 20,
-            max_episode_steps: None,
-            perturbation: 0.0,
-            wind_scale: [1.0, 1.0],
-            reward: RewardConfig::default(),
-            mpc_time_budget_us: None,
-            distribution: None,
-        }
-    }
-}
-
-/// [`EnvConfig::distribution`]: a split of a training-distribution spec.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct EnvDistribution {
-    /// the spec (default: [`DistributionSpec::default`], the one `label.py` uses)
-    #[serde(default)]
-    pub spec: DistributionSpec,
-    /// the split episodes are drawn from (`train` to learn on; `validation` / `test` to
-    /// evaluate)
-    pub split: Split,
-}
-
-impl EnvConfig {
-    /// Parse from JSON; an unknown key or a wrong type names the key.
-    ///
-    /// # Errors
-    /// [`EnvError::Json`] with serde's message (it names the field).
-    pub fn from_json(text: &str) -> Result<Self, EnvError> {
-        serde_json::from_str(text).map_err(|source| EnvError::Json { what: "env config", source })
-    }
-
-    /// Check every field.
-    ///
-    /// # Errors
-    /// [`EnvError`] naming the field.
-    pub fn validate(&self) -> Result<(), EnvError> {
-        if !self.controller.adapts_gains() {
-            return Err(EnvError::NotAdaptive(self.controller));
-        }
-        if self.scenario_json.is_none() && self.scenarios.is_empty() && self.distribution.is_none() {
-            return Err(EnvError::NoScenario);
-        }
-        for name in &self.scenarios {
-            Scenario::builtin(name)?;
-        }
-        if !(self.perturbation.is_finite() && (0.0..=0.5).contains(&self.perturbation)) {
-            return Err(ControlError::InvalidParameter {
-                name: "perturbation",
-                value: self.perturbation,
-                reason: "must be in [0, 0.5]".into(),
-            }
-            .into());
-        }
-        let [lo, hi] = self.wind_scale;
-        let max = quadgain_sim::limits::MAX_INTENSITY_FACTOR;
-        if !(lo.is_finite() && hi.is_finite() && lo >= 0.0 && lo <= hi && hi <= max) {
-            return Err(ControlError::InvalidParameter {
-                name: "wind_scale",
-                value: if hi > max { hi } else { lo },
-                reason: format!("must be [lo, hi] with 0 <= lo <= hi <= {max} (MAX_INTENSITY_FACTOR, the CLI's --intensity cap), got [{lo}, {hi}]"),
-            }
-            .into());
-        }
-        if let Some(d) = &self.distribution {
-            d.spec.validate()?;
-            let conflict = if self.perturbation != 0.0 {
-                Some("perturbation")
-            } else if self.wind_scale != [1.0, 1.0] {
-                Some("wind_scale")
-            } else if self.scenario_json.is_some() {
-                Some("scenario_json")
-            } else {
-                None
-            };
-            if let Some(field) = conflict {
-                return Err(EnvError::Distribution(format!(
-                    "{field}: the distribution draws every episode's scenario, perturbation and wind; leave {field} at its default"
-                )));
-            }
-        }
-        if self.max_episode_steps == Some(0) {
-            return Err(ControlError::InvalidParameter { name: "max_episode_steps", value: 0.0, reason: "must be at least 1".into() }.into());
-        }
-        self.reward.validate()
-    }
-
-    /// A stable 64-bit fingerprint of the configuration: FNV-1a over its JSON serialisation
-    /// (fields in declaration order, floats in shortest round-trip form), so the same
-    /// configuration gives the same fingerprint on every machine and in every process.
-    #[must_use]
-    pub fn fingerprint(&self) -> u64 {
-        // Serialising these plain structs cannot fail; should it ever, the error text is hashed,
-        // which is still deterministic (and differs from every real configuration's).
-        let text = serde_json::to_vec(self).unwrap_or_else(|e| e.to_string().into_bytes());
-        fnv1a64(&text)
-    }
-
-    /// The loop configuration (the same builder as the CLI's flights: [`quadgain_control::config_with`]).
-    fn flight_config(&self) -> FlightConfig {
-        let mut c = quadgain_control::config_with(self.controller, self.window, self.outer_hz);
-        c.mpc.time_budget_us = self.mpc_time_budget_us;
-        c
-    }
-}
-
-/// Per-reset overrides of the randomisation (the Python `reset(options=...)`).
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct ResetOptions {
-    /// fly this built-in scenario (must be one of the env's `scenarios`, or any built-in)
-    pub scenario: Option<String>,
-    /// use these perturbation factors instead of drawing them
-    pub perturbation: Option<Perturbation>,
-    /// use this disturbance intensity factor instead of drawing it
-    pub wind_scale: Option<f64>,
-}
-
-impl ResetOptions {
-    /// Parse from JSON; an unknown key names it.
-    ///
-    /// # Errors
-    /// [`EnvError::Json`].
-    pub fn from_json(text: &str) -> Result<Self, EnvError> {
-        serde_json::from_str(text).map_err(|source| EnvError::Json { what: "reset options", source })
-    }
-}
 
 /// The result of one env step.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -288,96 +62,6 @@ pub struct Transition {
     pub truncated: bool,
     /// what the period did
     pub info: StepInfo,
-}
-
-/// Everything that evolves in an env (serialised by [`Env::snapshot`]), stamped with the format
-/// version and the fingerprint of the configuration it belongs to.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct EnvSnapshot {
-    version: u32,
-    config_fingerprint: u64,
-    scenario: Scenario,
-    /// the distribution episode being flown ([`EnvConfig::distribution`])
-    #[serde(default)]
-    distribution_episode: Option<u64>,
-    flight: FlightSnapshot,
-    rng: ChaCha8Rng,
-    episodes: ChaCha8Rng,
-    episode_seed: u64,
-    steps: u64,
-    done: bool,
-}
-
-impl EnvSnapshot {
-    /// The snapshot format this build writes and reads.
-    pub const VERSION: u32 = 1;
-
-    /// Serialise to JSON bytes (what the Python `snapshot()` returns).
-    ///
-    /// # Errors
-    /// [`SnapshotError::Malformed`] if the state cannot be written as JSON.
-    pub fn to_json(&self) -> Result<Vec<u8>, EnvError> {
-        serde_json::to_vec(self).map_err(|source| SnapshotError::Malformed { at: String::new(), source }.into())
-    }
-
-    /// Parse JSON bytes: the format version is checked first, then every key (an unknown key
-    /// or a wrong type is named). Whether it fits an env is checked by [`Env::restore`].
-    ///
-    /// # Errors
-    /// [`SnapshotError::Version`] or [`SnapshotError::Malformed`].
-    pub fn from_json(bytes: &[u8]) -> Result<Self, EnvError> {
-        let value: serde_json::Value =
-            serde_json::from_slice(bytes).map_err(|source| SnapshotError::Malformed { at: String::new(), source })?;
-        let version = value.get("version");
-        if version.and_then(serde_json::Value::as_u64) != Some(u64::from(Self::VERSION)) {
-            let found = version.map_or_else(|| "none".to_owned(), ToString::to_string);
-            return Err(SnapshotError::Version { found, expected: Self::VERSION }.into());
-        }
-        serde_json::from_value(value.clone()).map_err(|source| {
-            let at = Self::field_at_fault(&value).map_or_else(String::new, |f| format!(" (field `{f}`)"));
-            SnapshotError::Malformed { at, source }.into()
-        })
-    }
-
-    /// The first top-level field whose value does not parse as its type (serde's own message
-    /// for a value error names no field).
-    fn field_at_fault(value: &serde_json::Value) -> Option<&'static str> {
-        fn bad<T: serde::de::DeserializeOwned>(v: Option<&serde_json::Value>) -> bool {
-            v.is_some_and(|v| serde_json::from_value::<T>(v.clone()).is_err())
-        }
-        let v = |k| value.get(k);
-        [
-            ("config_fingerprint", bad::<u64>(v("config_fingerprint"))),
-            ("scenario", bad::<Scenario>(v("scenario"))),
-            ("flight", bad::<FlightSnapshot>(v("flight"))),
-            ("rng", bad::<ChaCha8Rng>(v("rng"))),
-            ("episodes", bad::<ChaCha8Rng>(v("episodes"))),
-            ("episode_seed", bad::<u64>(v("episode_seed"))),
-            ("steps", bad::<u64>(v("steps"))),
-            ("done", bad::<bool>(v("done"))),
-        ]
-        .into_iter()
-        .find_map(|(name, is_bad)| is_bad.then_some(name))
-    }
-
-    /// The fingerprint of the configuration the snapshot was taken under.
-    #[must_use]
-    pub fn config_fingerprint(&self) -> u64 {
-        self.config_fingerprint
-    }
-
-    /// Steps taken in the snapshot's episode.
-    #[must_use]
-    pub fn steps(&self) -> u64 {
-        self.steps
-    }
-
-    /// Whether the snapshot's episode had ended.
-    #[must_use]
-    pub fn is_done(&self) -> bool {
-        self.done
-    }
 }
 
 /// One environment: a flight loop plus randomisation, reward and episode bookkeeping.
@@ -705,13 +389,6 @@ fn check_plant_dt(scenario: &Scenario, config: &FlightConfig, field: &str) -> Re
         return Err(EnvError::PlantDt { field: format!("{field} (scenario `{}`)", scenario.name), value: dt, expected, physics_hz: hz });
     }
     Ok(())
-}
-
-/// 64-bit FNV-1a (Fowler, Noll, Vo): a tiny, stable, non-cryptographic hash.
-fn fnv1a64(bytes: &[u8]) -> u64 {
-    const OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
-    const PRIME: u64 = 0x0100_0000_01b3;
-    bytes.iter().fold(OFFSET, |h, &b| (h ^ u64::from(b)).wrapping_mul(PRIME))
 }
 
 pub(crate) fn episode_stream(seed: u64) -> ChaCha8Rng {
