@@ -40,6 +40,16 @@ pub enum EnvError {
     /// `scenarios` is empty and no `scenario_json` is given.
     #[error("scenarios: name at least one scenario")]
     NoScenario,
+    /// Two settings that exclude each other are both given (the error names both).
+    #[error("{first} and {second} are both given; {reason}")]
+    Conflicting {
+        /// the first setting
+        first: &'static str,
+        /// the setting it excludes
+        second: &'static str,
+        /// why they exclude each other
+        reason: &'static str,
+    },
     /// The batch's thread pool could not be built.
     #[error("thread pool: {0}")]
     ThreadPool(#[from] rayon::ThreadPoolBuildError),

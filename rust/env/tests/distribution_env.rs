@@ -52,3 +52,24 @@ fn a_distribution_excludes_the_settings_it_draws() {
     let err = EnvConfig::from_json(text).err().expect("unknown split");
     assert!(err.to_string().contains("bogus"), "{err}");
 }
+
+#[test]
+fn scenarios_beside_a_distribution_are_refused_naming_both() {
+    let text = r#"{"scenarios": ["V1_02_medium"], "distribution": {"split": "train"}}"#;
+    let both = EnvConfig::from_json(text).expect("parses");
+    let err = Env::new(both, 0).err().expect("refused");
+    assert!(matches!(err, EnvError::Conflicting { first: "scenarios", second: "distribution", .. }), "{err:?}");
+    assert!(err.to_string().contains("scenarios and distribution are both given"), "{err}");
+    // the struct form: the default scenario list beside a distribution is refused too
+    let default_scenarios = EnvConfig { distribution: config(Split::Train).distribution, ..EnvConfig::default() };
+    let err = default_scenarios.validate().expect_err("refused");
+    assert!(matches!(err, EnvError::Conflicting { first: "scenarios", second: "distribution", .. }), "{err:?}");
+    // a document without `scenarios` names none: the distribution alone is accepted
+    let alone = EnvConfig::from_json(r#"{"distribution": {"split": "train"}, "max_episode_steps": 3}"#).expect("parses");
+    assert!(alone.scenarios.is_empty(), "{:?}", alone.scenarios);
+    let mut env = Env::new(alone, 7).expect("env");
+    assert!(env.distribution_episode().is_some());
+    env.step(&[0.0; 12]).expect("step");
+    // and an empty list beside it, as the Python constructors send
+    EnvConfig::from_json(r#"{"scenarios": [], "distribution": {"split": "train"}}"#).expect("parses").validate().expect("valid");
+}

@@ -40,7 +40,8 @@ pub struct EnvConfig {
     /// ([`DistributionSpec`]) instead of from `scenarios`: the episode index is drawn uniformly
     /// over the split's seed range and the episode (path, perturbation, wind, fault, flight
     /// seed) is exactly the one `label.py` and `evaluate.py` fly for that index. Excludes
-    /// `perturbation > 0`, a `wind_scale` other than `[1, 1]` and `scenario_json`.
+    /// a non-empty `scenarios`, `perturbation > 0`, a `wind_scale` other than `[1, 1]` and
+    /// `scenario_json`.
     pub distribution: Option<EnvDistribution>,
 }
 
@@ -77,10 +78,21 @@ pub struct EnvDistribution {
 impl EnvConfig {
     /// Parse from JSON; an unknown key or a wrong type names the key.
     ///
+    /// `scenarios` defaults to one built-in name; a document that gives a `distribution` and no
+    /// `scenarios` key names no scenario (the distribution draws them), so `scenarios` is empty
+    /// then. A document that gives both is refused by [`validate`](Self::validate).
+    ///
     /// # Errors
     /// [`EnvError::Json`] with serde's message (it names the field).
     pub fn from_json(text: &str) -> Result<Self, EnvError> {
-        serde_json::from_str(text).map_err(|source| EnvError::Json { what: "env config", source })
+        let mut config: Self = serde_json::from_str(text).map_err(|source| EnvError::Json { what: "env config", source })?;
+        if config.distribution.is_some() {
+            let names_scenarios = serde_json::from_str::<serde_json::Value>(text).is_ok_and(|v| v.get("scenarios").is_some());
+            if !names_scenarios {
+                config.scenarios.clear();
+            }
+        }
+        Ok(config)
     }
 
     /// Check every field.
@@ -90,6 +102,12 @@ impl EnvConfig {
     pub fn validate(&self) -> Result<(), EnvError> {
         if !self.controller.adapts_gains() {
             return Err(EnvError::NotAdaptive(self.controller));
+        }
+        if self.distribution.is_some() {
+            if !self.scenarios.is_empty() {
+                let reason = "the distribution draws every episode's path";
+                return Err(EnvError::Conflicting { first: "scenarios", second: "distribution", reason });
+            }
         }
         if self.scenario_json.is_none() && self.scenarios.is_empty() && self.distribution.is_none() {
             return Err(EnvError::NoScenario);
