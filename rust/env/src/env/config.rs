@@ -103,11 +103,9 @@ impl EnvConfig {
         if !self.controller.adapts_gains() {
             return Err(EnvError::NotAdaptive(self.controller));
         }
-        if self.distribution.is_some() {
-            if !self.scenarios.is_empty() {
-                let reason = "the distribution draws every episode's path";
-                return Err(EnvError::Conflicting { first: "scenarios", second: "distribution", reason });
-            }
+        if self.distribution.is_some() && !self.scenarios.is_empty() {
+            let reason = "the distribution draws every episode's path";
+            return Err(EnvError::Conflicting { first: "scenarios", second: "distribution", reason });
         }
         if self.scenario_json.is_none() && self.scenarios.is_empty() && self.distribution.is_none() {
             return Err(EnvError::NoScenario);
