@@ -89,3 +89,16 @@ fn tiny_study_reports_regions_pairs_and_the_sweep_limit() {
     assert_eq!(spec_flown["monte_carlo"]["scenarios"], serde_json::json!(["V1_01_easy", "V2_02_medium"]));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn compare_and_evaluate_declare_the_same_input_flags() {
+    let flags = ["--controllers", "--scenario-file", "--path-file", "--intensity", "--perturbation", "--regulator", "--threads"];
+    for cmd in ["compare", "evaluate"] {
+        let o = quadgain().args([cmd, "--help"]).output().expect("quadgain runs");
+        assert!(o.status.success(), "{}", stderr(&o));
+        let help = String::from_utf8_lossy(&o.stdout);
+        for flag in flags {
+            assert!(help.contains(flag), "`{cmd} --help` lacks {flag}: {help}");
+        }
+    }
+}

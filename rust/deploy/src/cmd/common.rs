@@ -1,6 +1,8 @@
 //! Pieces shared by the flying subcommands: scenario, controller and regulator selection.
 use std::path::PathBuf;
 
+use clap::Args;
+
 use quadgain_control::regulators::RegulatorSource;
 use quadgain_control::ControllerKind;
 use quadgain_sim::limits::MAX_DURATION_S;
@@ -8,6 +10,43 @@ use quadgain_sim::path::PathSpec;
 use quadgain_sim::{Perturbation, Scenario};
 
 use crate::error::CliError;
+
+/// Most `--threads`.
+pub const MAX_THREADS: u64 = 256;
+
+/// The input flags `compare` and `evaluate` share (flattened into both): which controllers fly,
+/// on which scenario file and trajectory, under which disturbance factor and perturbation, with
+/// which regulator, on how many threads.
+#[derive(Debug, Args)]
+pub struct FlightInputArgs {
+    /// controller names (comma list) or `all` (every controller kind)
+    #[arg(long, default_value = "all")]
+    pub controllers: String,
+    /// a scenario JSON file instead of the built-in scenarios (`compare`: replaces --scenarios;
+    /// `evaluate`: for the scenario table, the sweep and the Monte Carlo)
+    #[arg(long)]
+    pub scenario_file: Option<PathBuf>,
+    /// fly this trajectory file (quadgain CSV, EuRoC ASL or TUM) instead of the scenarios' path,
+    /// to its end (`evaluate`: in the scenario table, the sweep and the Monte Carlo)
+    #[arg(long)]
+    pub path_file: Option<PathBuf>,
+    /// factor on the disturbance intensity_scale, in [0, 100] (`compare`: of every scenario;
+    /// `evaluate`: of the scenario table and the Monte Carlo)
+    #[arg(long, value_name = "X", value_parser = parse_intensity)]
+    pub intensity: Option<f64>,
+    /// parameter perturbation, `mass=1.2,inertia=0.9,kf=1,km=1` or JSON (`compare`: of every
+    /// scenario; `evaluate`: of the scenario table and the sweep)
+    #[arg(long, value_name = "P", value_parser = parse_perturbation)]
+    pub perturbation: Option<Perturbation>,
+    /// exported regulator for the adaptive controllers (default: the shipped one,
+    /// tuned/regulator.*, embedded in the binary): an export folder, its manifest .json,
+    /// its .safetensors or their stem
+    #[arg(long)]
+    pub regulator: Option<PathBuf>,
+    /// worker threads, 1 to 256 (default: one per core)
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=MAX_THREADS))]
+    pub threads: Option<u64>,
+}
 
 /// A scenario by built-in name or file (clap makes the two conflict), optionally with its
 /// path replaced by a trajectory file, and its run length set by `duration_s`.

@@ -2,7 +2,6 @@
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::io::Write;
-use std::path::PathBuf;
 use std::sync::Arc;
 
 use clap::Args;
@@ -10,7 +9,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use quadgain_env::eval::{self, EvalRow};
 use quadgain_control::{ControlError, ControllerKind};
 use quadgain_sim::path::Path;
-use quadgain_sim::{Perturbation, Scenario};
+use quadgain_sim::Scenario;
 use rayon::prelude::*;
 
 use super::common;
@@ -18,8 +17,6 @@ use crate::error::CliError;
 
 /// Most `--seeds` per scenario.
 pub const MAX_SEEDS: u64 = 1000;
-/// Most `--threads`.
-pub const MAX_THREADS: u64 = 256;
 
 /// The five EuRoC scenarios of the paper's Table 5.
 pub const EUROC: [&str; 5] = ["MH_01_easy", "V1_01_easy", "V1_02_medium", "V2_02_medium", "V2_03_difficult"];
@@ -34,33 +31,12 @@ pub struct CompareArgs {
     /// scenario names (comma list), `euroc` (the five EuRoC ones) or `all` (every built-in)
     #[arg(long, default_value = "euroc")]
     pub scenarios: String,
-    /// a scenario JSON file instead of the built-in scenarios (replaces --scenarios)
-    #[arg(long)]
-    pub scenario_file: Option<PathBuf>,
-    /// fly this trajectory file (quadgain CSV, EuRoC ASL or TUM) instead of each scenario's
-    /// path, to its end
-    #[arg(long)]
-    pub path_file: Option<PathBuf>,
-    /// factor on every scenario's disturbance intensity_scale, in [0, 100]
-    #[arg(long, value_name = "X", value_parser = common::parse_intensity)]
-    pub intensity: Option<f64>,
-    /// parameter perturbation of every scenario: `mass=1.2,inertia=0.9,kf=1,km=1` or JSON
-    #[arg(long, value_name = "P", value_parser = common::parse_perturbation)]
-    pub perturbation: Option<Perturbation>,
-    /// controller names (comma list) or `all`
-    #[arg(long, default_value = "all")]
-    pub controllers: String,
+    /// controllers, scenario file and path, intensity, perturbation, regulator, threads
+    #[command(flatten)]
+    pub inputs: common::FlightInputArgs,
     /// seeds per scenario, 1 to 1000 (run i uses the scenario's seed + i)
     #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u64).range(1..=MAX_SEEDS))]
     pub seeds: u64,
-    /// exported regulator for the adaptive controllers (default: the shipped one,
-    /// tuned/regulator.*, embedded in the binary): an export folder, its manifest .json,
-    /// its .safetensors or their stem
-    #[arg(long)]
-    pub regulator: Option<PathBuf>,
-    /// worker threads, 1 to 256 (default: one per core)
-    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=MAX_THREADS))]
-    pub threads: Option<u64>,
     /// print the rows as JSON
     #[arg(long, conflicts_with = "markdown")]
     pub json: bool,
@@ -83,26 +59,26 @@ fn scenario_names(list: &str) -> Vec<String> {
 /// Bad names, regulator or output errors; a failed *flight* is a row with `success: false`.
 pub fn run(args: &CompareArgs) -> Result<(), CliError> {
     let mut scenarios = Vec::new();
-    let bases: Vec<Scenario> = match &args.scenario_file {
-        Some(f) => vec![common::scenario(None, Some(f), args.path_file.as_ref(), None)?],
+    let bases: Vec<Scenario> = match &args.inputs.scenario_file {
+        Some(f) => vec![common::scenario(None, Some(f), args.inputs.path_file.as_ref(), None)?],
         None => scenario_names(&args.scenarios)
             .iter()
-            .map(|name| common::scenario(Some(name), None, args.path_file.as_ref(), None))
+            .map(|name| common::scenario(Some(name), None, args.inputs.path_file.as_ref(), None))
             .collect::<Result<_, _>>()?,
     };
     for mut s in bases {
-        if let Some(x) = args.intensity {
+        if let Some(x) = args.inputs.intensity {
             s.disturbance.intensity_scale *= x;
         }
-        if let Some(p) = args.perturbation {
+        if let Some(p) = args.inputs.perturbation {
             s.perturbation = p;
         }
         s.validate().map_err(|source| quadgain_sim::ScenarioError::Invalid { source_name: format!("{} (with --intensity / --perturbation)", s.name), source })?;
         let path = Arc::new(s.path.build(&s.path_options)?);
         scenarios.push((s, path));
     }
-    let regulators = common::regulators(args.regulator.as_ref())?;
-    let kinds = common::controllers(&args.controllers)?;
+    let regulators = common::regulators(args.inputs.regulator.as_ref())?;
+    let kinds = common::controllers(&args.inputs.controllers)?;
     let jobs: Vec<(usize, ControllerKind, u64)> = (0..scenarios.len())
         .flat_map(|i| kinds.iter().flat_map(move |&k| (0..args.seeds).map(move |s| (i, k, s))))
         .collect();
@@ -120,7 +96,7 @@ pub fn run(args: &CompareArgs) -> Result<(), CliError> {
         bar.inc(1);
         r
     };
-    let rows: Vec<Result<EvalRow, ControlError>> = match args.threads {
+    let rows: Vec<Result<EvalRow, ControlError>> = match args.inputs.threads {
         Some(n) => rayon::ThreadPoolBuilder::new()
             .num_threads(usize::try_from(n).unwrap_or(1))
             .build()?

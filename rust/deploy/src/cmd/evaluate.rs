@@ -6,10 +6,8 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use quadgain_env::output::OutputFolder;
 use quadgain_env::study::{self, StudySpec};
-use quadgain_sim::Perturbation;
 
 use super::common;
-use super::compare::MAX_THREADS;
 use crate::error::CliError;
 
 /// Run the study: the scenario table, the intensity sweep, the parameter Monte Carlo, the
@@ -38,9 +36,6 @@ pub struct EvaluateArgs {
     /// a study spec JSON file (fields in docs/CLI.md; unknown fields are refused)
     #[arg(long)]
     pub spec: Option<PathBuf>,
-    /// controller names (comma list) or `all` (every controller kind)
-    #[arg(long, default_value = "all")]
-    pub controllers: String,
     /// seeds per scenario of the scenario table
     #[arg(long, value_parser = clap::value_parser!(u64).range(0..=study::MAX_SEEDS_PER_PART))]
     pub seeds: Option<u64>,
@@ -53,29 +48,12 @@ pub struct EvaluateArgs {
     /// urban-canyon seeds
     #[arg(long, value_parser = clap::value_parser!(u64).range(0..=study::MAX_SEEDS_PER_PART))]
     pub urban_canyon: Option<u64>,
-    /// a scenario JSON file for the scenario table, the sweep and the Monte Carlo
-    #[arg(long)]
-    pub scenario_file: Option<PathBuf>,
-    /// a trajectory file (quadgain CSV, EuRoC ASL or TUM) replacing the path of the scenario
-    /// table, the sweep and the Monte Carlo; flown to its end
-    #[arg(long)]
-    pub path_file: Option<PathBuf>,
-    /// factor on the disturbance intensity of the scenario table and the Monte Carlo, in [0, 100]
-    #[arg(long, value_name = "X", value_parser = common::parse_intensity)]
-    pub intensity: Option<f64>,
-    /// parameter perturbation of the scenario table and the sweep: `mass=1.2,inertia=0.9,kf=1,km=1` or JSON
-    #[arg(long, value_name = "P", value_parser = common::parse_perturbation)]
-    pub perturbation: Option<Perturbation>,
     /// sweep intensities, a comma list of factors on intensity_scale (e.g. `0,1,2,4,6,8`)
     #[arg(long, value_name = "LIST", value_parser = common::parse_sweep)]
     pub sweep: Option<common::SweepList>,
-    /// exported regulator for the adaptive controllers (default: the shipped one,
-    /// tuned/regulator.*, embedded in the binary)
-    #[arg(long)]
-    pub regulator: Option<PathBuf>,
-    /// worker threads, 1 to 256 (default: one per core)
-    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=MAX_THREADS))]
-    pub threads: Option<u64>,
+    /// controllers, scenario file and path, intensity, perturbation, regulator, threads
+    #[command(flatten)]
+    pub inputs: common::FlightInputArgs,
 }
 
 impl EvaluateArgs {
@@ -87,8 +65,8 @@ impl EvaluateArgs {
             (None, false, true) => StudySpec::full(),
             (None, false, false) => StudySpec::default(),
         };
-        let kinds = common::controllers(&self.controllers)?;
-        if self.controllers != "all" || kinds.len() != quadgain_control::ControllerKind::ALL.len() {
+        let kinds = common::controllers(&self.inputs.controllers)?;
+        if self.inputs.controllers != "all" || kinds.len() != quadgain_control::ControllerKind::ALL.len() {
             spec.controllers = kinds.iter().map(|k| k.name().to_string()).collect();
         }
         if let Some(n) = self.seeds {
@@ -103,20 +81,20 @@ impl EvaluateArgs {
         if let Some(n) = self.urban_canyon {
             spec.urban_canyon.seeds = n;
         }
-        if let Some(f) = &self.scenario_file {
+        if let Some(f) = &self.inputs.scenario_file {
             let f = f.display().to_string();
             spec.euroc.scenarios = vec![f.clone()];
             spec.sweep.scenario.clone_from(&f);
             spec.monte_carlo.scenarios = Some(vec![f]);
             spec.monte_carlo.scenario = None;
         }
-        if let Some(p) = &self.path_file {
+        if let Some(p) = &self.inputs.path_file {
             spec.overrides.path_file = Some(p.display().to_string());
         }
-        if let Some(x) = self.intensity {
+        if let Some(x) = self.inputs.intensity {
             spec.overrides.intensity = Some(x);
         }
-        if let Some(p) = self.perturbation {
+        if let Some(p) = self.inputs.perturbation {
             spec.overrides.perturbation = Some(p);
         }
         if let Some(xs) = &self.sweep {
@@ -129,7 +107,7 @@ impl EvaluateArgs {
 /// Every file a run of `spec` reads, besides the regulator: the spec file, the scenario files
 /// it names (a name with `/` or ending in `.json`) and the trajectory files its jobs fly.
 fn input_files(args: &EvaluateArgs, spec: &StudySpec, jobs: &[study::FlightJob]) -> Vec<PathBuf> {
-    let mut files: Vec<PathBuf> = [&args.spec, &args.scenario_file, &args.path_file].into_iter().flatten().cloned().collect();
+    let mut files: Vec<PathBuf> = [&args.spec, &args.inputs.scenario_file, &args.inputs.path_file].into_iter().flatten().cloned().collect();
     let names = spec
         .euroc
         .scenarios
@@ -159,7 +137,7 @@ fn input_files(args: &EvaluateArgs, spec: &StudySpec, jobs: &[study::FlightJob])
 /// input or cannot be written. A flight that crashes is a row with `success: false`, not an
 /// error.
 pub fn run(args: &EvaluateArgs) -> Result<(), CliError> {
-    let regulators = common::regulators(args.regulator.as_ref())?;
+    let regulators = common::regulators(args.inputs.regulator.as_ref())?;
     let spec = args.spec()?;
     let jobs = spec.plan()?;
     if jobs.is_empty() {
@@ -188,7 +166,7 @@ pub fn run(args: &EvaluateArgs) -> Result<(), CliError> {
     );
     let make = |k| regulators.make(k);
     let progress = || bar.inc(1);
-    let result = match args.threads {
+    let result = match args.inputs.threads {
         Some(n) => rayon::ThreadPoolBuilder::new()
             .num_threads(usize::try_from(n).unwrap_or(1))
             .build()?
