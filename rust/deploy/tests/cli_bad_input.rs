@@ -123,12 +123,25 @@ fn regulator_folder_is_accepted_and_its_errors_name_the_file() {
 }
 
 #[test]
+fn bench_nn_flies_the_shipped_regulator_without_a_flag() {
+    let o = run(&["bench", "nn", "--iterations", "20", "--scenario", "hover"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("bench nn prints JSON");
+    assert_eq!(v["regulator"], "shipped", "{v}");
+    assert_eq!(v["iterations"], 20, "{v}");
+    assert!(v["rust_p50_us"].as_f64().is_some_and(|t| t > 0.0), "{v}");
+    assert!(v["control_steps"].as_u64().is_some_and(|n| n > 0), "{v}");
+}
+
+#[test]
 fn bench_and_compare_refuse_meaningless_counts() {
     assert_refused(&run(&["bench", "loop", "--controllers", "hybrid,nope"]), &["nope"]);
     assert_refused(&run(&["bench", "loop", "--repeats", "0"]), &["--repeats"]);
     assert_refused(&run(&["bench", "nn", "--regulator", "x", "--iterations", "0"]), &["--iterations"]);
     assert_refused(&run(&["compare", "--seeds", "0"]), &["--seeds"]);
     assert_refused(&run(&["compare", "--threads", "0"]), &["--threads"]);
+    assert_refused(&run(&["evaluate", "--threads", "0"]), &["--threads"]);
+    assert_refused(&run(&["evaluate", "--intensity", "101"]), &["--intensity"]);
     assert_refused(&run(&["compare", "--seeds", "18446744073709551615"]), &["--seeds"]);
 }
 

@@ -36,9 +36,10 @@ pub enum BenchCommand {
     },
     /// Regulator forward-pass latency (batch 1) and the whole control-period latency.
     Nn {
-        /// exported regulator (export folder, manifest .json, .safetensors or stem)
+        /// exported regulator (default: the shipped one, tuned/regulator.*, embedded in the
+        /// binary): an export folder, its manifest .json, its .safetensors or their stem
         #[arg(long)]
-        regulator: PathBuf,
+        regulator: Option<PathBuf>,
         /// forward passes timed, 1 to 10 000 000
         #[arg(long, default_value_t = 5000, value_parser = clap::value_parser!(u64).range(1..=10_000_000))]
         iterations: u64,
@@ -99,7 +100,10 @@ pub fn run(cmd: &BenchCommand) -> Result<(), CliError> {
             serde_json::json!({"scenario": scenario, "simulated_s": sim_s, "repeats": repeats, "rtf": rtf})
         }
         BenchCommand::Nn { regulator, iterations, scenario, intensity_scale, repeats } => {
-            let net = Arc::new(Transformer::load_export(regulator)?);
+            let net = match regulator {
+                Some(file) => Arc::new(Transformer::load_export(file)?),
+                None => quadgain_control::regulators::shipped()?,
+            };
             let mut ws = Workspace::new(&net);
             let n = net.window_len();
             let window: Vec<f32> = (0..n).map(|i| ((i * 7919) % 1000) as f32 / 500.0 - 1.0).collect();
@@ -151,6 +155,7 @@ pub fn run(cmd: &BenchCommand) -> Result<(), CliError> {
             fastest.sort_by(f64::total_cmp);
             periods.sort_by(f64::total_cmp);
             serde_json::json!({
+                "regulator": regulator.as_ref().map_or_else(|| quadgain_control::regulators::SHIPPED_NAME.to_owned(), |f| f.display().to_string()),
                 "rust_p50_us": percentile(&lat, 0.5),
                 "rust_p99_us": percentile(&lat, 0.99),
                 "iterations": iterations,
