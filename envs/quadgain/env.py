@@ -32,7 +32,8 @@ CONTROLLERS = ("hybrid", "hybrid-no-hinf")
 # the stack's fixed-gain controllers (no adaptive PID for the action to act on): refused by name
 # hybrid-no-smdob flies alpha = 0: the regulator was trained with the observer's estimates among
 # its inputs, and an ablation must fly what it claims to ablate (docs/CONTROL.md)
-FIXED_GAIN_CONTROLLERS = ("cascade-pid", "mpc-pid", "hybrid-fixed", "hybrid-no-smdob", "se3")
+# the full-rate baselines (se3, indi, l1-se3) have no PID at all
+FIXED_GAIN_CONTROLLERS = ("cascade-pid", "mpc-pid", "hybrid-fixed", "hybrid-no-smdob", "se3", "indi", "l1-se3")
 DEFAULT_SCENARIO = "V1_02_medium"
 
 
@@ -225,7 +226,7 @@ class QuadgainEnv(gym.Env):
     | scenario      | str or None       | None (``"V1_02_medium"``) | built-in scenario (``quadgain.SCENARIOS``); the ids set it |
     | scenarios     | list[str], str or None | None        | draw one per reset (``scenario``, if given, must be among them); a str is one name |
     | scenario_json | dict or None      | None             | a full scenario document instead of a name (refused together with ``scenario``/``scenarios``: ``gym.make(id, scenario=None, scenario_json=doc)``) |
-    | controller    | str               | ``"hybrid"``     | ``hybrid`` or ``hybrid-no-hinf``; the fixed-gain controllers (``cascade-pid``, ``mpc-pid``, ``hybrid-fixed``, ``hybrid-no-smdob``, ``se3``) are refused: the action would be ignored |
+    | controller    | str               | ``"hybrid"``     | ``hybrid`` or ``hybrid-no-hinf``; the fixed-gain controllers (``cascade-pid``, ``mpc-pid``, ``hybrid-fixed``, ``hybrid-no-smdob``, ``se3``, ``indi``, ``l1-se3``) are refused: the action would be ignored |
     | window        | int               | 16               | observation window W (an int: ``2.7`` or ``"16"`` are refused) |
     | perturbation  | float             | 0.0              | half-width of the parameter perturbation (paper: 0.25) |
     | wind_scale    | float or (float, float) | (1.0, 1.0) | range of the disturbance intensity factor; a number ``x`` means ``(x, x)`` |

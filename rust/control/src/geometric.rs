@@ -9,7 +9,8 @@
 //! `k_x^Lee = m K_x`, `k_R^Lee = J K_R`, and the same numbers fly any vehicle size:
 //!
 //! ```text
-//! e_x = p - p_d,   e_v = v - v_d,   I_k = clamp(I_{k-1} + e_x dt, -i_max, i_max)
+//! e_x = p - p_d,   e_v = v - v_d
+//! I_k = clamp(I_{k-1} + e_x dt, -i_max, i_max)   per component, only while |e_x| <= i_band
 //! F   = m ( -K_x e_x - K_v e_v - k_i I + g e3 + a_d )          desired force, world, N
 //! f   = F . R e3                                               collective thrust, N
 //! b3d = F / |F|,   c1d = (cos psi_d, sin psi_d, 0)
@@ -33,7 +34,12 @@
 //!
 //! **Integral term** (not in Lee 2010; the form of Goodarzi, Lee & Leok 2013 on position): the
 //! position error is integrated by backward Euler, each component clamped to `+-i_max`, and it
-//! enters `F` as `-m k_i I`. It removes steady forces the law does not model (drag, a mass
+//! enters `F` as `-m k_i I`. **Anti-windup: conditional integration.** A component integrates
+//! only while its error is within `+-i_band` (m); outside it the integral is held. A large
+//! error (a position step, a lost reference) is the PD part's to remove: integrating it winds
+//! the integral up to its clamp (a 3 m step reaches `i_max = 2 m s` within a second), and the
+//! unwinding through the slow integral poles then takes seconds. `i_band = inf` is the clamp
+//! alone (the law before the anti-windup). It removes steady forces the law does not model (drag, a mass
 //! mismatch, a steady wind), as the PID baselines' integrators do. `k_i = 0` gives Lee's law.
 //! The ideal translational loop per axis is `s^3 + k_v s^2 + k_x s + k_i`, Hurwitz iff
 //! `k_v k_x > k_i` (Routh); [`Se3Gains::validate`] asks for that with the margin
@@ -71,6 +77,9 @@ const DEGENERATE_HEADING: f64 = 1e-6;
 /// yaw share at a few degrees of error; the yaw gains are the PID baseline's yaw poles
 /// (`w = 6 rad/s`, `zeta = 0.8`: `kr_yaw = 36`, `kw_yaw = 9.6`). `ki = 2 1/s^3` is the
 /// cascade's default integral gain (a slow pole near 0.3 rad/s), `i_max = 2 m s` its clamp.
+/// `i_band = 0.5 m`: the conditional integration's band, above the tracking errors of the
+/// `EuRoC` flights (centimetres) and of the tuner's training flights after their start, below
+/// a position step's (module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Se3Gains {
@@ -94,6 +103,9 @@ pub struct Se3Gains {
     pub ki: f64,
     /// clamp of each component of the position integral, m s
     pub i_max: f64,
+    /// anti-windup: a component of the position error integrates only while its magnitude is
+    /// at most this (conditional integration; `inf` = always), m
+    pub i_band: f64,
 }
 
 impl Default for Se3Gains {
@@ -109,12 +121,14 @@ impl Default for Se3Gains {
             kw_yaw: 9.6,
             ki: 2.0,
             i_max: 2.0,
+            i_band: 0.5,
         }
     }
 }
 
 impl Se3Gains {
-    /// Check every gain is finite and positive (`ki`, `i_max` non-negative) and the
+    /// Check every gain is finite and positive (`ki`, `i_max` non-negative, `i_band` positive,
+    /// possibly infinite) and the
     /// translational loop with the integral is stable with margin:
     /// `k_v k_x >= ROUTH_MARGIN k_i` for the horizontal and the vertical axis.
     ///
@@ -140,6 +154,13 @@ impl Se3Gains {
                     reason: if strict { "must be positive and finite".into() } else { "must be non-negative and finite".into() },
                 });
             }
+        }
+        if self.i_band.is_nan() || self.i_band <= 0.0 {
+            return Err(ControlError::InvalidParameter {
+                name: "se3.i_band",
+                value: self.i_band,
+                reason: "must be positive (inf: integrate at any error)".into(),
+            });
         }
         for (name, kx, kv) in [("se3.ki", self.kx_xy, self.kv_xy), ("se3.ki", self.kx_z, self.kv_z)] {
             if kv * kx < ROUTH_MARGIN * self.ki {
@@ -288,7 +309,9 @@ impl Se3Controller {
         let e_x = y.p - r.p;
         let e_v = y.v - r.v;
         for i in 0..3 {
-            self.integral[i] = (self.integral[i] + e_x[i] * dt).clamp(-g.i_max, g.i_max);
+            if e_x[i].abs() <= g.i_band {
+                self.integral[i] = (self.integral[i] + e_x[i] * dt).clamp(-g.i_max, g.i_max);
+            }
         }
         let kx = Vector3::new(g.kx_xy, g.kx_xy, g.kx_z);
         let kv = Vector3::new(g.kv_xy, g.kv_xy, g.kv_z);
@@ -429,6 +452,28 @@ mod tests {
     }
 
     #[test]
+    fn the_integral_holds_outside_its_band() {
+        // conditional integration: a 1 m error (outside i_band = 0.5 m) leaves the integral
+        // alone; within the band it integrates; i_band = inf integrates at any error
+        let s = hover_state(0.0);
+        let mut r = reference_at(&s, 0.0);
+        r.p.x -= 1.0;
+        r.p.z += 0.2;
+        let mut c = controller();
+        for _ in 0..100 {
+            c.update(&s, &r, 0.002).unwrap();
+        }
+        let i = c.integral();
+        assert_eq!(i[0], 0.0, "x error 1 m is outside the band");
+        assert!((i[2] + 0.2 * 0.2).abs() < 1e-12, "z error -0.2 m integrates: {i:?}");
+        let mut c = Se3Controller::new(Se3Gains { i_band: f64::INFINITY, ..Se3Gains::default() }, &QuadParams::default()).unwrap();
+        for _ in 0..100 {
+            c.update(&s, &r, 0.002).unwrap();
+        }
+        assert!((c.integral()[0] - 0.2).abs() < 1e-12, "{:?}", c.integral());
+    }
+
+    #[test]
     fn zero_force_falls_back_to_the_body_axis() {
         let q = QuadParams::default();
         let s = hover_state(0.0);
@@ -461,6 +506,11 @@ mod tests {
         let e = Se3Gains { kw_yaw: f64::NAN, ..Se3Gains::default() }.validate().unwrap_err();
         assert!(matches!(e, ControlError::InvalidParameter { name: "se3.kw_yaw", .. }), "{e}");
         Se3Gains { ki: 0.0, ..Se3Gains::default() }.validate().expect("ki = 0 is Lee's law");
+        Se3Gains { i_band: f64::INFINITY, ..Se3Gains::default() }.validate().expect("no band: the clamp alone");
+        for bad in [0.0, -1.0, f64::NAN] {
+            let e = Se3Gains { i_band: bad, ..Se3Gains::default() }.validate().unwrap_err();
+            assert!(matches!(e, ControlError::InvalidParameter { name: "se3.i_band", .. }), "{e}");
+        }
         // 4 * 6.5 / 1.25 = 20.8 is the largest horizontal ki
         let e = Se3Gains { ki: 21.0, ..Se3Gains::default() }.validate().unwrap_err();
         assert!(matches!(e, ControlError::InvalidParameter { name: "se3.ki", .. }) && e.to_string().contains("kv kx"), "{e}");

@@ -4,7 +4,7 @@
 //! Python env fly the same gains with no file at run time. It records the command that wrote it.
 //! A controller missing from the file flies the documented defaults
 //! ([`PidGains::default`], [`CascadeGains::default`], [`MpcConfig::default`]'s weights,
-//! [`Se3Gains::default`]).
+//! [`Se3Gains::default`], [`IndiGains::default`], [`L1Config::default`]).
 use std::collections::BTreeMap;
 use std::sync::OnceLock;
 
@@ -13,6 +13,8 @@ use serde::{Deserialize, Serialize};
 use crate::error::ControlError;
 use crate::flight::{CascadeGains, ControllerGains, ControllerKind, FlightConfig};
 use crate::geometric::Se3Gains;
+use crate::indi::IndiGains;
+use crate::l1::L1Config;
 use crate::mpc::MpcConfig;
 use crate::pid::PidGains;
 
@@ -54,6 +56,7 @@ impl TunedGains {
             if let Some(s) = &g.se3 {
                 s.validate().map_err(entry)?;
             }
+            config.validate().map_err(entry)?;
         }
         Ok(t)
     }
@@ -77,7 +80,9 @@ pub fn defaults(kind: ControllerKind) -> ControllerGains {
         pid: PidGains::default(),
         cascade: (kind == ControllerKind::CascadePid).then(CascadeGains::default),
         mpc_weights: kind.uses_mpc().then_some([m.q_pos_xy, m.q_pos_z, m.q_vel_xy, m.q_vel_z]),
-        se3: (kind == ControllerKind::Se3).then(Se3Gains::default),
+        se3: matches!(kind, ControllerKind::Se3 | ControllerKind::L1Se3).then(Se3Gains::default),
+        indi: (kind == ControllerKind::Indi).then(IndiGains::default),
+        l1: (kind == ControllerKind::L1Se3).then(L1Config::default),
     }
 }
 

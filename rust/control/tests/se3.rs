@@ -105,3 +105,31 @@ fn se3_snapshots_continue_bit_identically() {
         assert_eq!(a.step(&[0.0; 12]).unwrap().p, b.step(&[0.0; 12]).unwrap().p);
     }
 }
+
+#[test]
+fn se3_settles_after_the_step_with_its_anti_windup() {
+    // conditional integration (Se3Gains::i_band): the 3 m step is the PD part's to remove,
+    // the integral holds until the error is within the band, and the response settles into
+    // the 5 % band; with the clamp alone (i_band = inf, the law before the anti-windup) the
+    // integral winds up to i_max during the rise and the response settles seconds later (or
+    // not within the 9 s after the step)
+    let sc = Scenario::builtin("step").unwrap();
+    let kind = ControllerKind::Se3;
+    let settle = |config| {
+        let mut f = FlightLoop::new(&sc, kind, config, sc.seed).unwrap();
+        let mut log = FlightLog::with_capacity(f.periods() as usize);
+        f.run(&mut ZeroRegulator, Some(&mut log)).unwrap();
+        let m = f.metrics(&log, None).unwrap();
+        assert!(m.success);
+        (m.step.unwrap().settling_time_s, f.se3().integral())
+    };
+    let config = config_for(kind);
+    let (with, integral) = settle(config.clone());
+    let with = with.expect("settles with the anti-windup");
+    assert!(with < 4.0, "settling {with} s");
+    assert!(integral.iter().all(|i| i.abs() < 0.5 * config.se3.i_max), "{integral:?}");
+    let mut windup = config;
+    windup.se3.i_band = f64::INFINITY;
+    let (without, _) = settle(windup);
+    assert!(without.is_none_or(|t| t > with + 1.0), "without the band: {without:?} s, with: {with} s");
+}

@@ -26,6 +26,23 @@
 //! and candidates whose integral makes the translational loop unstable (`kv kx < 1.25 ki`)
 //! are refused by the loop and score as crashed, as the PID's unstable boxes do.
 //!
+//! `indi` (`quadgain_control::indi::IndiGains`) has no integral; its ninth is its filters:
+//!
+//! ```text
+//! theta[0..8]  kx_xy, kx_z, kv_xy, kv_z, kr_rp, kw_rp, kr_yaw, kw_yaw   as se3's
+//! theta[8]     filter_hz and accel_filter_hz (one factor: their ratio is kept)
+//! ```
+//!
+//! `l1-se3` is the SE(3) law plus the L1 augmentation (`quadgain_control::l1::L1Config`); its
+//! yaw gains keep their defaults, and the L1 filters take their place:
+//!
+//! ```text
+//! theta[0..4]  kx_xy, kx_z, kv_xy, kv_z      theta[4..6]  kr_rp, kw_rp      theta[6]  ki
+//! theta[7]     cutoff_thrust_radps           theta[8]     cutoff_moment_radps
+//! ```
+//!
+//! (the predictor's `A_s` keeps its default: with the piecewise-constant law it barely acts).
+//!
 //! Candidates a layer refuses (e.g. MPC weights large enough that the paper's `gamma = 1.5`
 //! becomes inadmissible for the H-infinity controllers, or PID base gains that miss the gain
 //! certificate's margin, 30 deg and 6 dB over the +-25 % effectiveness family,
@@ -154,6 +171,31 @@ pub fn training_flights(scenarios: &[Scenario]) -> Vec<(Scenario, u64)> {
 pub fn gains_from_theta(kind: ControllerKind, theta: &[f64; DIM]) -> ControllerGains {
     let m = |i: usize| theta[i].clamp(-1.6, 1.6).exp();
     let mut g = tuned::defaults(kind);
+    if let Some(i) = g.indi.as_mut() {
+        i.kx_xy *= m(0);
+        i.kx_z *= m(1);
+        i.kv_xy *= m(2);
+        i.kv_z *= m(3);
+        i.kr_rp *= m(4);
+        i.kw_rp *= m(5);
+        i.kr_yaw *= m(6);
+        i.kw_yaw *= m(7);
+        i.filter_hz *= m(8);
+        i.accel_filter_hz *= m(8);
+        return g;
+    }
+    if let (Some(s), Some(l)) = (g.se3.as_mut(), g.l1.as_mut()) {
+        s.kx_xy *= m(0);
+        s.kx_z *= m(1);
+        s.kv_xy *= m(2);
+        s.kv_z *= m(3);
+        s.kr_rp *= m(4);
+        s.kw_rp *= m(5);
+        s.ki *= m(6);
+        l.cutoff_thrust_radps *= m(7);
+        l.cutoff_moment_radps *= m(8);
+        return g;
+    }
     if let Some(s) = g.se3.as_mut() {
         s.kx_xy *= m(0);
         s.kx_z *= m(1);

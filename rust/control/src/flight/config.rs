@@ -14,6 +14,8 @@ use crate::smdob::{AttitudeObserverConfig, TranslationalObserverConfig};
 
 use super::CascadeGains;
 use crate::geometric::Se3Gains;
+use crate::indi::IndiGains;
+use crate::l1::L1Config;
 
 /// The controllers compared in the paper (section 10 of DESIGN) and their ablations.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -36,11 +38,17 @@ pub enum ControllerKind {
     /// baseline: geometric tracking control on SE(3) (Lee et al. 2010, `RotorPy`'s `SE3Control`)
     /// at the inner rate; no MPC, no PID, no observer
     Se3,
+    /// baseline: incremental nonlinear dynamic inversion (Smeur et al. 2016; Tal & Karaman
+    /// 2021, `indi.rs`) at the inner rate, on measured rotor speeds; no MPC, no PID
+    Indi,
+    /// baseline: the SE(3) law with L1-adaptive augmentation (`L1Quad`, Wu et al. 2023,
+    /// `l1.rs`) at the inner rate; no MPC, no PID
+    L1Se3,
 }
 
 impl ControllerKind {
     /// Every controller, in the order of the comparison table.
-    pub const ALL: [ControllerKind; 7] = [
+    pub const ALL: [ControllerKind; 9] = [
         Self::CascadePid,
         Self::MpcPid,
         Self::HybridFixed,
@@ -48,6 +56,8 @@ impl ControllerKind {
         Self::HybridNoSmdob,
         Self::HybridNoHinf,
         Self::Se3,
+        Self::Indi,
+        Self::L1Se3,
     ];
 
     /// The command-line / JSON name (`cascade-pid`, `mpc-pid`, ...).
@@ -61,6 +71,8 @@ impl ControllerKind {
             Self::HybridNoSmdob => "hybrid-no-smdob",
             Self::HybridNoHinf => "hybrid-no-hinf",
             Self::Se3 => "se3",
+            Self::Indi => "indi",
+            Self::L1Se3 => "l1-se3",
         }
     }
 
@@ -79,14 +91,15 @@ impl ControllerKind {
     /// Whether an MPC is the upper layer.
     #[must_use]
     pub fn uses_mpc(self) -> bool {
-        !matches!(self, Self::CascadePid | Self::Se3)
+        !matches!(self, Self::CascadePid | Self::Se3 | Self::Indi | Self::L1Se3)
     }
 
-    /// Whether the lower layer is the adaptive PID (every controller but `se3`, whose SE(3)
-    /// law computes the thrust and moments itself).
+    /// Whether the lower layer is the adaptive PID (every controller but the full-rate
+    /// baselines `se3`, `indi` and `l1-se3`, whose laws compute the thrust and moments
+    /// themselves at the inner rate).
     #[must_use]
     pub fn uses_pid(self) -> bool {
-        !matches!(self, Self::Se3)
+        !matches!(self, Self::Se3 | Self::Indi | Self::L1Se3)
     }
 
     /// Whether the SMDOB estimates are fed forward (PID) and predicted (MPC).
@@ -153,8 +166,12 @@ pub struct FlightConfig {
     pub pid: PidConfig,
     /// outer position loop of the cascade-PID baseline
     pub cascade: CascadeGains,
-    /// gains of the geometric SE(3) baseline (`se3` only)
+    /// gains of the geometric SE(3) baseline (`se3`, and `l1-se3`'s baseline law)
     pub se3: Se3Gains,
+    /// gains and filters of the INDI baseline (`indi` only)
+    pub indi: IndiGains,
+    /// the L1 augmentation of `l1-se3`
+    pub l1: L1Config,
     /// SMDOB for the PID channels
     pub attitude_observer: AttitudeObserverConfig,
     /// SMDOB for the MPC's translational disturbance
@@ -203,6 +220,8 @@ impl FlightConfig {
             pid,
             cascade: CascadeGains::default(),
             se3: Se3Gains::default(),
+            indi: IndiGains::default(),
+            l1: L1Config::default(),
             attitude_observer,
             translational_observer,
             limits: SafetyLimits::default(),
@@ -254,6 +273,8 @@ impl FlightConfig {
         self.pid.validate()?;
         self.cascade.validate()?;
         self.se3.validate()?;
+        self.indi.validate(f64::from(self.inner_hz))?;
+        self.l1.validate()?;
         self.attitude_observer.validate()?;
         self.translational_observer.validate()?;
         self.certificate.validate()?;
@@ -261,8 +282,8 @@ impl FlightConfig {
         Ok(())
     }
 
-    /// The gain certificate of `kind` flying this configuration (`None` for `se3`, which has
-    /// no PID): its margins over the parameter family and the certified alpha box
+    /// The gain certificate of `kind` flying this configuration (`None` for the full-rate
+    /// baselines `se3`, `indi`, `l1-se3`, which have no PID): its margins over the parameter family and the certified alpha box
     /// (`certificate.rs`). Cached per configuration.
     ///
     /// # Errors
@@ -307,6 +328,12 @@ impl FlightConfig {
         if let Some(s) = gains.se3 {
             self.se3 = s;
         }
+        if let Some(i) = gains.indi {
+            self.indi = i;
+        }
+        if let Some(l) = gains.l1 {
+            self.l1 = l;
+        }
         if let Some(m) = gains.mpc_weights {
             self.mpc.q_pos_xy = m[0];
             self.mpc.q_pos_z = m[1];
@@ -330,10 +357,16 @@ pub struct ControllerGains {
     /// MPC tracking weights `[q_pos_xy, q_pos_z, q_vel_xy, q_vel_z]` (MPC controllers only)
     #[serde(default)]
     pub mpc_weights: Option<[f64; 4]>,
-    /// gains of the geometric SE(3) law (`se3` only; not written when absent, so the other
-    /// entries of a gains file keep their form)
+    /// gains of the geometric SE(3) law (`se3`, and `l1-se3`'s baseline; not written when
+    /// absent, so the other entries of a gains file keep their form)
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub se3: Option<Se3Gains>,
+    /// gains and filters of the INDI law (`indi` only; not written when absent)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub indi: Option<IndiGains>,
+    /// settings of the L1 augmentation (`l1-se3` only; not written when absent)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub l1: Option<L1Config>,
 }
 
 

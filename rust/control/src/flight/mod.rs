@@ -36,6 +36,14 @@
 //! are the commanded moments and the thrust's deviation from the nominal weight,
 //! `[M_x, M_y, M_z (N m), f - m g (N)]`, the quantities the PID's `[tau, dT]` stand for.
 //!
+//! # The full-rate adaptive baselines (`indi`, `l1-se3`)
+//!
+//! [`ControllerKind::Indi`] ([`crate::indi`]) and [`ControllerKind::L1Se3`] (the SE(3) law of
+//! [`crate::geometric`] with the augmentation of [`crate::l1`]) plug in as `se3` does: the
+//! whole law at the inner rate, no MPC, PID or observer, the same "PID outputs" convention
+//! (their commanded moments and `f - m g`). Both are fed the thrust and torques that act (the
+//! nominal mixer on the measured rotor speeds), as the observers are (`full_rate.rs`).
+//!
 //! # Where each disturbance estimate is compensated (exactly once)
 //!
 //! Both observers model what the MPC's prediction models (gravity, thrust, the vehicle's own
@@ -73,6 +81,7 @@
 //! immutable and not part of it.
 mod cascade;
 mod config;
+mod full_rate;
 mod inner_stats;
 mod period;
 mod status;
@@ -94,6 +103,8 @@ use crate::error::ControlError;
 use crate::features::FeatureWindow;
 use crate::hover::HoverThrustEstimator;
 use crate::geometric::Se3Controller;
+use crate::indi::IndiController;
+use crate::l1::L1Augmentation;
 use crate::log::{FlightLog, FlightRecord};
 use crate::metrics::{Metrics, MetricsConfig, RunOutcome, StepSpec};
 use crate::mpc::{Mpc, MpcConfig, MpcMemory, MpcShared, MpcStatus, VehicleModel};
@@ -153,6 +164,12 @@ pub struct FlightSnapshot {
     cascade: CascadeOuter,
     /// the geometric law (integral, last output); stepped by `se3` only
     se3: Se3Controller,
+    /// the INDI law (filters, last output); stepped by `indi` only
+    #[serde(default)]
+    indi: IndiController,
+    /// the L1 augmentation (predictor, estimates, filters); stepped by `l1-se3` only
+    #[serde(default)]
+    l1: L1Augmentation,
     features: FeatureWindow,
     mpc: Option<MpcMemory>,
     /// `[phi_ref, theta_ref, psi_ref (rad), T_ref (N)]` of the current period
@@ -312,6 +329,8 @@ impl FlightLoop {
             translational_observer: TranslationalObserver::new(config.translational_observer)?,
             cascade: CascadeOuter::default(),
             se3: Se3Controller::new(config.se3, &setup.nominal)?,
+            indi: IndiController::new(config.indi, &setup.nominal, f64::from(config.inner_hz))?,
+            l1: L1Augmentation::new(config.l1, &setup.nominal)?,
             features: FeatureWindow::new(config.window)?,
             mpc: None,
             u_ref: [0.0, 0.0, start.yaw, hover],
@@ -355,6 +374,8 @@ impl FlightLoop {
         self.s.translational_observer = TranslationalObserver::new(self.config.translational_observer)?;
         self.s.cascade = CascadeOuter::default();
         self.s.se3.reset();
+        self.s.indi.reset();
+        self.s.l1.reset();
         self.s.hover.reset();
         self.s.features.clear();
         if let Some(m) = self.mpc.as_mut() {
@@ -473,18 +494,30 @@ impl FlightLoop {
         &self.s.se3
     }
 
+    /// The INDI law's state (filters, last output); stepped by `indi` only.
+    #[must_use]
+    pub fn indi(&self) -> &IndiController {
+        &self.s.indi
+    }
+
+    /// The L1 augmentation's state (estimates, last output); stepped by `l1-se3` only (whose
+    /// baseline law is [`se3`](Self::se3)).
+    #[must_use]
+    pub fn l1(&self) -> &L1Augmentation {
+        &self.s.l1
+    }
+
     /// The lower layer's outputs of the last inner step, `[tau_x, tau_y, tau_z (N m), dT (N)]`:
-    /// the PID's torques and thrust correction, or for `se3` its moments and `f - m g` (module
-    /// docs). What the log's `pid` column, the chattering and the inner stats are made of.
+    /// the PID's torques and thrust correction, or for the full-rate baselines (`se3`, `indi`,
+    /// `l1-se3`) their commanded moments and `f - m g` (module docs). What the log's `pid`
+    /// column, the chattering and the inner stats are made of.
     #[must_use]
     pub fn lower_outputs(&self) -> [f64; 4] {
         if self.kind.uses_pid() {
             let pid = self.s.pid.signals();
             [pid[0].output, pid[1].output, pid[2].output, pid[3].output]
         } else {
-            let o = self.s.se3.last();
-            let weight = self.setup.nominal.mass * self.setup.nominal.gravity;
-            [o.moment[0], o.moment[1], o.moment[2], o.thrust - weight]
+            self.full_rate_outputs()
         }
     }
 

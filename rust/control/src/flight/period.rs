@@ -140,7 +140,7 @@ impl FlightLoop {
             self.s.z_plan = [[y.p.z, y.v.z], [next[2], next[5]]];
             (Some(sol.status), sol.solve_time_us, sol.fallback)
         } else if !self.kind.uses_pid() {
-            // se3: the whole law runs at the inner rate (inner_step); nothing to plan here
+            // se3, indi, l1-se3: the whole law runs at the inner rate (full_rate.rs); nothing to plan here
             (None, 0.0, false)
         } else {
             let (phi, theta, thrust) =
@@ -156,7 +156,7 @@ impl FlightLoop {
     /// One PID + observer step (or one SE(3) step) followed by `physics_per_inner` physics steps.
     fn inner_step(&mut self, y: &State, t: f64, frac: f64, dt: f64) -> Result<(), ControlError> {
         if !self.kind.uses_pid() {
-            return self.se3_step(y, t, dt);
+            return self.full_rate_step(y, t, dt);
         }
         let euler = [y.euler.x, y.euler.y, y.euler.z];
         let omega = [y.omega.x, y.omega.y, y.omega.z];
@@ -212,22 +212,9 @@ impl FlightLoop {
         Ok(())
     }
 
-    /// One step of the geometric SE(3) law at time `t` (reference sampled there), its thrust
-    /// and moments through the mixer, then the physics steps. `u_ref` records the desired
-    /// attitude (roll, pitch, yaw of `R_d`) and the collective thrust `f`.
-    fn se3_step(&mut self, y: &State, t: f64, dt: f64) -> Result<(), ControlError> {
-        let r = self.setup.path.sample(t);
-        let out = self.s.se3.update(y, &r, dt)?;
-        self.s.u_ref = [out.attitude_ref[0], out.attitude_ref[1], out.attitude_ref[2], out.thrust];
-        let cmd: Vector4<f64> = self.mixer.inverse(out.thrust.max(0.0), &Vector3::from(out.moment));
-        let outputs = self.lower_outputs();
-        self.hold(cmd, outputs);
-        Ok(())
-    }
-
     /// Hold the rotor command `cmd` over `physics_per_inner` physics steps and record the inner
     /// sample (`outputs`: the lower layer's `[tau, dT]` of the step).
-    fn hold(&mut self, cmd: Vector4<f64>, outputs: [f64; 4]) {
+    pub(super) fn hold(&mut self, cmd: Vector4<f64>, outputs: [f64; 4]) {
         self.s.rotor_cmd = cmd.into();
         for _ in 0..self.physics_per_inner {
             self.s.world.step(&cmd);

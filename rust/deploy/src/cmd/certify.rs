@@ -41,7 +41,7 @@ pub fn run(args: &CertifyArgs) -> Result<(), CliError> {
         let config = config_for(kind);
         let Some(cert) = config.gain_certificate(kind)? else {
             if !args.json {
-                writeln!(out, "## {kind}\n\nno PID (nothing to certify)\n")?;
+                writeln!(out, "## {kind}\n\nno PID (nothing to certify): `{kind}` computes its thrust and moments itself at the inner rate\n")?;
             }
             continue;
         };

@@ -23,7 +23,7 @@ pub struct FlyArgs {
     /// a scenario JSON file instead of a built-in name (conflicts with --scenario)
     #[arg(long, conflicts_with = "scenario")]
     pub scenario_file: Option<PathBuf>,
-    /// controller: cascade-pid, mpc-pid, hybrid-fixed, hybrid, hybrid-no-smdob, hybrid-no-hinf, se3
+    /// controller: cascade-pid, mpc-pid, hybrid-fixed, hybrid, hybrid-no-smdob, hybrid-no-hinf, se3, indi, l1-se3
     #[arg(long, default_value = "hybrid-fixed")]
     pub controller: String,
     /// master seed (default: the scenario's own)
