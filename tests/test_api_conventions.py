@@ -442,6 +442,8 @@ def test_step_before_reset_and_step_wait_without_step_async():
         ({"wind_scale": "2"}, "wind_scale must be a number"),
         ({"controller": 3}, "unknown controller 3"),
         ({"controller": "se3"}, "'se3' does not adapt its gains, so the action would be ignored"),
+        ({"controller": "indi"}, "'indi' does not adapt its gains, so the action would be ignored"),
+        ({"controller": "l1-se3"}, "'l1-se3' does not adapt its gains, so the action would be ignored"),
         ({"controller": "cascade-pid"}, "'cascade-pid' does not adapt its gains"),
     ],
 )

@@ -10,7 +10,7 @@ Needs only numpy, matplotlib and the standard library (no torch, no ``quadgain``
 
 | file | what |
 |---|---|
-| ``path3d.png`` | 3D path against the reference, one panel per controller (the scenario table's last scenario) |
+| ``path3d.png`` | 3D path against the reference, one panel per controller (the scenario table's last scenario; a 3 x 3 grid: the study's nine controllers) |
 | ``position_error.png`` | position error over time, one curve per controller (same flights) |
 | ``gains.png`` | the 12 gain-adjustment factors over time of the learned ``hybrid`` (only when it flew) |
 | ``robustness.png`` | RMSE and success rate against disturbance intensity, one curve per controller |
@@ -49,12 +49,12 @@ STYLE: dict[str, object] = {
     "figsize": (8.0, 4.8),
     "dpi": 100,
     "font.size": 10,
-    "colors": ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f"],
+    "colors": ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf"],
     "reference": "#000000",
     "paper": "#bbbbbb",
     "linewidth": 1.4,
-    "linestyles": ["-", "--", "-", ":", "-.", "--", "-", ":"],
-    "markers": ["o", "s", "^", "v", "D", "P", "X", "*"],
+    "linestyles": ["-", "--", "-", ":", "-.", "--", "-", ":", "-.", "--"],
+    "markers": ["o", "s", "^", "v", "D", "P", "X", "*", "h", "<"],
     "error_window_s": 1.0,
 }
 
@@ -79,7 +79,7 @@ SWEEP_LIMIT = 0.95
 
 #: Files and panel grids (columns, rows) of each figure.
 FIGURES: dict[str, tuple[int, int]] = {
-    "path3d.png": (3, 2),
+    "path3d.png": (3, 3),
     "position_error.png": (1, 1),
     "gains.png": (1, 3),
     "robustness.png": (2, 1),
@@ -210,7 +210,9 @@ def fig_path3d(s: Study, out: pathlib.Path) -> pathlib.Path | None:
     ncols, nrows = FIGURES["path3d.png"]
     fig = plt.figure(figsize=_figsize("path3d.png"), dpi=STYLE["dpi"], layout="constrained")
     scenario = next(t["scenario"] for t in s.traces if t.get("part") == "euroc")
-    for i, (c, p) in enumerate(traced[: ncols * nrows]):
+    if len(traced) > ncols * nrows:
+        raise ValueError(f"path3d.png has {ncols * nrows} panels for {len(traced)} traced controllers: widen FIGURES['path3d.png']")
+    for i, (c, p) in enumerate(traced):
         d = read_trace(p, cols)
         ax = fig.add_subplot(nrows, ncols, i + 1, projection="3d")
         ax.plot(d["p_ref_x"], d["p_ref_y"], d["p_ref_z"], color=STYLE["reference"], lw=1.0, ls="--", label="reference")
