@@ -55,10 +55,33 @@ def test_single_env_refuses_non_numeric_actions(bad):
 
 
 def test_integer_and_list_actions_are_accepted():
-    env = QuadgainEnv(scenario="step")
-    env.reset(seed=0)
-    env.step(np.zeros(12, dtype=np.int64))
-    env.step([0.5] * 12)
+    """An int array and a list act as the float action of the same values: the env applies
+    their projection into the certified box (``info["alpha"]``) and the flight is
+    bit-identical to the float actions' flight."""
+
+    def fly(actions):
+        env = QuadgainEnv(scenario="step")
+        env.reset(seed=0)
+        steps = [env.step(a) for a in actions]
+        bounds = env.alpha_bounds()
+        env.close()
+        return steps, bounds
+
+    # int zeros, a list inside [-1, 1], int ones (the box's upper edge binds), ints beyond it
+    given = [np.zeros(12, dtype=np.int64), [0.5] * 12, np.ones(12, dtype=np.int32), [-3] * 12]
+    as_float = [np.asarray(a, dtype=np.float64) for a in given]
+    got, (lo, hi) = fly(given)
+    ref, _ = fly(as_float)
+    for a, (obs, reward, terminated, truncated, info), (obs_f, reward_f, *ends_f, info_f) in zip(
+            as_float, got, ref, strict=True):
+        assert obs.dtype == np.float32 and np.array_equal(obs, obs_f)
+        assert reward == reward_f and [terminated, truncated] == ends_f
+        applied = np.asarray(info["alpha"])
+        assert np.array_equal(applied, np.asarray(info_f["alpha"]))
+        assert np.array_equal(applied, np.clip(np.clip(a, -1.0, 1.0), lo, hi)), (a, applied)
+    assert np.any(np.asarray(got[1][4]["alpha"]) == 0.5), "0.5 inside the box is applied as it is"
+    assert np.array_equal(got[2][4]["alpha"], np.minimum(1.0, hi)), "int 1 lands on the box's upper edge"
+    assert np.array_equal(got[3][4]["alpha"], lo), "-3 is clipped to -1, then to the box's lower edge"
 
 
 @pytest.mark.parametrize("shape", [(12, 2), (24,), (2, 12, 1), (1, 12)])
