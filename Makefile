@@ -50,14 +50,15 @@ test: build test-rs test-py
 
 # The main job on built-in defaults: the paper's whole study (`quadgain evaluate`: every
 # controller on the five EuRoC scenarios, the intensity sweep, the +-25 % Monte Carlo, the urban
-# canyon and the step), its tables and its figures. Installs only numpy + matplotlib.
+# canyon and the step), its tables and its figures. Installs only numpy + matplotlib (the
+# figures run from the checkout, `python -m training.figures`: quadgain itself is not installed).
 # `make demo DEMO_FLAGS=--quick` runs the small preset, `DEMO_FLAGS=--full` issue 18's full one
 # (about 30 CPU-minutes of flights); OUT picks the folder.
 OUT ?= out
 DEMO_FLAGS ?=
 demo: install-demo build-bin
 	$(BIN) evaluate --out $(OUT) $(DEMO_FLAGS)
-	$(PY) training/figures.py $(OUT) > /dev/null
+	$(PY) -m training.figures $(OUT) > /dev/null
 	@echo "tables:  $(OUT)/summary.md $(OUT)/report.md (rows: $(OUT)/rows.json)"
 	@echo "figures: $(OUT)/figures/ ($$(ls $(OUT)/figures | tr '\n' ' '))"
 
@@ -67,7 +68,7 @@ demo: install-demo build-bin
 # are rebuilt to embed it. Stages resume from runs/regulator (delete it to start afresh).
 # Commands, seeds, budget, wall times and the evaluation go to the manifest's "provenance".
 regulator: build
-	$(PY) training/make_regulator.py --out runs/regulator --ppo-from-imitation --install tuned
+	$(VENV)/bin/quadgain-make-regulator --out runs/regulator --ppo-from-imitation --install tuned
 	cargo build --release -p quadgain-deploy
 	$(VENV)/bin/maturin develop --release --quiet
 

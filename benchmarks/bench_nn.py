@@ -1,7 +1,7 @@
 """Regulator inference latency: pure-Rust ``quadgain-nn`` vs PyTorch, same weights and inputs.
 
 Batch 1, window 16, the Table-2 network, one thread on both sides. A randomly initialised
-model is exported with ``training/export.py``; PyTorch's outputs on random windows are
+model is exported with :func:`training.export.export`; PyTorch's outputs on random windows are
 passed to the Rust example ``nn_bench``, which reports its latency and the max abs
 difference of its alpha from PyTorch's. The same export is then flown by the release binary
 (``quadgain bench nn --regulator``, built first): the latency of a whole control period
@@ -18,7 +18,6 @@ import argparse
 import json
 import pathlib
 import subprocess
-import sys
 import tempfile
 import time
 
@@ -27,9 +26,8 @@ import torch
 from common import ROOT, cargo_example_json
 from safetensors.torch import save_file
 
-sys.path.insert(0, str(ROOT))
-from training.export import export, random_windows  # noqa: E402
-from training.model import build_model  # noqa: E402
+from training.export import export, random_windows
+from training.model import build_model
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -3,11 +3,11 @@
 ``python benchmarks/run.py ray --json`` starts a local Ray instance with ``--cpus`` CPUs and
 times, in the same run:
 
-* **labels**: ``training/label.py``'s :func:`label.generate` on ``--episodes`` training episodes
+* **labels**: :func:`training.data.labels.generate` on ``--episodes`` training episodes
   of ``--duration`` s with the default oracle settings, in one process (1 and 2 Rust threads)
   and on Ray with ``--episodes-per-task`` per task and at most 1 and 2 tasks in flight
   ("workers"); figures are labels (oracle decisions) per second;
-* **flights**: ``training/study.py``'s :func:`study.fly` on the first ``--flights`` Monte Carlo
+* **flights**: :func:`training.study.fly` on the first ``--flights`` Monte Carlo
   jobs of the quick study plan (all controllers but ``hybrid``, which needs a regulator), in one process (1 and 2 threads) and on Ray
   (``--flights-per-task``), in flights per second.
 
@@ -24,19 +24,15 @@ from __future__ import annotations
 import json
 import pathlib
 import statistics
-import sys
 import tempfile
 import time
 
 import numpy as np
+from quadgain import _core
 
-ROOT = pathlib.Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-
-from quadgain import _core  # noqa: E402
-
-from training import label, study  # noqa: E402
-from training.distributed import RayRun, init_ray  # noqa: E402
+from training import study
+from training.data import labels
+from training.distributed.shards import RayRun, init_ray
 
 
 def add_arguments(parser):
@@ -75,7 +71,7 @@ def run(args) -> dict:
 
     def labels_ray(workers: int) -> tuple[dict, RayRun]:
         run = RayRun(shards=tmp / f"labels-{next(counter)}", per_task=args.episodes_per_task, workers=workers)
-        return label.generate("train", episodes, distribution=spec, progress=False, ray=run), run
+        return labels.generate("train", episodes, distribution=spec, progress=False, ray=run), run
 
     def flights_ray(workers: int) -> tuple[list, RayRun]:
         run = RayRun(shards=tmp / f"flights-{next(counter)}", per_task=args.flights_per_task, workers=workers)
@@ -85,7 +81,7 @@ def run(args) -> dict:
     reference = None
     n_labels = 0
     for threads in (1, 2):
-        t, got = _timed(lambda threads=threads: label.generate("train", episodes, distribution=spec, threads=threads,
+        t, got = _timed(lambda threads=threads: labels.generate("train", episodes, distribution=spec, threads=threads,
                                                progress=False), args.repeats)
         n_labels = len(got["alpha_star"])
         out[f"labels_per_s_single_process_{threads}_threads"] = round(n_labels / t, 2)

@@ -12,19 +12,15 @@ import csv
 import os
 import pathlib
 import subprocess
-import sys
 
 import numpy as np
 import pytest
 import torch
-
 from quadgain.env import QuadgainEnv
 
+from training.export import load
+
 ROOT = pathlib.Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-
-from training.export import load  # noqa: E402
-
 FIXTURES = ROOT / "rust" / "nn" / "tests" / "fixtures"
 SCENARIO = "V1_02_medium"
 SEED = 5

@@ -9,16 +9,12 @@ import pathlib
 import shutil
 import stat
 import subprocess
-import sys
 
 import pytest
 import torch
 from safetensors.torch import load_file, save_file
 
-ROOT = pathlib.Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-
-from training.export import (  # noqa: E402
+from training.export import (
     FORMAT_VERSION,
     export,
     load,
@@ -26,8 +22,9 @@ from training.export import (  # noqa: E402
     randomize_all,
     tensor_names,
 )
-from training.model import OUTPUT_NAMES, ModelConfig, build_model  # noqa: E402
+from training.model import OUTPUT_NAMES, ModelConfig, build_model
 
+ROOT = pathlib.Path(__file__).resolve().parent.parent
 FIXTURES = ROOT / "rust" / "nn" / "tests" / "fixtures"
 
 

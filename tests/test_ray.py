@@ -9,6 +9,7 @@ Skipped only when Ray is not installed (``pip install 'quadgain[ray]'``; ``make 
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import pathlib
@@ -20,10 +21,14 @@ import pytest
 ray = pytest.importorskip("ray")
 torch = pytest.importorskip("torch")
 
+import faults  # noqa: E402
 from quadgain import _core  # noqa: E402
 
-from training import label, study  # noqa: E402
-from training.distributed import RayRun, ShardStoreMismatchError  # noqa: E402
+from training import study  # noqa: E402
+from training.cli import label as label_cli  # noqa: E402
+from training.cli import study as study_cli  # noqa: E402
+from training.data import dataset, labels  # noqa: E402
+from training.distributed.shards import RayRun, ShardStoreMismatchError  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 #: a cheap oracle (as test_training.py): the defaults' structure with a smaller search
@@ -39,11 +44,20 @@ def local_ray():
     """One local Ray instance with 2 CPUs for the module; shut down afterwards."""
     if ray.is_initialized():
         ray.shutdown()
-    # workers import `training` from the repo root (the driver's working directory locally)
+    # workers import `training` as the driver does (installed, or the driver's working directory);
+    # the tests' fault injection travels by value: the workers cannot import tests/
+    from ray import cloudpickle
+
+    cloudpickle.register_pickle_by_value(faults)
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
              runtime_env={"env_vars": {"OMP_NUM_THREADS": "1"}})
     yield ray
     ray.shutdown()
+
+
+def crash_once(marker: pathlib.Path) -> functools.partial:
+    """A ``RayRun.task_wrapper``: each task's first attempt kills its worker (``tests/faults.py``)."""
+    return functools.partial(faults.CrashOnce, marker=marker)
 
 
 def tiny_spec(duration_s: float = 1.5) -> dict:
@@ -56,7 +70,7 @@ def tiny_spec(duration_s: float = 1.5) -> dict:
 @pytest.fixture(scope="module")
 def single_process_labels() -> dict[str, np.ndarray]:
     """The reference: 5 training episodes labelled in this process (2 Rust threads)."""
-    return label.generate("train", [3, 0, 4, 1, 2], distribution=tiny_spec(), settings=TINY_SETTINGS,
+    return labels.generate("train", [3, 0, 4, 1, 2], distribution=tiny_spec(), settings=TINY_SETTINGS,
                           threads=2, progress=False)
 
 
@@ -72,20 +86,20 @@ def assert_same_dataset(a: dict, b: dict) -> None:
 def test_labels_equal_single_process(single_process_labels, tmp_path, per_task, workers) -> None:
     """Any split into tasks and any number of workers gives the single-process dataset."""
     run = RayRun(shards=tmp_path / "shards", per_task=per_task, workers=workers)
-    got = label.generate("train", [3, 0, 4, 1, 2], distribution=tiny_spec(), settings=TINY_SETTINGS,
+    got = labels.generate("train", [3, 0, 4, 1, 2], distribution=tiny_spec(), settings=TINY_SETTINGS,
                          progress=False, ray=run)
     assert_same_dataset(single_process_labels, got)
     assert run.stats.shards_computed == run.stats.shards_total == -(-5 // per_task)
     assert len(list((tmp_path / "shards").glob("*.npz"))) == run.stats.shards_total
     # the saved file loads and validates like any dataset
-    label.load(label.save(tmp_path / "out.npz", got))
+    dataset.load(dataset.save(tmp_path / "out.npz", got))
 
 
 def test_labels_killed_worker_is_retried_and_rerun_resumes(single_process_labels, tmp_path) -> None:
     """Each task's first attempt kills its worker: Ray retries, nothing is lost or duplicated."""
     shards = tmp_path / "shards"
-    run = RayRun(shards=shards, per_task=2, workers=2, crash_marker=tmp_path / "crashed")
-    got = label.generate("train", [3, 0, 4, 1, 2], distribution=tiny_spec(), settings=TINY_SETTINGS,
+    run = RayRun(shards=shards, per_task=2, workers=2, task_wrapper=crash_once(tmp_path / "crashed"))
+    got = labels.generate("train", [3, 0, 4, 1, 2], distribution=tiny_spec(), settings=TINY_SETTINGS,
                          progress=False, ray=run)
     assert (tmp_path / "crashed").exists(), "a worker was killed"
     assert_same_dataset(single_process_labels, got)
@@ -96,7 +110,7 @@ def test_labels_killed_worker_is_retried_and_rerun_resumes(single_process_labels
     files = sorted(shards.glob("*.npz"))
     files[1].unlink()
     rerun = RayRun(shards=shards, per_task=2)
-    again = label.generate("train", [3, 0, 4, 1, 2], distribution=tiny_spec(), settings=TINY_SETTINGS,
+    again = labels.generate("train", [3, 0, 4, 1, 2], distribution=tiny_spec(), settings=TINY_SETTINGS,
                            progress=False, ray=rerun)
     assert (rerun.stats.shards_skipped, rerun.stats.shards_computed) == (2, 1)
     assert_same_dataset(single_process_labels, again)
@@ -104,13 +118,13 @@ def test_labels_killed_worker_is_retried_and_rerun_resumes(single_process_labels
     # a corrupted shard is recomputed, not trusted
     files[0].write_bytes(b"not an npz")
     fixed = RayRun(shards=shards, per_task=2)
-    assert_same_dataset(single_process_labels, label.generate(
+    assert_same_dataset(single_process_labels, labels.generate(
         "train", [3, 0, 4, 1, 2], distribution=tiny_spec(), settings=TINY_SETTINGS, progress=False, ray=fixed))
     assert fixed.stats.shards_computed == 1
 
     # shards of other settings are refused, naming the folder and the field
     with pytest.raises(ShardStoreMismatchError, match=r"run\.json: config: .*oracle"):
-        label.generate("train", [3, 0, 4, 1, 2], distribution=tiny_spec(), settings={**TINY_SETTINGS, "seed": 9},
+        labels.generate("train", [3, 0, 4, 1, 2], distribution=tiny_spec(), settings={**TINY_SETTINGS, "seed": 9},
                        progress=False, ray=RayRun(shards=shards, per_task=2))
 
 
@@ -119,7 +133,7 @@ def test_task_error_is_the_tasks_own_and_not_retried(tmp_path) -> None:
     import quadgain
 
     with pytest.raises(quadgain.ConfigError, match="unknown field `populationx`"):
-        label.generate("train", [0, 1], distribution=tiny_spec(1.0), settings={"populationx": 3}, progress=False,
+        labels.generate("train", [0, 1], distribution=tiny_spec(1.0), settings={"populationx": 3}, progress=False,
                        ray=RayRun(shards=tmp_path / "shards", per_task=1, max_retries=3))
     assert not list((tmp_path / "shards").glob("*.npz"))
 
@@ -133,8 +147,8 @@ def test_learner_labels_ship_the_regulator(tmp_path) -> None:
     export.export(build_model(ModelConfig(), seed=1), reg)
     kw = {"distribution": tiny_spec(1.0), "settings": TINY_SETTINGS, "behaviour": "learner", "regulator": reg,
           "progress": False}
-    reference = label.generate("train", [0, 1], threads=1, **kw)
-    got = label.generate("train", [0, 1], ray=RayRun(shards=tmp_path / "shards", per_task=1), **kw)
+    reference = labels.generate("train", [0, 1], threads=1, **kw)
+    got = labels.generate("train", [0, 1], ray=RayRun(shards=tmp_path / "shards", per_task=1), **kw)
     assert_same_dataset(reference, got)
 
 
@@ -144,11 +158,11 @@ def test_label_cli_ray(single_process_labels, tmp_path) -> None:
     spec_path.write_text(json.dumps(tiny_spec()))
     common = ["--split", "train", "--episodes", "3,0,4,1,2", "--distribution", str(spec_path),
               "--settings", json.dumps(TINY_SETTINGS), "--no-progress"]
-    assert label.main([*common, "--out", str(tmp_path / "ray.npz"), "--ray", "--episodes-per-task", "2"]) == 0
-    got = label.load(tmp_path / "ray.npz")
-    for k in label.LABEL_ARRAYS:
+    assert label_cli.main([*common, "--out", str(tmp_path / "ray.npz"), "--ray", "--episodes-per-task", "2"]) == 0
+    got = dataset.load(tmp_path / "ray.npz")
+    for k in dataset.LABEL_ARRAYS:
         assert np.array_equal(got[k], single_process_labels[k]), k
-    meta = label.metadata(got)
+    meta = dataset.metadata(got)
     assert meta["episodes"] == [3, 0, 4, 1, 2]
     assert sorted(pathlib.Path(f"{tmp_path / 'ray.npz'}.shards").glob("*.npz"))
 
@@ -161,14 +175,14 @@ def test_label_cli_connects_to_a_running_cluster(single_process_labels, tmp_path
     spec_path = tmp_path / "spec.json"
     spec_path.write_text(json.dumps(tiny_spec()))
     res = subprocess.run(
-        [sys.executable, str(ROOT / "training" / "label.py"), "--split", "train", "--episodes", "3,0,4,1,2",
+        [sys.executable, "-m", "training.cli.label", "--split", "train", "--episodes", "3,0,4,1,2",
          "--distribution", str(spec_path), "--settings", json.dumps(TINY_SETTINGS), "--no-progress",
          "--out", str(tmp_path / "joined.npz"), "--ray", address, "--episodes-per-task", "3"],
-        cwd=tmp_path, capture_output=True, text=True, timeout=240, env={**os.environ, "OMP_NUM_THREADS": "1"},
+        cwd=ROOT, capture_output=True, text=True, timeout=240, env={**os.environ, "OMP_NUM_THREADS": "1"},
     )
     assert res.returncode == 0, res.stderr[-3000:]
-    got = label.load(tmp_path / "joined.npz")
-    for k in label.LABEL_ARRAYS:
+    got = dataset.load(tmp_path / "joined.npz")
+    for k in dataset.LABEL_ARRAYS:
         assert np.array_equal(got[k], single_process_labels[k]), k
 
 
@@ -191,7 +205,7 @@ def study_jobs() -> list[str]:
 def test_study_rows_equal_single_process_and_survive_a_killed_worker(study_jobs, tmp_path) -> None:
     """Ray rows (one killed worker per task, retried) equal the single-process rows in job order."""
     reference = study.fly(study_jobs, threads=2)
-    run = RayRun(shards=tmp_path / "shards", per_task=2, workers=2, crash_marker=tmp_path / "crashed")
+    run = RayRun(shards=tmp_path / "shards", per_task=2, workers=2, task_wrapper=crash_once(tmp_path / "crashed"))
     rows = study.fly(study_jobs, ray=run, progress=False)
     assert (tmp_path / "crashed").exists()
     assert [study.comparable(r) for r in rows] == [study.comparable(r) for r in reference]
@@ -211,13 +225,13 @@ def test_study_cli_ray(tmp_path, capsys) -> None:
     path = tmp_path / "spec.json"
     path.write_text(json.dumps(spec))
     common = ["--spec", str(path), "--no-progress"]
-    assert study.main([*common, "--out", str(tmp_path / "one")]) == 0
-    assert study.main([*common, "--out", str(tmp_path / "ray"), "--ray", "--flights-per-task", "5"]) == 0
+    assert study_cli.main([*common, "--out", str(tmp_path / "one")]) == 0
+    assert study_cli.main([*common, "--out", str(tmp_path / "ray"), "--ray", "--flights-per-task", "5"]) == 0
     capsys.readouterr()
     read = lambda d: [study.comparable(r) for r in (tmp_path / d / "rows.jsonl").read_text().splitlines()]  # noqa: E731
     assert read("ray") == read("one") and len(read("one")) == 12
     assert (tmp_path / "ray" / "rows.json").exists() and sorted((tmp_path / "ray" / "shards").glob("*.json"))
-    assert study.main([*common, "--out", str(tmp_path / "ray"), "--ray", "--flights-per-task", "5"]) == 0
+    assert study_cli.main([*common, "--out", str(tmp_path / "ray"), "--ray", "--flights-per-task", "5"]) == 0
     summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert (summary["ray"]["shards_skipped"], summary["ray"]["shards_computed"]) == (3, 0)
 
@@ -229,8 +243,9 @@ def test_rllib_ppo_trains_exports_and_flies_in_rust(tmp_path, quadgain_binary) -
     """A few hundred PPO steps on 2 env runners; the export equals the torch actor in Rust."""
     from quadgain import load_regulator
 
-    from training import export, rllib_ppo
-    from training.train_sb3 import DEFAULT_HYPERPARAMS, load_hyperparams, parse_override
+    from training import export
+    from training.distributed import rllib_ppo
+    from training.rl.hyperparams import DEFAULT_HYPERPARAMS, load_hyperparams, parse_override
 
     hp = load_hyperparams(DEFAULT_HYPERPARAMS, "quadgain/Track-v0", parse_override(
         ["n_envs:2", "n_steps:96", "batch_size:64", "n_epochs:1", "env_kwargs:{max_episode_steps: 48}"]))

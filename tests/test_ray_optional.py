@@ -26,9 +26,11 @@ def test_label_and_study_work_without_ray() -> None:
     res = run_without_ray("""
         import json
         from quadgain import _core
-        from training import distributed, label, study
+        from training import study
+        from training.data import labels
+        from training.distributed import shards
         spec = json.loads(_core.default_distribution()); spec["duration_s"] = 1.0
-        out = label.generate("train", [0], distribution=spec, progress=False,
+        out = labels.generate("train", [0], distribution=spec, progress=False,
                              settings={"population": 4, "iterations": 1, "elite": 2, "futures": 1, "horizon": 3})
         assert len(out["alpha_star"]) > 0
         print("ok")
@@ -38,13 +40,13 @@ def test_label_and_study_work_without_ray() -> None:
 
 
 def test_ray_flag_without_ray_names_the_extra(tmp_path: pathlib.Path) -> None:
-    """``label.py --ray`` / ``study.py --ray`` fail before any work, naming ``quadgain[ray]``."""
-    for script, args in (("training/label.py", ["--out", str(tmp_path / "x.npz")]),
-                         ("training/study.py", ["--out", str(tmp_path / "study"), "--quick"])):
+    """``quadgain-label --ray`` / ``quadgain-study --ray`` fail before any work, naming ``quadgain[ray]``."""
+    for module, args in (("training.cli.label", ["--out", str(tmp_path / "x.npz")]),
+                         ("training.cli.study", ["--out", str(tmp_path / "study"), "--quick"])):
         res = run_without_ray(f"""
             import runpy, sys
-            sys.argv = [{script!r}, *{args!r}, "--ray"]
-            runpy.run_path({script!r}, run_name="__main__")
+            sys.argv = [{module!r}, *{args!r}, "--ray"]
+            runpy.run_module({module!r}, run_name="__main__", alter_sys=True)
         """)
         assert res.returncode != 0
         assert "RayNotInstalledError" in res.stderr and "pip install 'quadgain[ray]'" in res.stderr, res.stderr

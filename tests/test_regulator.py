@@ -5,21 +5,17 @@ from __future__ import annotations
 
 import pathlib
 import shutil
-import sys
 
 import numpy as np
 import pytest
-import torch
-
 import quadgain
+import torch
 from quadgain import RegulatorError, load_regulator
 from quadgain.env import QuadgainEnv
 
+from training.export import load, random_windows
+
 ROOT = pathlib.Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-
-from training.export import load, random_windows  # noqa: E402
-
 FIXTURES = ROOT / "rust" / "nn" / "tests" / "fixtures"
 MANIFEST = FIXTURES / "model.json"
 #: The parity bound of DESIGN.md section 8 (Rust forward pass vs PyTorch, on alpha).

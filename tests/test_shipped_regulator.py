@@ -2,7 +2,7 @@
 
 - ``load_regulator()`` with no argument loads the regulator embedded in the extension, the
   same one the binary's ``hybrid`` flies by default; its manifest records how it was made.
-- ``training/make_regulator.py`` (``make regulator``) runs end to end on the smoke budget,
+- ``quadgain-make-regulator`` (``make regulator``) runs end to end on the smoke budget,
   records its provenance and resumes without redoing a stage.
 - The env can draw its episodes from a split of the training distribution (PPO's training
   and held-out envs), each episode being the distribution's episode of the drawn index.
@@ -33,7 +33,8 @@ def test_load_regulator_without_argument_is_the_shipped_one() -> None:
     assert prov is not None, "the shipped manifest records its provenance"
     for key in ("command", "git_rev", "seeds", "budget", "evaluation", "stages"):
         assert key in prov, key
-    assert prov["command"].startswith("python training/make_regulator.py")
+    # made by `make regulator`; before the training package had entry points it ran as a script
+    assert prov["command"].startswith(("quadgain-make-regulator", "python training/make_regulator.py"))
     assert prov["evaluation"]["test"]["behaviours"]["shipped"]["crashes"] == 0
     alpha = reg(np.zeros((4, reg.window, reg.features), dtype=np.float32))
     assert alpha.shape == (4, 12) and np.all(np.abs(alpha) < 1)
@@ -124,20 +125,21 @@ def test_make_regulator_pipeline_quick(tmp_path) -> None:
 
     root = tmp_path / "run"
     subprocess.run(
-        [sys.executable, "training/make_regulator.py", "--quick", "--out", str(root), "--install", str(tmp_path / "inst"),
-         "--no-progress"], check=True, capture_output=True, text=True, cwd=ROOT)
+        [sys.executable, "-m", "training.cli.make_regulator", "--quick", "--out", str(root), "--install",
+         str(tmp_path / "inst"), "--no-progress"], check=True, capture_output=True, text=True, cwd=ROOT)
     stages = json.loads((root / "stages.json").read_text())
     assert list(stages) == ["labels_train", "labels_val", "imitation", "evaluate_test", "evaluate_nominal"]
     reg = quadgain.load_regulator(tmp_path / "inst" / "regulator.json")
     prov = reg.provenance
-    assert prov["command"].startswith("python training/make_regulator.py --quick")
+    assert prov["command"].startswith("quadgain-make-regulator --quick")
+    assert stages["imitation"]["command"].startswith("python -m training.cli.imitate --train ")
     assert set(prov["evaluation"]) == {"test", "nominal"}
     assert {"oracle", "shipped"} <= set(prov["evaluation"]["test"]["behaviours"])
     assert prov["wall_s"] == pytest.approx(sum(s["wall_s"] for s in stages.values()), abs=0.2)
     # a rerun skips every stage and installs the same weights
     before = (tmp_path / "inst" / "regulator.safetensors").read_bytes()
     out = subprocess.run(
-        [sys.executable, "training/make_regulator.py", "--quick", "--out", str(root), "--install", str(tmp_path / "inst"),
-         "--no-progress"], check=True, capture_output=True, text=True, cwd=ROOT).stdout
+        [sys.executable, "-m", "training.cli.make_regulator", "--quick", "--out", str(root), "--install",
+         str(tmp_path / "inst"), "--no-progress"], check=True, capture_output=True, text=True, cwd=ROOT).stdout
     assert out.count("skipped") == 5
     assert (tmp_path / "inst" / "regulator.safetensors").read_bytes() == before

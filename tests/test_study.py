@@ -1,4 +1,4 @@
-"""`quadgain evaluate` in a tiny configuration, then `training/figures.py` on its output.
+"""`quadgain evaluate` in a tiny configuration, then `python -m training.figures` on its output.
 
 Checks the tables' rows and columns, the JSON rows, the traces, and that every figure is a
 valid, non-empty PNG of the size ``figures.expected_sizes()`` gives. The hybrid flies the
@@ -8,7 +8,6 @@ plumbing (the gain-factor figure needs a learned hybrid), not the regulator's qu
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import pathlib
 import struct
@@ -16,7 +15,6 @@ import subprocess
 import sys
 
 import pytest
-
 from conftest import ROOT
 
 FIXTURE = ROOT / "rust" / "nn" / "tests" / "fixtures" / "model.json"
@@ -25,13 +23,7 @@ PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 pytest.importorskip("matplotlib")
 
-
-def _figures_module():
-    spec = importlib.util.spec_from_file_location("study_figures", ROOT / "training" / "figures.py")
-    module = importlib.util.module_from_spec(spec)
-    assert spec.loader is not None
-    spec.loader.exec_module(module)
-    return module
+from training import figures  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -52,7 +44,8 @@ def study(quadgain_binary, tmp_path_factory) -> pathlib.Path:
          "--regulator", str(FIXTURE), "--threads", "2"],
         check=True, capture_output=True, text=True, timeout=600,
     )
-    subprocess.run([sys.executable, str(ROOT / "training" / "figures.py"), str(out / "run")], check=True, timeout=300)
+    # as `make demo` runs it: from the checkout (numpy and matplotlib only)
+    subprocess.run([sys.executable, "-m", "training.figures", str(out / "run")], cwd=ROOT, check=True, timeout=300)
     return out / "run"
 
 
@@ -166,7 +159,6 @@ def _png_size(path: pathlib.Path) -> tuple[int, int]:
 
 
 def test_every_figure_is_a_png_of_the_expected_size(study):
-    figures = _figures_module()
     expected = figures.expected_sizes()
     written = sorted(p.name for p in (study / "figures").glob("*.png"))
     assert written == sorted(expected), f"figures: {written}"
@@ -178,7 +170,6 @@ def test_every_figure_is_a_png_of_the_expected_size(study):
 
 def test_figures_bins_equal_the_reports(study):
     """``figures.effectiveness_bin`` bins the rows as the Rust report's region tables do."""
-    figures = _figures_module()
     assert [figures.effectiveness_bin(x) for x in (0.79, 0.8, 0.9, 1.1, 1.2499, 1.25)] == [0, 1, 2, 3, 3, 4]
     assert figures.effectiveness_labels() == ["< 0.8", "0.8-0.9", "0.9-1.1", "1.1-1.25", ">= 1.25"]
     rows = [r for r in json.loads((study / "rows.json").read_text()) if r["part"] == "monte_carlo"]

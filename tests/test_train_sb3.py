@@ -12,34 +12,28 @@ import json
 import os
 import pathlib
 import subprocess
-import sys
 
 import numpy as np
 import pytest
 import torch
 from gymnasium import spaces
 
-ROOT = pathlib.Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-
-from training.export import export, load  # noqa: E402
-from training.model import GainTransformer, ModelConfig  # noqa: E402
-from training.train_sb3 import (  # noqa: E402
-    ALGOS,
+from training.export import export, load
+from training.model import GainTransformer, ModelConfig
+from training.rl.algos import ALGOS, load_actor, make_model
+from training.rl.hyperparams import (
     DEFAULT_HYPERPARAMS,
     DEFAULT_SAC_HYPERPARAMS,
-    GainTransformerPolicy,
-    GainTransformerSACPolicy,
     algo_kwargs,
     default_hyperparams,
     env_kwargs_for,
     load_hyperparams,
-    make_model,
-    make_ppo,
     parse_override,
-    ppo_kwargs,
-    train,
 )
+from training.rl.policies import GainTransformerPolicy, GainTransformerSACPolicy
+from training.rl.train import make_venv, train
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
 
 ENV_ID = "quadgain/Track-v0"
 #: The documented PyTorch-vs-Rust parity bound on alpha (training/README.md).
@@ -92,13 +86,14 @@ def test_yaml_parses_into_valid_kwargs() -> None:
     from stable_baselines3 import PPO
 
     hp = load_hyperparams(DEFAULT_HYPERPARAMS, ENV_ID)
-    assert hp["policy"] == "GainTransformerPolicy"
+    # the dotted path RL Zoo imports (tests/test_rl_zoo.py), naming this policy
+    assert hp["policy"] == ALGOS["ppo"].policy_path == "training.rl.policies.GainTransformerPolicy"
     assert int(float(hp["n_timesteps"])) > 0 and int(hp["n_envs"]) > 0
     env_kw = env_kwargs_for(ENV_ID, hp)
     # the training split of the distribution; the held-out env flies the validation split
     assert env_kw["distribution"] == "train" and "scenario" not in env_kw and "scenarios" not in env_kw
     assert hp["eval_env_kwargs"] == {"distribution": "validation"}
-    kw = ppo_kwargs(hp)
+    kw = algo_kwargs(hp, "ppo")
     venv = QuadgainVecEnv(num_envs=2, seed=0, num_threads=1, **env_kw)
     model = PPO(GainTransformerPolicy, venv, device="cpu", seed=0, **kw)
     assert model.n_steps == hp["n_steps"] and model.batch_size == hp["batch_size"]
@@ -117,6 +112,19 @@ def test_yaml_errors_are_named(tmp_path: pathlib.Path) -> None:
         "learning_rate": "lin_3e-4",
         "n_envs": 4,
     }
+    # the env id's entry stays a file RL Zoo can read: train_sb3's keys go in their section
+    misplaced = tmp_path / "misplaced.yml"
+    misplaced.write_text(f"{ENV_ID}:\n  n_timesteps: 64\n  eval_freq: 32\n")
+    with pytest.raises(ValueError, match=r"\['eval_freq'\] are quadgain-train-sb3's own keys.*train_sb3:"):
+        load_hyperparams(misplaced, ENV_ID)
+    foreign = tmp_path / "foreign.yml"
+    foreign.write_text(f"{ENV_ID}:\n  n_timesteps: 64\ntrain_sb3:\n  {ENV_ID}:\n    n_steps: 32\n")
+    with pytest.raises(ValueError, match=r"\[train_sb3\].*unknown keys \['n_steps'\]"):
+        load_hyperparams(foreign, ENV_ID)
+    # the bare policy name is accepted beside the dotted path; another policy is not
+    assert load_hyperparams(DEFAULT_HYPERPARAMS, ENV_ID, {"policy": "GainTransformerPolicy"})
+    with pytest.raises(ValueError, match="policy must be GainTransformerPolicy"):
+        load_hyperparams(DEFAULT_HYPERPARAMS, ENV_ID, {"policy": "MlpPolicy"})
 
 
 def test_actor_is_the_gain_transformer() -> None:
@@ -157,7 +165,7 @@ def test_sac_yaml_parses_into_valid_kwargs() -> None:
 
     assert default_hyperparams("sac") == DEFAULT_SAC_HYPERPARAMS
     hp = load_hyperparams(DEFAULT_SAC_HYPERPARAMS, ENV_ID, algo="sac")
-    assert hp["policy"] == "GainTransformerSACPolicy"
+    assert hp["policy"] == ALGOS["sac"].policy_path == "training.rl.policies.GainTransformerSACPolicy"
     env_kw = env_kwargs_for(ENV_ID, hp)
     # the same training distribution as the PPO entry, so the held-out reports compare
     ppo_env = env_kwargs_for(ENV_ID, load_hyperparams(DEFAULT_HYPERPARAMS, ENV_ID))
@@ -297,6 +305,19 @@ def test_export_matches_policy_in_rust(tiny_run: tuple[str, pathlib.Path, dict])
     reloaded = load(out / "regulator")
     with torch.no_grad():
         assert torch.equal(reloaded(torch.from_numpy(batch)), torch.from_numpy(gt_alpha))
+        # quadgain-export --sb3 takes the same actor out of the saved zip
+        assert torch.equal(load_actor(out / f"{algo}_final.zip", algo)(x), torch.from_numpy(gt_alpha))
+
+
+def test_load_actor_refuses_another_policy(tmp_path: pathlib.Path) -> None:
+    """An SB3 zip whose policy is not a GainTransformer policy cannot be exported for Rust."""
+    from quadgain.sb3 import QuadgainVecEnv
+    from stable_baselines3 import PPO
+
+    venv = QuadgainVecEnv(num_envs=1, seed=0, num_threads=1, scenario="step")
+    PPO("MlpPolicy", venv, n_steps=8, batch_size=8, device="cpu", seed=0).save(tmp_path / "mlp")
+    with pytest.raises(ValueError, match="the policy is ActorCriticPolicy, not a GainTransformer policy"):
+        load_actor(tmp_path / "mlp.zip", "ppo")
 
 
 def test_export_flies_in_env_and_cli(
@@ -362,8 +383,6 @@ def test_init_from_export(tmp_path: pathlib.Path, algo: str) -> None:
     small = build_model(ModelConfig(d_model=32, heads=2))
     with pytest.raises(ValueError, match="architecture"):
         make_model(algo, venv, kw, seed=0, init_model=small)
-    if algo == "ppo":  # the PPO-only entry points still work
-        assert make_ppo(venv, ppo_kwargs(hp), seed=0).policy.gain_transformer.cfg == src.cfg
 
 
 def test_eval_callback_reseeds_the_held_out_env() -> None:
@@ -374,11 +393,11 @@ def test_eval_callback_reseeds_the_held_out_env() -> None:
     from stable_baselines3.common.callbacks import EvalCallback
     from stable_baselines3.common.logger import Logger
 
-    from training.train_sb3 import HeldOutEvalCallback, make_venv
+    from training.rl.callbacks import HeldOutEvalCallback
 
     hp = load_hyperparams(DEFAULT_HYPERPARAMS, ENV_ID, parse_override(TINY))
     env_kw = {**env_kwargs_for(ENV_ID, hp), "max_episode_steps": 16}
-    model = make_ppo(make_venv(env_kw, 2, seed=0), ppo_kwargs(hp), seed=0)
+    model = make_model("ppo", make_venv(env_kw, 2, seed=0), algo_kwargs(hp), seed=0)
     model.set_logger(Logger(folder=None, output_formats=[]))
 
     def two_evals(callback: EvalCallback) -> tuple[float, float]:

@@ -17,7 +17,11 @@ torch = pytest.importorskip("torch")
 
 import quadgain  # noqa: E402
 from quadgain import _core  # noqa: E402
-from training import export, imitate, label  # noqa: E402
+
+from training import export, imitate  # noqa: E402
+from training.cli import imitate as imitate_cli  # noqa: E402
+from training.cli import label as label_cli  # noqa: E402
+from training.data import dataset, labels, report  # noqa: E402
 
 #: a cheap oracle: the defaults' structure with a smaller search
 TINY_SETTINGS = {"population": 4, "iterations": 2, "elite": 2, "futures": 2, "horizon": 4}
@@ -35,9 +39,9 @@ def datasets(tmp_path_factory) -> dict[str, pathlib.Path]:
     """A few hundred training labels and a validation set, written by the CLI's functions."""
     root = tmp_path_factory.mktemp("labels")
     spec = tiny_spec()
-    train = label.generate("train", list(range(30)), distribution=spec, settings=TINY_SETTINGS, progress=False)
-    val = label.generate("validation", list(range(6)), distribution=spec, settings=TINY_SETTINGS, progress=False)
-    return {"train": label.save(root / "train.npz", train), "val": label.save(root / "val.npz", val)}
+    train = labels.generate("train", list(range(30)), distribution=spec, settings=TINY_SETTINGS, progress=False)
+    val = labels.generate("validation", list(range(6)), distribution=spec, settings=TINY_SETTINGS, progress=False)
+    return {"train": dataset.save(root / "train.npz", train), "val": dataset.save(root / "val.npz", val)}
 
 
 def imitate_args(datasets, out, *extra: str) -> list[str]:
@@ -46,16 +50,16 @@ def imitate_args(datasets, out, *extra: str) -> list[str]:
 
 
 def test_dataset_contents(datasets):
-    d = label.load(datasets["train"])
+    d = dataset.load(datasets["train"])
     n = len(d["alpha_star"])
     assert n >= 200, n
     assert d["windows"].shape == (n, 16, 20) and d["windows"].dtype == np.float32
     assert np.all(d["cost_star"] <= d["cost_zero"]), "alpha = 0 is always a candidate"
     assert np.all(np.abs(d["alpha_star"]) <= 1)
-    meta = label.metadata(d)
+    meta = dataset.metadata(d)
     assert meta["oracle"]["population"] == 4 and meta["distribution"]["duration_s"] == 2.0
     assert set(d["seed"]) <= set(range(meta["distribution"]["train"]["seeds"][0], meta["distribution"]["train"]["seeds"][1]))
-    rep = label.report(d, label.load(datasets["val"]))
+    rep = report.report(d, dataset.load(datasets["val"]))
     assert -1e9 < rep["ridge_probe"]["r2"] <= 1 and rep["labels"] == n
 
 
@@ -70,19 +74,19 @@ def test_labels_do_not_depend_on_threads():
 
 def test_end_to_end(datasets, tmp_path):
     out = tmp_path / "run"
-    assert imitate.main(imitate_args(datasets, out, "--epochs", "1", "--dagger-rounds", "1",
+    assert imitate_cli.main(imitate_args(datasets, out, "--epochs", "1", "--dagger-rounds", "1",
                                      "--dagger-episodes", "3")) == 0
     log = (out / "log.csv").read_text().splitlines()
     assert log[0] == "round,epoch,train_loss,val_loss,labels" and len(log) == 3, log
     assert (out / "dagger1.npz").exists() and (out / "round0" / "model.json").exists()
-    dagger = label.load(out / "dagger1.npz")
-    assert label.metadata(dagger)["behaviour"] == "learner" and len(dagger["alpha_star"]) > 0
+    dagger = dataset.load(out / "dagger1.npz")
+    assert dataset.metadata(dagger)["behaviour"] == "learner" and len(dagger["alpha_star"]) > 0
     # the export carries the train-only normalisation and flies in Rust
     manifest = json.loads((out / "model.json").read_text())
-    mean, _ = imitate.fit_normalisation(label.load(datasets["train"])["windows"], 1e-3)
+    mean, _ = imitate.fit_normalisation(dataset.load(datasets["train"])["windows"], 1e-3)
     np.testing.assert_allclose(manifest["normalization"]["mean"], mean, rtol=0, atol=1e-7)
     reg = quadgain.load_regulator(out / "model.json")
-    windows = label.load(datasets["val"])["windows"][:8]
+    windows = dataset.load(datasets["val"])["windows"][:8]
     with torch.no_grad():
         expected = export.load(out)(torch.from_numpy(windows)).numpy()
     np.testing.assert_allclose(reg(windows), expected, atol=1e-5)
@@ -93,24 +97,24 @@ def test_end_to_end(datasets, tmp_path):
 
 def test_resume_gives_identical_losses(datasets, tmp_path):
     full, part = tmp_path / "full", tmp_path / "part"
-    imitate.main(imitate_args(datasets, full, "--epochs", "3"))
-    imitate.main(imitate_args(datasets, part, "--epochs", "3", "--stop-after", "1"))
-    imitate.main(imitate_args(datasets, part, "--epochs", "3", "--resume"))
+    imitate_cli.main(imitate_args(datasets, full, "--epochs", "3"))
+    imitate_cli.main(imitate_args(datasets, part, "--epochs", "3", "--stop-after", "1"))
+    imitate_cli.main(imitate_args(datasets, part, "--epochs", "3", "--resume"))
     assert (full / "log.csv").read_text() == (part / "log.csv").read_text()
     assert (full / "model.safetensors").read_bytes() == (part / "model.safetensors").read_bytes()
 
 
 def test_damaged_or_mismatched_checkpoint_overwrites_nothing(datasets, tmp_path):
     out = tmp_path / "run"
-    imitate.main(imitate_args(datasets, out, "--epochs", "2", "--stop-after", "1"))
+    imitate_cli.main(imitate_args(datasets, out, "--epochs", "2", "--stop-after", "1"))
     saved = {p.name: p.read_bytes() for p in out.iterdir()}
     with pytest.raises(imitate.CheckpointMismatchError, match="lr"):
-        imitate.main(imitate_args(datasets, out, "--epochs", "2", "--resume", "--lr", "0.01"))
+        imitate_cli.main(imitate_args(datasets, out, "--epochs", "2", "--resume", "--lr", "0.01"))
     with pytest.raises(FileExistsError):
-        imitate.main(imitate_args(datasets, out, "--epochs", "2"))
+        imitate_cli.main(imitate_args(datasets, out, "--epochs", "2"))
     (out / "checkpoint.pt").write_bytes(b"not a checkpoint")
     with pytest.raises(imitate.CheckpointError, match="checkpoint.pt: file"):
-        imitate.main(imitate_args(datasets, out, "--epochs", "2", "--resume"))
+        imitate_cli.main(imitate_args(datasets, out, "--epochs", "2", "--resume"))
     assert (out / "log.csv").read_bytes() == saved["log.csv"]
     assert sorted(p.name for p in out.iterdir()) == sorted(saved)
 
@@ -118,18 +122,18 @@ def test_damaged_or_mismatched_checkpoint_overwrites_nothing(datasets, tmp_path)
 def test_damaged_or_mismatched_dataset_overwrites_nothing(datasets, tmp_path):
     broken = tmp_path / "broken.npz"
     broken.write_bytes(datasets["train"].read_bytes()[:1000])
-    with pytest.raises(label.DatasetError, match="broken.npz: file"):
-        label.load(broken)
+    with pytest.raises(dataset.DatasetError, match="broken.npz: file"):
+        dataset.load(broken)
     before = broken.read_bytes()
-    with pytest.raises(label.DatasetError):
-        label.main(["--split", "train", "--episodes", "0:1", "--out", str(broken), "--append", "--no-progress"])
+    with pytest.raises(dataset.DatasetError):
+        label_cli.main(["--split", "train", "--episodes", "0:1", "--out", str(broken), "--append", "--no-progress"])
     assert broken.read_bytes() == before
     # a dataset with a field of the wrong shape is named
-    arrays = dict(label.load(datasets["val"]))
+    arrays = dict(dataset.load(datasets["val"]))
     arrays["alpha_star"] = arrays["alpha_star"][:, :11]
-    bad = label.save(tmp_path / "bad.npz", arrays)
-    with pytest.raises(label.DatasetError, match="alpha_star: has shape"):
-        label.load(bad)
+    bad = dataset.save(tmp_path / "bad.npz", arrays)
+    with pytest.raises(dataset.DatasetError, match="alpha_star: has shape"):
+        dataset.load(bad)
     # appending labels of another distribution is refused and leaves the file as it was
     target = tmp_path / "val.npz"
     shutil.copy(datasets["val"], target)
@@ -137,13 +141,13 @@ def test_damaged_or_mismatched_dataset_overwrites_nothing(datasets, tmp_path):
     spec_file = tmp_path / "spec.json"
     spec_file.write_text(json.dumps(other))
     before = target.read_bytes()
-    with pytest.raises(label.DatasetMismatchError, match="metadata.distribution"):
-        label.main(["--split", "validation", "--episodes", "6:7", "--out", str(target), "--append",
+    with pytest.raises(dataset.DatasetMismatchError, match="metadata.distribution"):
+        label_cli.main(["--split", "validation", "--episodes", "6:7", "--out", str(target), "--append",
                     "--distribution", str(spec_file), "--settings", json.dumps(TINY_SETTINGS), "--no-progress"])
     assert target.read_bytes() == before
-    with pytest.raises(label.OutputExistsError):
-        label.main(["--split", "validation", "--episodes", "0:1", "--out", str(target), "--no-progress"])
+    with pytest.raises(label_cli.OutputExistsError):
+        label_cli.main(["--split", "validation", "--episodes", "0:1", "--out", str(target), "--no-progress"])
     # a model of another window does not train on it
-    with pytest.raises(label.DatasetMismatchError):
-        label.check_compatible(label.load(datasets["train"]), {**arrays, "metadata": np.array(json.dumps(
-            {**label.metadata(arrays), "window": 8}))}, "x.npz")
+    with pytest.raises(dataset.DatasetMismatchError):
+        dataset.check_compatible(dataset.load(datasets["train"]), {**arrays, "metadata": np.array(json.dumps(
+            {**dataset.metadata(arrays), "window": 8}))}, "x.npz")

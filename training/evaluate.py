@@ -2,31 +2,21 @@
 
 Every behaviour flies the *same* episodes (same scenario, perturbation, wind, fault and seed)
 of a split of the training distribution; the figure is the RMSE ratio against alpha = 0 of
-the same episode (mean of the per-episode ratios, and ratio of the mean RMSEs)::
-
-    python training/evaluate.py --split test --episodes 0:12 \
-        --regulator imitation=runs/imit/round0 --regulator dagger=runs/imit
-    python training/evaluate.py --split nominal --episodes 0:5 --regulator dagger=runs/imit
-
-``oracle`` is the receding-horizon expert of ``label.py`` (the ceiling); ``share`` is the
-fraction of the oracle's RMSE reduction a regulator captures, ``(1 - r) / (1 - r_oracle)``.
+the same episode (mean of the per-episode ratios, and ratio of the mean RMSEs). ``oracle`` is
+the receding-horizon expert of the labels (:mod:`training.data.labels`, the ceiling);
+``share`` is the fraction of the oracle's RMSE reduction a regulator captures,
+``(1 - r) / (1 - r_oracle)``. The command line is ``quadgain-eval-regulators``
+(:mod:`training.cli.evaluate`).
 """
 
 from __future__ import annotations
 
-import argparse
 import json
-import pathlib
-import sys
 
 import numpy as np
+from quadgain import _core
 
-if __package__ in (None, ""):
-    sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent.parent))
-
-from quadgain import _core  # noqa: E402
-from training.files import write_text_atomic  # noqa: E402
-from training.label import parse_range, regulator_manifest  # noqa: E402
+from training.data.labels import regulator_manifest
 
 
 def fly(split, episodes, behaviour, regulator, settings, spec, threads) -> dict:
@@ -73,26 +63,3 @@ def evaluate(split: str, episodes: list[int], regulators: dict[str, str], *, thr
                     entry[share] = float((1 - entry[key]) / (1 - r_oracle[key]))
         out["behaviours"][name] = entry
     return out
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Command-line entry point."""
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--split", default="test", help="train, validation, test or nominal")
-    p.add_argument("--episodes", type=parse_range, default=parse_range("0:8"))
-    p.add_argument("--regulator", action="append", default=[], metavar="NAME=DIR", help="a learned regulator")
-    p.add_argument("--threads", type=int, default=2)
-    p.add_argument("--no-oracle", dest="oracle", action="store_false", help="skip the (costly) oracle")
-    p.add_argument("--out", help="also write the JSON here")
-    args = p.parse_args(argv)
-    regs = dict(r.split("=", 1) for r in args.regulator)
-    result = evaluate(args.split, args.episodes, regs, threads=args.threads, oracle=args.oracle)
-    text = json.dumps(result, indent=2)
-    if args.out:
-        write_text_atomic(args.out, text + "\n")
-    print(text)
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -1,33 +1,24 @@
 """Export a :class:`GainTransformer` to safetensors + a JSON manifest, and load it back.
 
-Usage::
-
-    python training/export.py --random --seed 0 --out DIR [--name model]
-    python training/export.py --fixture rust/nn/tests/fixtures/
-
-The first writes ``DIR/<name>.safetensors`` and ``DIR/<name>.json`` for a randomly
-initialised (Table-2) model. The second writes the parity fixtures that ``cargo test -p
-quadgain-nn`` checks without Python. The format is described in ``training/README.md``;
-the Rust reader is ``quadgain_nn::Transformer::load``. No pickle is involved anywhere.
+:func:`export` writes ``<name>.safetensors`` and ``<name>.json``; :func:`load` reads them back
+bit-identically; :func:`make_fixture` writes the parity fixtures that ``cargo test -p
+quadgain-nn`` checks without Python. The command line is ``quadgain-export``
+(:mod:`training.cli.export`). The format is described in ``training/README.md``; the Rust
+reader is ``quadgain_nn::Transformer::load``. No pickle is involved anywhere.
 """
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import hashlib
 import json
 import os
 import pathlib
-import sys
 
 import torch
 from safetensors.torch import load_file, save
 
-if __package__ in (None, ""):
-    sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent.parent))
-
-from training.model import (  # noqa: E402
+from training.model import (
     LAYER_NORM_EPS,
     OUTPUT_NAMES,
     GainTransformer,
@@ -303,36 +294,3 @@ def make_fixture(directory: str | pathlib.Path) -> None:
         parity = "parity" if name == "model" else f"{name}_parity"
         write_parity(model, random_windows(cfg, n, mean, std, seed + 300),
                      directory / f"{parity}.safetensors")
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Command-line entry point.
-
-    Args:
-        argv: Arguments (``sys.argv[1:]`` if ``None``).
-
-    Returns:
-        Process exit code.
-    """
-    parser = argparse.ArgumentParser(description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    mode = parser.add_mutually_exclusive_group(required=True)
-    mode.add_argument("--random", action="store_true", help="export a randomly initialised model")
-    mode.add_argument("--fixture", metavar="DIR", help="write the Rust parity fixtures to DIR")
-    parser.add_argument("--seed", type=int, default=0, help="initialisation seed (--random)")
-    parser.add_argument("--out", metavar="DIR", help="output directory (--random)")
-    parser.add_argument("--name", default="model", help="file stem inside --out")
-    args = parser.parse_args(argv)
-    if args.fixture:
-        make_fixture(args.fixture)
-        return 0
-    if not args.out:
-        parser.error("--random needs --out DIR")
-    out = pathlib.Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    export(build_model(seed=args.seed), out, args.name)
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -2,10 +2,12 @@
 
 Usage::
 
-    python training/figures.py DIR            # writes DIR/figures/*.png
+    quadgain-figures DIR                      # writes DIR/figures/*.png
+    python -m training.figures DIR            # the same, in a checkout without installing
+    python training/figures.py DIR            # the same
 
-Needs only numpy, matplotlib and the standard library (no torch, no ``quadgain`` import), so
-``make demo`` installs just those two. Reads ``DIR/rows.json`` (one row per flight) and
+Needs only numpy, matplotlib and the standard library (no torch, no ``quadgain`` import, no other
+module of this package), so ``make demo`` installs just those two. Reads ``DIR/rows.json`` (one row per flight) and
 ``DIR/traces/`` (``index.json`` and ``quadgain fly --log`` CSV files), and writes:
 
 | file | what |
@@ -553,7 +555,7 @@ def draw_all(folder: pathlib.Path) -> list[pathlib.Path]:
 
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry point."""
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="quadgain-figures", description=__doc__.split("\n\n")[0])
     ap.add_argument("folder", type=pathlib.Path, help="the --out folder of quadgain evaluate")
     args = ap.parse_args(argv)
     if not (args.folder / "rows.json").exists():

@@ -1,53 +1,77 @@
 """Supervised imitation of the oracle labels, with DAgger rounds (DESIGN.md section 8, Eq. 16).
 
-The Table-2 network (``training/model.py``, Xavier-uniform init) is fitted by Adam to the MSE
+The Table-2 network (:mod:`training.model`, Xavier-uniform init) is fitted by Adam to the MSE
 between its output and ``alpha*`` (Eq. 16), on windows normalised by per-feature statistics
 fitted on the **training** dataset only (exported as the manifest's ``normalization``).
 After round 0 (the expert's labels), each DAgger round exports the current network, flies it
-in Rust on fresh training episodes (``label.generate(behaviour="learner")``: the learner flies,
+in Rust on fresh training episodes (``labels.generate(behaviour="learner")``: the learner flies,
 the oracle labels the states it visits), aggregates those labels and trains on, for
-``--epochs`` more epochs. The validation loss is reported every epoch; the final network is
-exported with ``training/export.py`` so the Rust binary flies it::
+``epochs`` more epochs. The validation loss is reported every epoch; the final network is
+exported with :func:`training.export.export` so the Rust binary flies it. The command line is
+``quadgain-imitate`` (:mod:`training.cli.imitate`)::
 
-    python training/imitate.py --train data/train.npz --val data/val.npz --out runs/imit \
+    quadgain-imitate --train data/train.npz --val data/val.npz --out runs/imit \
         --epochs 20 --dagger-rounds 1 --dagger-episodes 16
     quadgain fly --controller hybrid --regulator runs/imit   # or quadgain.load_regulator(...)
 
-Reproducibility: ``torch.set_num_threads(1)``; the initialisation is seeded by ``--seed``
+Reproducibility: ``torch.set_num_threads(1)``; the initialisation is seeded by ``seed``
 and the data order of epoch ``e`` of round ``r`` by ``(seed, r, e)``; a checkpoint
 (``OUT/checkpoint.pt``, written atomically after every epoch and after every DAgger
 collection) holds the model, the optimiser, the RNG states, the loss history and the
-fingerprints of the datasets, so ``--resume`` continues with exactly the losses an
+fingerprints of the datasets, so ``resume`` continues with exactly the losses an
 uninterrupted run gives. ``OUT/log.csv`` is rewritten from the history on every save.
 """
 
 from __future__ import annotations
 
-import argparse
 import csv
 import dataclasses
 import io
 import json
 import pathlib
-import sys
 
 import numpy as np
 import torch
 from tqdm import tqdm
 
-if __package__ in (None, ""):
-    sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent.parent))
-
-from training import export as export_mod  # noqa: E402
-from training import label  # noqa: E402
-from training.files import FileFieldError, atomic_write, write_text_atomic  # noqa: E402
-from training.model import GainTransformer, ModelConfig, build_model  # noqa: E402
+from training import export as export_mod
+from training.data import dataset, labels
+from training.files import FileFieldError, atomic_write, write_text_atomic
+from training.model import GainTransformer, ModelConfig, build_model
 
 CHECKPOINT_FORMAT = "quadgain-imitation-checkpoint"
 CHECKPOINT_VERSION = 1
 #: arguments that must match for ``--resume`` (the rest, e.g. threads or progress, may differ)
 RUN_KEYS = ("train", "val", "epochs", "batch_size", "lr", "seed", "dagger_rounds", "dagger_episodes",
             "dagger_start", "std_floor", "weight_decay", "select")
+
+
+@dataclasses.dataclass
+class ImitationConfig:
+    """One imitation run (the options of ``quadgain-imitate``).
+
+    The fields of :data:`RUN_KEYS` must match a checkpoint's for ``resume``; the others
+    (threads, progress, ...) may differ.
+    """
+
+    train: str | pathlib.Path
+    out: str | pathlib.Path
+    val: str | pathlib.Path | None = None
+    epochs: int = 20
+    batch_size: int = 256
+    lr: float = 1e-3
+    seed: int = 0
+    weight_decay: float = 0.0
+    select: str = "last"
+    std_floor: float = 1e-3
+    dagger_rounds: int = 0
+    dagger_episodes: int = 8
+    dagger_start: int = 100_000
+    threads: int = 2
+    resume: bool = False
+    overwrite: bool = False
+    stop_after: int | None = None
+    progress: bool = True
 
 
 class CheckpointError(FileFieldError):
@@ -136,7 +160,7 @@ def train_epoch(model, opt, x, y, order, batch_size, progress) -> float:
     return total / max(count, 1)
 
 
-def run(args: argparse.Namespace) -> dict:
+def run(args: ImitationConfig) -> dict:
     """Train (or resume) as the module docs describe; returns a summary."""
     torch.set_num_threads(1)
     out = pathlib.Path(args.out)
@@ -148,12 +172,12 @@ def run(args: argparse.Namespace) -> dict:
 
     if args.select == "val" and args.val is None:
         raise ValueError("--select val needs a validation dataset (--val)")
-    train = label.load(args.train)
-    val = label.load(args.val) if args.val else None
+    train = dataset.load(args.train)
+    val = dataset.load(args.val) if args.val else None
     if val is not None:
-        label.check_compatible(train, val, args.val)
-    cfg = ModelConfig(window=label.metadata(train)["window"])
-    datasets = [{"path": str(args.train), "sha256": label.fingerprint(args.train)}]
+        dataset.check_compatible(train, val, args.val)
+    cfg = ModelConfig(window=dataset.metadata(train)["window"])
+    datasets = [{"path": str(args.train), "sha256": dataset.fingerprint(args.train)}]
 
     state = None
     if args.resume:
@@ -167,7 +191,7 @@ def run(args: argparse.Namespace) -> dict:
             raise CheckpointMismatchError(ckpt_path, "datasets", f"{args.train} changed since the checkpoint")
         datasets = state["datasets"]
         for d in datasets[1:]:
-            if label.fingerprint(d["path"]) != d["sha256"]:
+            if dataset.fingerprint(d["path"]) != d["sha256"]:
                 raise CheckpointMismatchError(ckpt_path, "datasets", f"{d['path']} changed since the checkpoint")
         mean, std = state["mean"], state["std"]
     elif ckpt_path.exists() and not args.overwrite:
@@ -175,9 +199,9 @@ def run(args: argparse.Namespace) -> dict:
     else:
         mean, std = fit_normalisation(train["windows"], args.std_floor)
 
-    parts = [train] + [label.load(d["path"]) for d in datasets[1:]]
+    parts = [train] + [dataset.load(d["path"]) for d in datasets[1:]]
     for p, d in zip(parts[1:], datasets[1:]):
-        label.check_compatible(train, p, d["path"])
+        dataset.check_compatible(train, p, d["path"])
     model = build_model(cfg, seed=args.seed, mean=torch.from_numpy(mean), std=torch.from_numpy(std))
     if args.weight_decay > 0:
         opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=args.weight_decay)
@@ -195,7 +219,7 @@ def run(args: argparse.Namespace) -> dict:
         best = state.get("best")
 
     def tensors(ds_list):
-        merged = label.merge(ds_list) if len(ds_list) > 1 else ds_list[0]
+        merged = dataset.merge(ds_list) if len(ds_list) > 1 else ds_list[0]
         return torch.from_numpy(merged["windows"]), torch.from_numpy(merged["alpha_star"].astype(np.float32))
 
     x, y = tensors(parts)
@@ -210,8 +234,8 @@ def run(args: argparse.Namespace) -> dict:
         })
         write_log(out / "log.csv", history)
 
-    spec = label.metadata(train)["distribution"]
-    settings = label.metadata(train)["oracle"]
+    spec = dataset.metadata(train)["distribution"]
+    settings = dataset.metadata(train)["oracle"]
     while rnd <= args.dagger_rounds:
         if epoch == 0 and rnd > 0 and len(datasets) < rnd + 1:
             # DAgger collection for round rnd: fly the current learner, label what it visits
@@ -220,13 +244,13 @@ def run(args: argparse.Namespace) -> dict:
             export_mod.export(model.eval(), round_dir)
             model.train()
             lo = args.dagger_start + (rnd - 1) * args.dagger_episodes
-            new = label.generate("train", list(range(lo, lo + args.dagger_episodes)), distribution=spec,
+            new = labels.generate("train", list(range(lo, lo + args.dagger_episodes)), distribution=spec,
                                  settings=settings, threads=args.threads, behaviour="learner",
                                  regulator=round_dir, progress=args.progress)
             path = out / f"dagger{rnd}.npz"
-            label.save(path, new)
-            datasets.append({"path": str(path), "sha256": label.fingerprint(path)})
-            parts.append(label.load(path))
+            dataset.save(path, new)
+            datasets.append({"path": str(path), "sha256": dataset.fingerprint(path)})
+            parts.append(dataset.load(path))
             x, y = tensors(parts)
             checkpoint()
         if epoch >= args.epochs:
@@ -254,43 +278,3 @@ def run(args: argparse.Namespace) -> dict:
     write_text_atomic(out / "imitation.json", json.dumps({"run": run_args, "datasets": datasets, "selected": selected,
                                                      "model": dataclasses.asdict(cfg)}, indent=2) + "\n")
     return {"history": history, "stopped": False, "selected": selected}
-
-
-def parser() -> argparse.ArgumentParser:
-    """The command-line interface."""
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--train", required=True, help="training dataset (.npz of label.py)")
-    p.add_argument("--val", help="validation dataset")
-    p.add_argument("--out", required=True, help="run folder: checkpoint, log.csv, export")
-    p.add_argument("--epochs", type=int, default=20, help="epochs per round")
-    p.add_argument("--batch-size", type=int, default=256)
-    p.add_argument("--lr", type=float, default=1e-3)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--weight-decay", type=float, default=0.0,
-                   help="decoupled weight decay (AdamW) when > 0; 0 (default) is plain Adam")
-    p.add_argument("--select", choices=("last", "val"), default="last",
-                   help="export the last epoch's weights, or those of the epoch with the lowest validation loss "
-                        "(over all rounds; needs --val)")
-    p.add_argument("--std-floor", type=float, default=1e-3, help="floor of the feature std")
-    p.add_argument("--dagger-rounds", type=int, default=0, help="DAgger rounds after round 0")
-    p.add_argument("--dagger-episodes", type=int, default=8, help="training episodes flown per round")
-    p.add_argument("--dagger-start", type=int, default=100_000, help="first training-episode index for DAgger")
-    p.add_argument("--threads", type=int, default=2, help="Rust threads for DAgger labelling")
-    p.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt")
-    p.add_argument("--overwrite", action="store_true", help="start afresh over an existing run")
-    p.add_argument("--stop-after", type=int, help="stop after this many epochs in all (tests of --resume)")
-    p.add_argument("--no-progress", dest="progress", action="store_false")
-    return p
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Command-line entry point."""
-    summary = run(parser().parse_args(argv))
-    last = summary["history"][-1] if summary["history"] else {}
-    print(json.dumps({"epochs": len(summary["history"]), "last": last, "stopped": summary["stopped"],
-                      "selected": summary.get("selected")}))
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

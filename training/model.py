@@ -249,7 +249,7 @@ class GainTransformer(nn.Module):
         """The last token's representation ``z`` (what the head reads; see the module docstring).
 
         ``forward(x) == tanh(head(encode(x)))`` exactly (the same operations in the same order);
-        the SAC actor of ``training/sb3_policies.py`` uses ``head(encode(x))`` as the mean of
+        the SAC actor of ``training/rl/policies.py`` uses ``head(encode(x))`` as the mean of
         its tanh-squashed Gaussian and ``z`` for its log-std.
 
         Args:

@@ -3,60 +3,44 @@
 The study itself is Rust (``quadgain_env::study``; ``quadgain evaluate`` is its CLI). Through
 ``quadgain._core`` it is three functions: ``study_plan`` (the study's flights as JSON jobs, each
 with a stable ``id`` and a ``part``), ``fly_study_jobs`` (one JSON row per job, a row depending
-only on its job) and ``write_study_report`` (tables and ``rows.json`` from rows). This script
-flies the plan either in one process (``--threads``) or as Ray tasks (``--ray``), and writes the
-same report either way.
+only on its job) and ``write_study_report`` (tables and ``rows.json`` from rows). :func:`fly`
+flies a plan either in one process (``threads``) or as Ray tasks (``ray``); the command line
+is ``quadgain-study`` (:mod:`training.cli.study`), which writes the same report either way.
 
-Commands::
-
-    python training/study.py --out runs/study --quick                          # one process
-    python training/study.py --out runs/study --quick --ray                    # local Ray
-    python training/study.py --out runs/study --spec study.json --ray auto --flights-per-task 8
-    python training/study.py --out runs/study --quick --regulator runs/imit    # another regulator
-
-Without ``--regulator`` the adaptive controllers fly the shipped regulator (as
-``quadgain evaluate`` does).
-
-With ``--ray`` each task flies ``--flights-per-task`` jobs on one thread and returns their rows;
-the driver writes each task's rows to ``--shards`` (default ``OUT/shards/``) as soon as they are
-back, so an interrupted study resumes where it stopped (same arguments). The rows are assembled
-in plan order: identical to the single-process run's, except the MPC solve-time fields
+On Ray each task flies ``RayRun.per_task`` jobs on one thread and returns their rows; the
+driver writes each task's rows to the shard folder as soon as they are back, so an interrupted
+study resumes where it stopped (same arguments). The rows are assembled in plan order:
+identical to the single-process run's, except the MPC solve-time fields
 (:data:`TIMING_FIELDS`), which measure the machine that flew.
 """
 
 from __future__ import annotations
 
-import argparse
 import hashlib
 import json
 import os
 import pathlib
 import re
-import sys
 from typing import Any
 
 from quadgain import _core
 from tqdm import tqdm
 
-if __package__ in (None, ""):
-    sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent.parent))
-
-from training.distributed import (  # noqa: E402
+from training.distributed.shards import (
     RayRun,
     Shard,
     ShardStore,
     pack_export,
-    require_ray,
     run_shards,
     split_items,
     unpack_export,
 )
-from training.files import atomic_write, read_bounded  # noqa: E402
+from training.files import atomic_write, read_bounded
 
+#: Largest study spec file read (as the Rust CLI: ``MAX_SPEC_FILE_BYTES``).
+MAX_SPEC_FILE_BYTES = 1 << 20
 #: Row fields that are wall-clock measurements of the flying machine, not results of the job:
 #: they differ between any two runs and are left out when rows are compared.
-# Largest study spec file read (as the CLI: MAX_SPEC_FILE_BYTES).
-MAX_SPEC_FILE_BYTES = 1 << 20
 TIMING_FIELDS = ("mpc_p50_us", "mpc_p99_us", "mpc_max_us")
 
 
@@ -89,7 +73,8 @@ def fly(
         jobs: JSON jobs from :func:`plan`.
         regulator: Export of the regulator for the adaptive controllers.
         threads: Rust threads of the single-process run.
-        ray: Fly on Ray instead (shards, tasks, retries: :class:`training.distributed.RayRun`).
+        ray: Fly on Ray instead (shards, tasks, retries:
+            :class:`training.distributed.shards.RayRun`).
         progress: Show a tqdm bar.
 
     Returns:
@@ -157,47 +142,24 @@ def _shard_key(ids: tuple[str, ...]) -> str:
     return f"{first}-n{len(ids)}-{digest}"
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Command-line entry point."""
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--out", required=True, help="report folder (rows.json, tables)")
-    parser.add_argument("--spec", help="study spec JSON file (default: the built-in study)")
-    parser.add_argument("--quick", action="store_true", help="the quick preset (without --spec)")
-    parser.add_argument("--regulator", help="export of the regulator flown by the adaptive controllers "
-                        "(default: the shipped one)")
-    parser.add_argument("--threads", type=int, default=2, help="Rust threads (single process)")
-    parser.add_argument("--no-progress", action="store_true")
-    ray = parser.add_argument_group("Ray (pip install 'quadgain[ray]')")
-    ray.add_argument("--ray", nargs="?", const="", metavar="ADDRESS",
-                     help="fly on Ray: connect to ADDRESS, or start Ray locally without one; resumable")
-    ray.add_argument("--shards", metavar="DIR", help="(--ray) finished shards (default: OUT/shards/)")
-    ray.add_argument("--flights-per-task", type=int, default=4, help="(--ray) flights per Ray task")
-    ray.add_argument("--workers", type=int, help="(--ray) most tasks in flight (default: the cluster's CPUs)")
-    ray.add_argument("--max-retries", type=int, default=3, help="(--ray) retries of a task whose worker died")
-    ray.add_argument("--overwrite", action="store_true", help="(--ray) replace a shard folder of other settings")
-    args = parser.parse_args(argv)
-    if args.ray is not None:
-        require_ray()
-    if args.spec and args.quick:
-        parser.error("--spec and --quick are exclusive")
-    spec = json.loads(read_bounded(args.spec, MAX_SPEC_FILE_BYTES)) if args.spec else None
-    jobs = plan(spec, args.quick)
-    out = pathlib.Path(args.out)
-    run = None
-    if args.ray is not None:
-        run = RayRun(address=args.ray or None, shards=args.shards or out / "shards", per_task=args.flights_per_task,
-                     workers=args.workers, max_retries=args.max_retries, overwrite=args.overwrite)
-    rows = fly(jobs, args.regulator, args.threads, run, progress=not args.no_progress)
+def read_spec(path: str | os.PathLike[str]) -> dict:
+    """A study spec JSON file, read bounded (:data:`MAX_SPEC_FILE_BYTES`)."""
+    return json.loads(read_bounded(path, MAX_SPEC_FILE_BYTES))
+
+
+def write_report(rows: list[str], out: str | os.PathLike[str], inputs: list[str]) -> pathlib.Path:
+    """The study's tables and ``rows.json`` (``_core.write_study_report``), plus ``rows.jsonl``.
+
+    Args:
+        rows: The flown rows, in plan order.
+        out: The report folder (created).
+        inputs: Files the study read (spec, regulator), recorded in the report.
+
+    Returns:
+        The folder.
+    """
+    out = pathlib.Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    inputs = [p for p in (args.spec, args.regulator) if p]
     _core.write_study_report(rows, str(out), inputs)
     atomic_write(out / "rows.jsonl", lambda f: f.write("".join(r + "\n" for r in rows).encode()))
-    summary = {"flights": len(rows), "regulator": args.regulator or "shipped", "out": str(out)}
-    if run is not None and run.stats is not None:
-        summary["ray"] = run.stats.summary()
-    print(json.dumps(summary))
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
+    return out

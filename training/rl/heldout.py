@@ -1,6 +1,6 @@
-"""Held-out evaluation of a ``training/train_sb3.py`` run (PPO or SAC): flights, RMSE, curve.
+"""Held-out evaluation of a ``quadgain-train-sb3`` run (PPO or SAC): flights, RMSE, curve.
 
-After training, :func:`heldout_report` flies the run's export ``regulator/`` **in the Rust
+After training (:func:`training.rl.train.train`), :func:`heldout_report` flies the run's export ``regulator/`` **in the Rust
 forward pass** (``quadgain.load_regulator``) and alpha = 0 (the tuned fixed gains) on the same
 held-out seeds, writes ``heldout.json`` and plots ``learning_curve.png``. Shared by both
 algorithms; the algorithm only changes the plot's title.
@@ -205,3 +205,27 @@ def heldout_report(
     write_text_atomic(out / "heldout.json", json.dumps(summary, indent=2) + "\n")
     plot_learning_curve(out, summary["return_alpha0_eval_seeds"], algo)
     return summary
+
+
+def rerun_heldout(out: pathlib.Path) -> dict[str, Any]:
+    """Re-fly a finished run's ``regulator/`` and alpha = 0 on its held-out seeds.
+
+    Reads ``out/config.json`` (env kwargs, seeds, algorithm), keeps the training figures of an
+    earlier ``heldout.json`` (steps, wall time), rewrites ``heldout.json`` and
+    ``learning_curve.png`` (``quadgain-train-sb3 --heldout-only``).
+
+    Args:
+        out: The run folder.
+
+    Returns:
+        The summary.
+    """
+    cfg = json.loads((out / "config.json").read_text())
+    env_kw = dict(cfg.get("eval_env_kwargs") or cfg["env_kwargs"])
+    if isinstance(env_kw.get("wind_scale"), list):
+        env_kw["wind_scale"] = tuple(env_kw["wind_scale"])
+    old = json.loads((out / "heldout.json").read_text()) if (out / "heldout.json").exists() else {}
+    extra = {k: old[k] for k in ("steps", "wall_s", "steps_per_s") if k in old}
+    lo, hi = cfg["eval_seeds"]
+    n_heldout = max(int(cfg["hyperparams"].get("n_heldout_episodes", 32)), hi - lo)
+    return heldout_report(out, env_kw, lo, hi - lo, n_heldout, extra, str(cfg.get("algo", "ppo")))

@@ -1,6 +1,6 @@
 """stable-baselines3 policies whose actor **is** the Table-2 :class:`GainTransformer`.
 
-Two policies, one per algorithm of ``training/train_sb3.py``:
+Two policies, one per algorithm of ``quadgain-train-sb3`` (:mod:`training.rl.algos`):
 
 * :class:`GainTransformerPolicy` (PPO, an ``ActorCriticPolicy``): the Gaussian's mean is
   ``GainTransformer(obs)`` itself (already in ``(-1, 1)`` by its tanh), the log-std is SB3's
@@ -165,7 +165,8 @@ def build_actor_critic(
 ) -> TransformerActorMlpCritic:
     """The Table-2 actor (Xavier init, head scaled so alpha starts near 0) beside a critic MLP.
 
-    Shared by :class:`GainTransformerPolicy` (SB3) and ``training/rllib_ppo.py`` (RLlib).
+    Shared by :class:`GainTransformerPolicy` (SB3) and :mod:`training.distributed.rllib_ppo`
+    (RLlib).
 
     Args:
         cfg: The GainTransformer's hyper-parameters.

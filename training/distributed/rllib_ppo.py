@@ -1,15 +1,15 @@
 """PPO on RLlib (Ray's RL library, new API stack) with the Table-2 GainTransformer as the actor.
 
-Usage::
+The command line is ``quadgain-rllib-ppo`` (:mod:`training.cli.rllib_ppo`)::
 
-    python training/rllib_ppo.py --out runs/rllib_ppo                       # local Ray, 2 env runners
-    python training/rllib_ppo.py --out runs/rllib_ppo --ray auto --env-runners 16 --iterations 200
+    quadgain-rllib-ppo --out runs/rllib_ppo                       # local Ray, 2 env runners
+    quadgain-rllib-ppo --out runs/rllib_ppo --ray auto --env-runners 16 --iterations 200
     target/release/quadgain fly --controller hybrid --regulator runs/rllib_ppo/regulator
 
 The env is registered with ``ray.tune.register_env`` (:data:`ENV_NAME`, created by
 :func:`make_env` from the quadgain Gymnasium id and ``env_kwargs``), and sampled by
 ``--env-runners`` remote EnvRunner actors. The policy is :class:`GainTransformerRLModule`, a
-``TorchRLModule`` built by the same :func:`training.sb3_policies.build_actor_critic` as the SB3
+``TorchRLModule`` built by the same :func:`training.rl.policies.build_actor_critic` as the SB3
 policy: the action distribution is a diagonal Gaussian whose mean **is**
 ``GainTransformer(obs)`` (already in ``(-1, 1)`` by its tanh) with a learned state-independent
 log-std, and the critic is a separate MLP, so the trained actor exports with
@@ -30,10 +30,8 @@ and ``config.json``.
 
 from __future__ import annotations
 
-import argparse
 import json
 import pathlib
-import sys
 from typing import Any
 
 import gymnasium as gym
@@ -41,20 +39,12 @@ import numpy as np
 import torch
 from torch import nn
 
-if __package__ in (None, ""):
-    sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent.parent))
-
-from training.distributed import init_ray, require_ray  # noqa: E402
-from training.export import export  # noqa: E402
-from training.files import write_text_atomic  # noqa: E402
-from training.model import GainTransformer, ModelConfig  # noqa: E402
-from training.train_sb3 import (  # noqa: E402
-    DEFAULT_HYPERPARAMS,
-    build_actor_critic,
-    env_kwargs_for,
-    load_hyperparams,
-    parse_override,
-)
+from training.distributed.shards import init_ray, require_ray
+from training.export import export
+from training.files import write_text_atomic
+from training.model import GainTransformer, ModelConfig
+from training.rl.hyperparams import env_kwargs_for
+from training.rl.policies import build_actor_critic
 
 ray = require_ray()
 
@@ -99,8 +89,6 @@ def make_env(env_config: dict[str, Any]) -> Any:
     if isinstance(kwargs.get("wind_scale"), list):
         kwargs["wind_scale"] = tuple(kwargs["wind_scale"])
     return SeedInfoAsUint64(gym.make(env_config.get("env_id", "quadgain/Track-v0"), **kwargs))
-
-
 
 
 register_env(ENV_NAME, make_env)
@@ -155,7 +143,7 @@ class GainTransformerRLModule(TorchRLModule, ValueFunctionAPI):
 def rllib_config(
     hp: dict[str, Any], env_id: str, env_runners: int = 2, seed: int = 0, envs_per_runner: int | None = None,
 ) -> PPOConfig:
-    """The ``PPOConfig`` of a hyper-parameter entry (:func:`training.train_sb3.load_hyperparams`).
+    """The ``PPOConfig`` of a hyper-parameter entry (:func:`training.rl.hyperparams.load_hyperparams`).
 
     Args:
         hp: The YAML entry with overrides.
@@ -239,28 +227,3 @@ def train(
     write_text_atomic(out / "progress.json", json.dumps(progress, indent=2) + "\n")
     write_text_atomic(out / "config.json", json.dumps(summary, indent=2, default=str) + "\n")
     return summary
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Command-line entry point."""
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--out", required=True, help="run folder")
-    parser.add_argument("--env", default="quadgain/Track-v0", help="quadgain Gymnasium id (YAML entry)")
-    parser.add_argument("--hyperparams-file", default=str(DEFAULT_HYPERPARAMS))
-    parser.add_argument("--hyperparams", nargs="*", default=[], metavar="KEY:VALUE")
-    parser.add_argument("--iterations", type=int, default=10, help="PPO iterations (train batches)")
-    parser.add_argument("--env-runners", type=int, default=2, help="remote EnvRunner actors")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--ray", nargs="?", const="", metavar="ADDRESS",
-                        help="Ray address (default: start Ray locally)")
-    args = parser.parse_args(argv)
-    hp = load_hyperparams(args.hyperparams_file, args.env, parse_override(args.hyperparams))
-    summary = train(pathlib.Path(args.out), args.env, hp, iterations=args.iterations,
-                    env_runners=args.env_runners, seed=args.seed, address=args.ray or None)
-    last = summary["progress"][-1] if summary["progress"] else {}
-    print(json.dumps({"out": args.out, "iterations": args.iterations, **last}))
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -1,7 +1,7 @@
 """Scale-out on Ray: batch work split into Ray tasks whose results stream into resumable shards.
 
 This module is quadgain's only contact with Ray's task API (RL on Ray is
-``training/rllib_ppo.py``). It does not distribute anything itself: Ray schedules the tasks,
+:mod:`training.distributed.rllib_ppo`). It does not distribute anything itself: Ray schedules the tasks,
 retries the lost ones and moves the bytes. What it adds is the bookkeeping that makes a long run
 safe to interrupt:
 
@@ -91,7 +91,7 @@ def init_ray(address: str | None = None, num_cpus: int | None = None) -> Any:
     ray = require_ray()
     if ray.is_initialized():
         return ray
-    training_dir = str(pathlib.Path(__file__).resolve().parent)
+    training_dir = str(pathlib.Path(__file__).resolve().parents[1])  # the `training` package
     kwargs: dict[str, Any] = {
         "include_dashboard": False,
         "log_to_driver": True,
@@ -209,7 +209,7 @@ class RayRun:
     | ``workers`` | None | most tasks in flight (default: the cluster's CPUs) |
     | ``max_retries`` | 3 | retries of a task whose worker died, or that raised an ``OSError`` |
     | ``overwrite`` | False | replace a shard folder of another run instead of refusing it |
-    | ``crash_marker`` | None | fault injection: each task's first attempt kills its worker (:class:`CrashOnce`) |
+    | ``task_wrapper`` | None | ``task_wrapper(task)`` is sent instead of each task (fault injection: the tests' ``CrashOnce``) |
 
     After a run, ``stats`` holds its :class:`RunStats`.
     """
@@ -220,7 +220,7 @@ class RayRun:
     workers: int | None = None
     max_retries: int = DEFAULT_MAX_RETRIES
     overwrite: bool = False
-    crash_marker: str | os.PathLike[str] | None = None
+    task_wrapper: Callable[[Callable[..., bytes]], Callable[..., bytes]] | None = None
     stats: RunStats | None = None
 
     def ray(self) -> Any:
@@ -228,8 +228,8 @@ class RayRun:
         return init_ray(self.address)
 
     def wrap(self, task: Callable[..., bytes]) -> Callable[..., bytes]:
-        """``task``, or :class:`CrashOnce` around it when ``crash_marker`` is set."""
-        return task if self.crash_marker is None else CrashOnce(task, self.crash_marker)
+        """``task``, or ``task_wrapper(task)`` when a wrapper is set (it must pickle for Ray)."""
+        return task if self.task_wrapper is None else self.task_wrapper(task)
 
 
 @dataclasses.dataclass
@@ -274,8 +274,7 @@ def run_shards(
     Args:
         shards: The whole run's shards (those already in ``store`` are skipped).
         task: ``task(*task_args(shard)) -> bytes`` (the shard file's content), run in a Ray
-            worker: a module-level function (pickled by reference) or a picklable callable
-            such as :class:`CrashOnce`.
+            worker: a module-level function (pickled by reference) or a picklable callable.
         task_args: The task's arguments for a shard (what is sent; keep it small: large shared
             inputs go through ``ray.put`` once).
         store: Where finished shards go.
@@ -384,30 +383,3 @@ def unpack_export(files: dict[str, bytes] | None) -> str | None:
             atomic_write(folder / name, lambda f, d=data: f.write(d))
     manifest = next(n for n in files if n.endswith(".json"))
     return str(folder / manifest)
-
-
-# ----------------------------------------------------------------------------- fault injection
-
-
-class CrashOnce:
-    """Wrap a task so that its first attempt kills its worker process (``os._exit(1)``).
-
-    For the retry test and for trying a cluster's retry settings: the first call that finds no
-    ``marker`` file creates it and exits at once, as a worker lost to an OOM kill or a node
-    failure would; later attempts (Ray's retry) run ``fn``. The marker must be on a filesystem
-    the retry can see (a local cluster, or a shared folder).
-    """
-
-    def __init__(self, fn: Callable[..., bytes], marker: str | os.PathLike[str]) -> None:
-        """Wrap ``fn``; ``marker`` is the file whose absence triggers the crash."""
-        self.fn = fn
-        self.marker = str(marker)
-
-    def __call__(self, *args: Any) -> bytes:
-        """Exit the process on the first attempt, otherwise run the task."""
-        try:
-            fd = os.open(self.marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
-        except FileExistsError:
-            return self.fn(*args)
-        os.close(fd)
-        os._exit(1)

@@ -1,16 +1,17 @@
-"""The shipped regulator, end to end, with one command (``make regulator``).
+"""``quadgain-make-regulator``: the shipped regulator, end to end, with one command (``make regulator``).
 
-Stages (each a command of this folder, run as a subprocess and logged; a stage whose output
-exists and is complete is skipped, so an interrupted run continues where it stopped)::
+Stages (each a command of this package, run as ``python -m training.cli.<command>`` in a
+subprocess and logged; a stage whose output exists and is complete is skipped, so an
+interrupted run continues where it stopped)::
 
-    1. labels      label.py --split train --episodes 0:T   and   --split validation --episodes 0:V
-    2. imitation   imitate.py (Eq. 16, weight decay, the epoch with the lowest validation loss):
-                   the shipped regulator
-    3. ppo         (only with --ppo-from-imitation) train_sb3.py: PPO on the training split,
+    1. labels      quadgain-label --split train --episodes 0:T   and   --split validation --episodes 0:V
+    2. imitation   quadgain-imitate (Eq. 16, weight decay, the epoch with the lowest validation
+                   loss): the shipped regulator
+    3. ppo         (only with --ppo-from-imitation) quadgain-train-sb3: PPO on the training split,
                    the actor initialised from the imitation export; evaluated beside it, not
                    shipped (benchmarks/RESULTS.md: it drifted 2x worse on nominal flight)
-    4. evaluate    evaluate.py on the test split (unseen paths and seeds; the oracle flies the
-                   same episodes) and on the nominal EuRoC episodes
+    4. evaluate    quadgain-eval-regulators on the test split (unseen paths and seeds; the oracle
+                   flies the same episodes) and on the nominal EuRoC episodes
     5. install     the imitation export rewritten as tuned/regulator.{json,safetensors}, its
                    manifest's ``provenance`` recording the commands, seeds, budgets, wall
                    times, the git revision and the evaluation
@@ -18,9 +19,10 @@ exists and is complete is skipped, so an interrupted run continues where it stop
 then ``cargo build --release`` embeds it (``quadgain fly --controller hybrid`` and
 ``quadgain.load_regulator()`` fly it). ``--quick`` shrinks every budget (a smoke run: its
 regulator is not worth shipping, and it is not installed unless ``--install`` is given).
+Run it in a checkout (the stages run there, and the provenance records its git revision)::
 
-    python training/make_regulator.py --out runs/regulator --install tuned
-    python training/make_regulator.py --out runs/regulator --ppo-from-imitation   # + the PPO comparison
+    quadgain-make-regulator --out runs/regulator --install tuned
+    quadgain-make-regulator --out runs/regulator --ppo-from-imitation   # + the PPO comparison
 """
 
 from __future__ import annotations
@@ -34,14 +36,13 @@ import subprocess
 import sys
 import time
 
-if __package__ in (None, ""):
-    sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent.parent))
+from training import export as export_mod
+from training.files import write_text_atomic
 
-from training import export as export_mod  # noqa: E402
-from training.files import write_text_atomic  # noqa: E402
-
-HERE = pathlib.Path(__file__).resolve().parent
-ROOT = HERE.parent
+#: The checkout that holds the ``training`` package (the stages run there).
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+#: The commands whose progress bars ``--no-progress`` turns off.
+_WITH_PROGRESS = ("label", "imitate", "train_sb3")
 
 #: the budget of the shipped regulator (``--quick``: the smoke budget of the tests)
 BUDGETS = {
@@ -79,13 +80,16 @@ class Pipeline:
         self.log_path = out / "stages.json"
         self.log = json.loads(self.log_path.read_text()) if self.log_path.exists() else {}
 
-    def run(self, name: str, script: str, args: list[str], done: pathlib.Path) -> None:
-        """Run ``script args`` unless ``done`` exists (then the logged record stands)."""
+    def run(self, name: str, command: str, args: list[str], done: pathlib.Path) -> None:
+        """Run ``python -m training.cli.<command> args`` unless ``done`` exists.
+
+        A stage done before keeps its logged record.
+        """
         if done.exists() and name in self.log:
             print(f"[{name}] done before ({done}), skipped", flush=True)
             return
-        cmd = [sys.executable, str(HERE / script), *args]
-        if not self.progress and script in ("label.py", "imitate.py", "train_sb3.py"):
+        cmd = [sys.executable, "-m", f"training.cli.{command}", *args]
+        if not self.progress and command in _WITH_PROGRESS:
             cmd.append("--no-progress")
         print(f"[{name}] {shlex.join(cmd)}", flush=True)
         t0 = time.perf_counter()
@@ -97,7 +101,8 @@ class Pipeline:
 
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry point."""
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(prog="quadgain-make-regulator", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--out", default="runs/regulator", help="run folder (stages resume from it)")
     p.add_argument("--install", metavar="DIR", help="write DIR/regulator.{json,safetensors} (the shipped files: tuned)")
     p.add_argument("--quick", action="store_true", help="smoke budget (tests); never installed without --install")
@@ -113,13 +118,13 @@ def main(argv: list[str] | None = None) -> int:
     labels = out / "labels"
     labels.mkdir(parents=True, exist_ok=True)
     train, val = labels / "train.npz", labels / "val.npz"
-    pipe.run("labels_train", "label.py", ["--split", "train", "--episodes", f"0:{budget['train_episodes']}",
-                                          "--out", str(train), "--threads", str(args.threads)], train)
-    pipe.run("labels_val", "label.py", ["--split", "validation", "--episodes", f"0:{budget['val_episodes']}",
-                                        "--out", str(val), "--threads", str(args.threads)], val)
+    pipe.run("labels_train", "label", ["--split", "train", "--episodes", f"0:{budget['train_episodes']}",
+                                       "--out", str(train), "--threads", str(args.threads)], train)
+    pipe.run("labels_val", "label", ["--split", "validation", "--episodes", f"0:{budget['val_episodes']}",
+                                     "--out", str(val), "--threads", str(args.threads)], val)
 
     imit = out / "imitation"
-    pipe.run("imitation", "imitate.py", [
+    pipe.run("imitation", "imitate", [
         "--train", str(train), "--val", str(val), "--out", str(imit), "--epochs", str(budget["epochs"]),
         "--batch-size", str(IMITATION["batch_size"]), "--lr", str(IMITATION["lr"]),
         "--weight-decay", str(IMITATION["weight_decay"]), "--select", "val", "--seed", str(IMITATION["seed"]),
@@ -132,7 +137,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.quick:
             ppo_args += ["n_steps:64", "batch_size:64", "n_epochs:1", "eval_freq:128", "n_eval_episodes:1",
                          "n_heldout_episodes:2", "checkpoint_freq:1000000"]
-        pipe.run("ppo", "train_sb3.py", [*ppo_args, "--init", str(imit)], ppo / "heldout.json")
+        pipe.run("ppo", "train_sb3", [*ppo_args, "--init", str(imit)], ppo / "heldout.json")
 
     evals = {}
     for split, n in (("test", budget["test_episodes"]), ("nominal", budget["nominal_episodes"])):
@@ -140,15 +145,15 @@ def main(argv: list[str] | None = None) -> int:
         regs = ["--regulator", f"shipped={imit}"]
         if args.ppo_from_imitation:
             regs += ["--regulator", f"ppo_from_imitation={ppo / 'regulator'}"]
-        pipe.run(f"evaluate_{split}", "evaluate.py", [
+        pipe.run(f"evaluate_{split}", "evaluate", [
             "--split", split, "--episodes", f"0:{n}", *regs, "--threads", str(args.threads), "--out", str(path)], path)
         evals[split] = summarise(json.loads(path.read_text()))
 
     provenance = {
-        "command": "python training/make_regulator.py " + shlex.join(sys.argv[1:] if argv is None else argv),
-        "pipeline": "training/make_regulator.py",
+        "command": "quadgain-make-regulator " + shlex.join(sys.argv[1:] if argv is None else argv),
+        "pipeline": "training/cli/make_regulator.py",
         "git_rev": git_rev(),
-        "shipped": "imitation (training/imitate.py, the epoch with the lowest validation loss)",
+        "shipped": "imitation (quadgain-imitate, the epoch with the lowest validation loss)",
         "seeds": {"imitation_init": IMITATION["seed"],
                   **({"ppo": [PPO_SEED, PPO_SEED + budget["ppo_envs"]], "ppo_eval": PPO_EVAL_SEED}
                      if args.ppo_from_imitation else {}),
