@@ -6,6 +6,7 @@ import pathlib
 import shutil
 import subprocess
 
+import numpy as np
 import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
@@ -36,3 +37,18 @@ def quadgain_binary() -> pathlib.Path:
     elif not BINARY.exists():
         pytest.skip("cargo is not installed and target/release/quadgain has not been built")
     return BINARY
+
+
+def closed_loop_windows(env, regulator, steps: int = 24, seed: int = 4) -> np.ndarray:
+    """``(steps, W, 20)`` observation windows of one episode flown by ``regulator`` itself.
+
+    Closed-loop windows (not zeros, not random noise) for the parity checks of a trained export
+    against its PyTorch policy; the flight must neither crash nor end in ``steps``.
+    """
+    obs, _ = env.reset(seed=seed)
+    windows = []
+    for _ in range(steps):
+        obs, _, terminated, truncated, _ = env.step(regulator(obs))
+        windows.append(obs)
+        assert not (terminated or truncated)
+    return np.stack(windows)

@@ -22,6 +22,7 @@ ray = pytest.importorskip("ray")
 torch = pytest.importorskip("torch")
 
 import faults  # noqa: E402
+from conftest import closed_loop_windows  # noqa: E402
 from quadgain import _core  # noqa: E402
 
 from training import study  # noqa: E402
@@ -255,13 +256,7 @@ def test_rllib_ppo_trains_exports_and_flies_in_rust(tmp_path, quadgain_binary) -
     regulator = load_regulator(out / "regulator")
     reloaded = export.load(out / "regulator")
     env = rllib_ppo.make_env({"env_id": "quadgain/Track-v0", "env_kwargs": {"perturbation": 0.25}})
-    obs, _ = env.reset(seed=4)
-    windows = []
-    for _ in range(24):  # closed-loop windows flown by the exported actor itself
-        obs, _, terminated, truncated, _ = env.step(regulator(obs))
-        windows.append(obs)
-        assert not (terminated or truncated)
-    batch = torch.from_numpy(np.stack(windows))
+    batch = torch.from_numpy(closed_loop_windows(env, regulator))
     module = rllib_ppo.GainTransformerRLModule(observation_space=env.observation_space,
                                                action_space=env.action_space, model_config=hp["policy_kwargs"])
     env.close()

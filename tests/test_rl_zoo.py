@@ -26,6 +26,7 @@ pytest.importorskip(
 torch = pytest.importorskip("torch")
 
 import quadgain  # noqa: E402
+from conftest import closed_loop_windows  # noqa: E402
 from quadgain.env import QuadgainEnv  # noqa: E402
 
 from training.cli import export as export_cli  # noqa: E402
@@ -69,14 +70,8 @@ def test_stock_zoo_trains_from_the_hyperparameter_file_and_exports(tmp_path: pat
     assert export_cli.main(["--sb3", str(saved), "--out", str(tmp_path / "regulator")]) == 0
     regulator = quadgain.load_regulator(tmp_path / "regulator")
     env = QuadgainEnv(distribution="validation")
-    obs, _ = env.reset(seed=4)
-    windows = []
-    for _ in range(24):  # closed-loop windows flown by the exported actor itself
-        obs, _, terminated, truncated, _ = env.step(regulator(obs))
-        windows.append(obs)
-        assert not (terminated or truncated)
+    batch = closed_loop_windows(env, regulator)
     env.close()
-    batch = np.stack(windows)
     action, _ = model.predict(batch, deterministic=True)
     with torch.no_grad():
         actor = model.policy.gain_transformer(torch.from_numpy(batch)).numpy()
