@@ -149,8 +149,8 @@ print(base, built, rss())
 
 def _rss(num_envs: int) -> tuple[float, float, float]:
     """(RSS after import, after building, after reset + 20 steps) in MiB, fresh process."""
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
-    out = subprocess.run([sys.executable, "-c", RSS, str(num_envs), SCENARIO], capture_output=True, text=True, check=True, env=env)
+    # the same interpreter and environment: it imports the same installed quadgain
+    out = subprocess.run([sys.executable, "-c", RSS, str(num_envs), SCENARIO], capture_output=True, text=True, check=True)
     base, built, stepped = map(float, out.stdout.split())
     return base, built, stepped
 

@@ -6,6 +6,10 @@ Usage::
     python benchmarks/run.py <name> [--json]
     python benchmarks/run.py --list
 
+Run as a script: Python puts this folder first on the import path, so the benchmarks import
+each other (``common``) by name, and the project's packages (``quadgain``, ``training``) come
+from the install (``make install`` / ``maturin develop``).
+
 Each benchmark lives in ``benchmarks/bench_<name>.py`` and defines ``run(args) -> dict``
 (a flat JSON object of figures) and optionally ``add_arguments(parser)``. Figures are
 medians unless a key says otherwise; ratios are always against a reference measured in
@@ -18,7 +22,6 @@ import argparse
 import importlib
 import json
 import pathlib
-import sys
 
 HERE = pathlib.Path(__file__).resolve().parent
 
@@ -42,7 +45,6 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if not known.all and known.name is None:
         parser.error(f"name a benchmark: one of {', '.join(names)}")
-    sys.path.insert(0, str(HERE))
     results = {}
     for name in names if known.all else [known.name]:
         module = importlib.import_module(f"bench_{name}")
