@@ -68,7 +68,7 @@ def test_the_mpc_time_budget_is_a_status_and_a_count_in_info() -> None:
 
 
 def test_load_regulator_accepts_the_export_folder(tmp_path: pathlib.Path) -> None:
-    """``training/export.py --out DIR`` writes a folder; ``load_regulator(DIR)`` reads it."""
+    """``quadgain-export --out DIR`` writes a folder; ``load_regulator(DIR)`` reads it."""
     for name in ("model.json", "model.safetensors"):
         shutil.copy(FIXTURES / name, tmp_path / name)
     from_folder = load_regulator(tmp_path)

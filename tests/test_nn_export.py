@@ -6,13 +6,13 @@ import hashlib
 import json
 import os
 import pathlib
-import shutil
 import stat
-import subprocess
 
+import numpy as np
 import pytest
 import torch
-from safetensors.torch import load_file, save_file
+from quadgain import load_regulator
+from safetensors.torch import load_file
 
 from training.export import (
     FORMAT_VERSION,
@@ -26,6 +26,10 @@ from training.model import OUTPUT_NAMES, ModelConfig, build_model
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 FIXTURES = ROOT / "rust" / "nn" / "tests" / "fixtures"
+#: Table 2 and a small post-norm GELU variant (the layouts the Rust fixtures cover)
+CONFIGS = [ModelConfig(), ModelConfig(window=8, d_model=32, heads=2, layers=2, ffn=64, activation="gelu",
+                                      norm_first=False)]
+CONFIG_IDS = ["table2", "postnorm-gelu"]
 
 
 @pytest.fixture(autouse=True)
@@ -43,12 +47,7 @@ def _model(cfg: ModelConfig | None = None, seed: int = 3) -> torch.nn.Module:
     return randomize_all(build_model(cfg, seed=seed, mean=mean, std=std), seed=seed + 1)
 
 
-@pytest.mark.parametrize(
-    "cfg",
-    [ModelConfig(), ModelConfig(window=8, d_model=32, heads=2, layers=2, ffn=64,
-                                activation="gelu", norm_first=False)],
-    ids=["table2", "postnorm-gelu"],
-)
+@pytest.mark.parametrize("cfg", CONFIGS, ids=CONFIG_IDS)
 def test_round_trip_is_exact(tmp_path: pathlib.Path, cfg: ModelConfig) -> None:
     """Every tensor and the outputs come back bit-identical."""
     model = _model(cfg)
@@ -137,20 +136,27 @@ def test_committed_fixture_matches_torch() -> None:
     assert load_file(str(FIXTURES / "parity.safetensors"))["inputs"].shape[0] >= 1000
 
 
-@pytest.mark.skipif(shutil.which("cargo") is None, reason="cargo is not installed")
-def test_rust_matches_torch_on_fresh_windows(tmp_path: pathlib.Path) -> None:
-    """The Rust forward pass (example ``nn_bench``) matches PyTorch to 1e-5."""
-    model = _model(seed=21)
-    weights, manifest = export(model, tmp_path)
+@pytest.mark.parametrize("cfg", CONFIGS, ids=CONFIG_IDS)
+def test_rust_matches_torch_on_fresh_windows(tmp_path: pathlib.Path, cfg: ModelConfig) -> None:
+    """A fresh export read by the Rust forward pass matches PyTorch to 1e-5, batched or not.
+
+    The export is written here (every bias, LayerNorm and the normalisation random) and read by
+    ``quadgain.load_regulator``, the ``quadgain-nn`` forward pass of the built extension: the
+    committed fixtures of ``cargo test -p quadgain-nn`` cannot catch a writer that drifted from
+    the reader. (This used to ``cargo run --release --example nn_bench``, a release build of
+    ``quadgain-nn`` and its dev-dependencies inside pytest; ``benchmarks/run.py nn`` still runs
+    that example and reports its parity.)
+    """
+    model = _model(cfg, seed=21)
+    export(model, tmp_path)
     x = random_windows(model.cfg, 300, model.input_mean, model.input_std, seed=22)
     with torch.no_grad():
-        y = model(x).contiguous()
-    inputs = tmp_path / "inputs.safetensors"
-    save_file({"inputs": x, "outputs": y}, str(inputs))
-    cmd = ["cargo", "run", "--release", "--quiet", "-p", "quadgain-nn", "--example", "nn_bench",
-           "--", str(weights), str(manifest), str(inputs), "100"]
-    out = subprocess.run(cmd, cwd=ROOT, check=True, capture_output=True, text=True).stdout
-    report = json.loads(out)
-    assert report["windows"] == 300
-    assert report["max_abs_diff"] <= 1e-5, report
-    assert report["batch_vs_single_max_abs_diff"] <= 1e-6, report
+        want = model(x).double().numpy()
+    regulator = load_regulator(tmp_path)
+    assert (regulator.window, regulator.features) == (cfg.window, cfg.features)
+    batch = regulator(x.numpy())
+    single = np.stack([regulator(w) for w in x.numpy()])
+    assert batch.shape == single.shape == (300, 12)
+    assert np.abs(batch - want).max() <= PARITY_TOL
+    assert np.abs(single - want).max() <= PARITY_TOL
+    assert np.abs(batch - single).max() <= 1e-6

@@ -100,9 +100,9 @@ def load_regulator(path: str | os.PathLike[str] | None = None) -> RustRegulator:
     Args:
         path: ``None`` (default): the shipped regulator (``tuned/regulator.*``, made by
             ``make regulator``; its record is ``.provenance``). Otherwise the export: the folder
-            ``training/export.py --out DIR`` writes, its ``.json`` manifest, its
-            ``.safetensors`` weights, or their stem. The weights file read is the one the
-            manifest's ``weights_file`` names.
+            ``training.export.export`` writes (``quadgain-export --out DIR``), its ``.json``
+            manifest, its ``.safetensors`` weights, or their stem. The weights file read is the
+            one the manifest's ``weights_file`` names.
 
     Returns:
         A callable mapping ``(W, 20)`` float32 windows to ``(12,)`` float64 ``alpha``
