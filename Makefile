@@ -7,7 +7,7 @@ export VIRTUAL_ENV := $(abspath $(VENV))
 # one thread per torch process on these small machines
 export OMP_NUM_THREADS ?= 1
 
-.PHONY: demo test install install-demo build build-py build-bin test-rs test-py bench bench-peers regulator clean
+.PHONY: demo test install install-demo build build-py build-bin test-rs test-py test-zoo bench bench-peers regulator clean
 
 $(PY):
 	python3 -m venv $(VENV)
@@ -43,10 +43,20 @@ build: build-py build-bin
 test-rs:
 	cargo test --workspace
 
+# Two pytest-xdist workers, one test file each at a time (module fixtures built once; the Ray
+# tests' local instance stays one). PYTEST_JOBS=0 runs in one process.
+PYTEST_JOBS ?= 2
 test-py: build-py
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n $(PYTEST_JOBS) --dist loadfile
 
 test: build test-rs test-py
+
+# The stock RL Zoo path (tests/test_rl_zoo.py), which `make test` skips: its `zoo` extra (rl_zoo3,
+# about 300 MB) is installed into the venv first.
+test-zoo: build-py
+	$(PY) -c 'import tomllib; print("\n".join(tomllib.load(open("pyproject.toml", "rb"))["project"]["optional-dependencies"]["zoo"]))' > $(VENV)/requirements-zoo.txt
+	$(PY) -m pip install -q -r $(VENV)/requirements-zoo.txt
+	$(PY) -m pytest -q tests/test_rl_zoo.py
 
 # The main job on built-in defaults: the paper's whole study (`quadgain evaluate`: every
 # controller on the five EuRoC scenarios, the intensity sweep, the +-25 % Monte Carlo, the urban
