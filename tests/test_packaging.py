@@ -60,6 +60,6 @@ def test_figures_need_neither_torch_nor_quadgain(tmp_path) -> None:
 
 
 def test_editable_installs_find_the_package_through_envs() -> None:
-    """maturin's editable install puts envs/ on sys.path; envs/training links to training/."""
+    """maturin's editable install puts envs/ on the import path; envs/training links to training/."""
     link = ROOT / "envs" / "training"
     assert link.is_symlink() and link.resolve() == (ROOT / "training").resolve()
