@@ -6,7 +6,8 @@ training/hyperparams/ppo.yml`` (a tiny budget through the Zoo's own ``-params`` 
 overrides), then ``quadgain-export --sb3 <the Zoo's zip>``: the export equals the Zoo policy's
 deterministic action within the documented parity bound. Skipped where rl_zoo3 is not
 installed: it is not a project dependency (``pip install 'quadgain[zoo]'``; pyproject.toml says
-why), so ``make test`` skips it; training/README.md records a run.
+why), so ``make test`` skips it and ``make test-zoo`` installs it and runs this; training/README.md
+records a run.
 """
 
 from __future__ import annotations
