@@ -7,7 +7,7 @@ export VIRTUAL_ENV := $(abspath $(VENV))
 # one thread per torch process on these small machines
 export OMP_NUM_THREADS ?= 1
 
-.PHONY: demo test install install-demo build build-py build-bin test-rs test-py bench bench-peers regulator clean
+.PHONY: demo test install install-demo build build-py build-bin test-rs test-py test-zoo bench bench-peers regulator clean
 
 $(PY):
 	python3 -m venv $(VENV)
@@ -45,21 +45,32 @@ build: build-py build-bin
 test-rs:
 	cargo test --release --workspace
 
+# Two pytest-xdist workers, one test file each at a time (module fixtures built once; the Ray
+# tests' local instance stays one). PYTEST_JOBS=0 runs in one process.
+PYTEST_JOBS ?= 2
 test-py: build-py
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n $(PYTEST_JOBS) --dist loadfile
 
 test: build test-rs test-py
 
+# The stock RL Zoo path (tests/test_rl_zoo.py), which `make test` skips: its `zoo` extra (rl_zoo3,
+# about 300 MB) is installed into the venv first.
+test-zoo: build-py
+	$(PY) -c 'import tomllib; print("\n".join(tomllib.load(open("pyproject.toml", "rb"))["project"]["optional-dependencies"]["zoo"]))' > $(VENV)/requirements-zoo.txt
+	$(PY) -m pip install -q -r $(VENV)/requirements-zoo.txt
+	$(PY) -m pytest -q tests/test_rl_zoo.py
+
 # The main job on built-in defaults: the paper's whole study (`quadgain evaluate`: every
 # controller on the five EuRoC scenarios, the intensity sweep, the +-25 % Monte Carlo, the urban
-# canyon and the step), its tables and its figures. Installs only numpy + matplotlib.
+# canyon and the step), its tables and its figures. Installs only numpy + matplotlib (the
+# figures run from the checkout, `python -m training.figures`: quadgain itself is not installed).
 # `make demo DEMO_FLAGS=--quick` runs the small preset, `DEMO_FLAGS=--full` issue 18's full one
 # (about 30 CPU-minutes of flights); OUT picks the folder.
 OUT ?= out
 DEMO_FLAGS ?=
 demo: install-demo build-bin
 	$(BIN) evaluate --out $(OUT) $(DEMO_FLAGS)
-	$(PY) training/figures.py $(OUT) > /dev/null
+	$(PY) -m training.figures $(OUT) > /dev/null
 	@echo "tables:  $(OUT)/summary.md $(OUT)/report.md (rows: $(OUT)/rows.json)"
 	@echo "figures: $(OUT)/figures/ ($$(ls $(OUT)/figures | tr '\n' ' '))"
 
@@ -69,7 +80,7 @@ demo: install-demo build-bin
 # are rebuilt to embed it. Stages resume from runs/regulator (delete it to start afresh).
 # Commands, seeds, budget, wall times and the evaluation go to the manifest's "provenance".
 regulator: build
-	$(PY) training/make_regulator.py --out runs/regulator --ppo-from-imitation --install tuned
+	$(VENV)/bin/quadgain-make-regulator --out runs/regulator --ppo-from-imitation --install tuned
 	cargo build --release -p quadgain-deploy
 	$(VENV)/bin/maturin develop --release --quiet
 
