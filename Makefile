@@ -41,7 +41,8 @@ build-bin:
 build: build-py build-bin
 
 # --release: the tests share the dependencies' artifacts with the binary and the extension
-# (one optimised build; Cargo.toml), and the closed-loop tests fly at full speed.
+# (one optimised build: the release profile of Cargo.toml, one feature set by rust/unify), and
+# the closed-loop tests fly at full speed.
 test-rs:
 	cargo test --release --workspace
 
