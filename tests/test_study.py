@@ -44,6 +44,8 @@ def study(quadgain_binary, tmp_path_factory) -> pathlib.Path:
         "monte_carlo": {"scenarios": ["V1_02_medium", "MH_01_easy"], "flights": 3, "duration_s": 10.0},
         "urban_canyon": {"scenario": "urban_canyon", "seeds": 2},
         "step": {"scenario": "step", "seeds": 1},
+        "aqb": {"flights": 2},
+        "ramp": {"scenario": "V1_02_medium", "seeds": 2, "low": 1.0, "high": 20.0, "steps": 1, "duration_s": 5.0},
     }
     spec_file = out / "tiny.json"
     spec_file.write_text(json.dumps(spec))
@@ -86,10 +88,14 @@ def _tables(md: str) -> list[tuple[list[str], list[list[str]]]]:
 
 def test_rows_json(study):
     rows = json.loads((study / "rows.json").read_text())
-    # 5 controllers x (1 scenario x 1 seed + 2 intensities + 3 draws + 2 seeds + 1 step)
-    assert len(rows) == 5 * (1 + 2 + 3 + 2 + 1)
+    # 5 controllers x (1 scenario x 1 seed + 2 intensities + 3 draws + 2 seeds + 1 step + 2 AQB draws),
+    # then the ramp: per controller its two ends and at most one midpoint, 2 seeds each
+    planned = [r for r in rows if r["part"] != "ramp"]
+    assert len(planned) == 5 * (1 + 2 + 3 + 2 + 1 + 2)
+    ramp = [r for r in rows if r["part"] == "ramp"]
+    assert 5 * 2 * 2 <= len(ramp) <= 5 * 3 * 2
     assert len({r["id"] for r in rows}) == len(rows)
-    assert {r["part"] for r in rows} == {"euroc", "sweep", "monte_carlo", "urban_canyon", "step"}
+    assert {r["part"] for r in rows} == {"euroc", "sweep", "monte_carlo", "urban_canyon", "step", "aqb", "ramp"}
     for r in rows:
         assert r["controller"] in CONTROLLERS
         assert r["rmse_m"] >= 0.0

@@ -43,8 +43,11 @@ pub enum CliError {
     /// A study spec is invalid or names a scenario that cannot be loaded (names the field).
     #[error(transparent)]
     Study(#[from] quadgain_env::StudyError),
+    /// The ramp to failure could not be planned or flown.
+    #[error(transparent)]
+    Ramp(#[from] quadgain_env::study::RampError),
     /// The study flies no flight: every part is empty (zero seeds, draws or intensities).
-    #[error("the study has no flight: every part is empty (give some --seeds, --sweep-seeds, --monte-carlo or --urban-canyon, or a spec with seeds)")]
+    #[error("the study has no flight: every part is empty (give some --seeds, --sweep-seeds, --monte-carlo, --urban-canyon, --aqb or --ramp-seeds, or a spec with seeds)")]
     EmptyStudy,
     /// Neither `--scenario` nor `--scenario-file` was given.
     #[error("name a scenario with --scenario NAME or --scenario-file FILE")]

@@ -163,12 +163,24 @@ const BUILTINS: &[(&str, &str)] = &[
     ("V2_02_medium", include_str!("../../../scenarios/V2_02_medium.json")),
     ("V2_03_difficult", include_str!("../../../scenarios/V2_03_difficult.json")),
     ("urban_canyon", include_str!("../../../scenarios/urban_canyon.json")),
+    ("urban_canyon_v1", include_str!("../../../scenarios/urban_canyon_v1.json")),
     ("hover", include_str!("../../../scenarios/hover.json")),
     ("step", include_str!("../../../scenarios/step.json")),
+    ("aqb_circle", include_str!("../../../scenarios/aqb_circle.json")),
 ];
 
-const BUILTIN_NAMES: &[&str] =
-    &["MH_01_easy", "V1_01_easy", "V1_02_medium", "V2_02_medium", "V2_03_difficult", "urban_canyon", "hover", "step"];
+const BUILTIN_NAMES: &[&str] = &[
+    "MH_01_easy",
+    "V1_01_easy",
+    "V1_02_medium",
+    "V2_02_medium",
+    "V2_03_difficult",
+    "urban_canyon",
+    "urban_canyon_v1",
+    "hover",
+    "step",
+    "aqb_circle",
+];
 
 impl Scenario {
     /// Names of the built-in scenarios.

@@ -212,6 +212,8 @@ fn canyon_channels_wind_and_wakes_oscillate() {
         speed_mps: 4.0,
         height_exponent: 0.3,
         wakes: vec![Wake { along_m: -5.0, lateral_m: 0.0, diameter_m: 2.0, deficit: 0.5, strouhal: 0.2, lateral_amplitude_mps: 1.0, decay_length_m: 10.0 }],
+        side_streets: vec![],
+        vortex: None,
     };
     let no_wake = CanyonConfig { wakes: vec![], ..c.clone() };
     let centre = no_wake.sample(0.0, &Vector3::new(0.0, 0.0, 20.0 * 0.5));
@@ -269,4 +271,49 @@ fn invalid_component_names_the_field() {
     assert!(err.to_string().contains("gain"), "serde names the unknown field: {err}");
     let nan = DisturbanceConfig { components: vec![], scale: f64::NAN };
     assert!(matches!(nan.validate(), Err(SimError::InvalidParameter { ref field, .. }) if field == "scale"), "NaN scale");
+}
+
+#[test]
+fn urban_canyon_v1_is_the_canyon_before_issue_20_value_for_value() {
+    use quadgain_sim::wind::TorqueNoiseConfig;
+    let wake = |along: f64, lateral: f64| Wake {
+        along_m: along,
+        lateral_m: lateral,
+        diameter_m: 2.0,
+        deficit: 0.5,
+        strouhal: 0.2,
+        lateral_amplitude_mps: 1.5,
+        decay_length_m: 8.0,
+    };
+    // the preset as it was written before issue 20 (git show a914184:rust/sim/src/wind/mod.rs)
+    let old = vec![
+        C::Canyon(CanyonConfig {
+            origin_m: [0.0, 0.0],
+            direction: [1.0, 0.0],
+            half_width_m: 5.0,
+            building_height_m: 20.0,
+            ground_z_m: 0.0,
+            speed_mps: 4.0,
+            height_exponent: 0.3,
+            wakes: vec![wake(-9.0, 3.0), wake(-4.0, -3.0)],
+            side_streets: vec![],
+            vortex: None,
+        }),
+        C::Dryden(DrydenConfig { sigma_mps: [0.8, 0.8, 0.4], length_scale_m: [3.0, 3.0, 1.5], airspeed_mps: 4.0 }),
+        C::Gusts(GustConfig {
+            schedule: vec![],
+            random: Some(RandomGusts { rate_hz: 0.15, amplitude_mps: [1.0, 2.5], duration_s: [0.5, 1.5], vertical_fraction: 0.3, start_s: 0.0 }),
+        }),
+        C::TorqueNoise(TorqueNoiseConfig { std_nm: [0.015, 0.015, 0.0075], correlation_s: 0.2 }),
+    ];
+    let v1 = DisturbanceConfig::preset("urban_canyon_v1").expect("preset");
+    assert_eq!(v1.components, old);
+    // its JSON has no field the old schema lacks
+    let text = serde_json::to_string(&v1).expect("serialise");
+    assert!(!text.contains("side_streets") && !text.contains("vortex"), "{text}");
+    // version 2 is the same street at the calibrated wind, with the jets and the vortex
+    let v2 = DisturbanceConfig::preset("urban_canyon").expect("preset");
+    let C::Canyon(c) = &v2.components[0] else { panic!("the canyon comes first: {:?}", v2.components[0]) };
+    assert_eq!(c.speed_mps, quadgain_sim::wind::URBAN_CANYON_WIND_MPS);
+    assert!(c.side_streets.len() == 2 && c.vortex.is_some());
 }

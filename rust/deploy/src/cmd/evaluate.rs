@@ -11,10 +11,12 @@ use super::common;
 use crate::error::CliError;
 
 /// Run the study: the scenario table, the intensity sweep, the parameter Monte Carlo, the
-/// urban canyon and the position step, for every controller.
+/// urban canyon, the position step, the AdaptiveQuadBench randomisation and the ramp to
+/// failure, for every controller.
 ///
 /// Writes into `--out`: `rows.json` (one row per flight), `summary.md`, one table per part
-/// (`euroc.md`, `sweep.md`, `monte_carlo.md`, `urban_canyon.md`, `step.md`, `metrics.md`),
+/// (`euroc.md`, `sweep.md`, `monte_carlo.md`, `urban_canyon.md`, `step.md`, `metrics.md`,
+/// `aqb.md`, `ramp.md`),
 /// `report.md` (all tables), `spec.json` (the spec flown, written last: a folder with it holds
 /// one consistent set) and `traces/` (one flight per controller of the scenario table's last
 /// scenario and of the step, as `fly --log` CSV). The folder is locked while the study runs
@@ -48,6 +50,12 @@ pub struct EvaluateArgs {
     /// urban-canyon seeds
     #[arg(long, value_parser = clap::value_parser!(u64).range(0..=study::MAX_SEEDS_PER_PART))]
     pub urban_canyon: Option<u64>,
+    /// AdaptiveQuadBench randomisation draws (flights per controller)
+    #[arg(long, value_parser = clap::value_parser!(u64).range(0..=study::MAX_SEEDS_PER_PART))]
+    pub aqb: Option<u64>,
+    /// seeds per point of the ramp to failure (0 skips it)
+    #[arg(long, value_parser = clap::value_parser!(u64).range(0..=study::MAX_SEEDS_PER_PART))]
+    pub ramp_seeds: Option<u64>,
     /// sweep intensities, a comma list of factors on intensity_scale (e.g. `0,1,2,4,6,8`)
     #[arg(long, value_name = "LIST", value_parser = common::parse_sweep)]
     pub sweep: Option<common::SweepList>,
@@ -81,10 +89,17 @@ impl EvaluateArgs {
         if let Some(n) = self.urban_canyon {
             spec.urban_canyon.seeds = n;
         }
+        if let Some(n) = self.aqb {
+            spec.aqb.flights = n;
+        }
+        if let Some(n) = self.ramp_seeds {
+            spec.ramp.seeds = n;
+        }
         if let Some(f) = &self.inputs.scenario_file {
             let f = f.display().to_string();
             spec.euroc.scenarios = vec![f.clone()];
             spec.sweep.scenario.clone_from(&f);
+            spec.ramp.scenario.clone_from(&f);
             spec.monte_carlo.scenarios = Some(vec![f]);
             spec.monte_carlo.scenario = None;
         }
@@ -112,7 +127,7 @@ fn input_files(args: &EvaluateArgs, spec: &StudySpec, jobs: &[study::FlightJob])
         .euroc
         .scenarios
         .iter()
-        .chain([&spec.sweep.scenario, &spec.urban_canyon.scenario, &spec.step.scenario])
+        .chain([&spec.sweep.scenario, &spec.urban_canyon.scenario, &spec.step.scenario, &spec.aqb.scenario, &spec.ramp.scenario])
         .chain(spec.monte_carlo.scenario.iter())
         .chain(spec.monte_carlo.scenarios.iter().flatten());
     // the rule of the study's scenario loader (a name with `/` or ending in `.json` is a file)
@@ -140,7 +155,9 @@ pub fn run(args: &EvaluateArgs) -> Result<(), CliError> {
     let regulators = common::regulators(args.inputs.regulator.as_ref())?;
     let spec = args.spec()?;
     let jobs = spec.plan()?;
-    if jobs.is_empty() {
+    let kinds = spec.controller_kinds()?;
+    let ramp_bound = spec.ramp.max_flights(kinds.len());
+    if jobs.is_empty() && ramp_bound == 0 {
         return Err(CliError::EmptyStudy);
     }
     let mut inputs = input_files(args, &spec, &jobs);
@@ -159,19 +176,23 @@ pub fn run(args: &EvaluateArgs) -> Result<(), CliError> {
     // the marker of a complete set goes first, and comes back last
     out.remove_stale("spec.json")?;
     let spec_text = serde_json::to_string_pretty(&spec)?;
-    let bar = ProgressBar::new(jobs.len() as u64);
+    // the ramp's length is known only as a bound (a bracket that holds or fails at its ends
+    // stops early)
+    let bar = ProgressBar::new(jobs.len() as u64 + ramp_bound);
     bar.set_style(
         ProgressStyle::with_template("{bar:40} {pos}/{len} flights  {elapsed_precise} (eta {eta})")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     let make = |k| regulators.make(k);
     let progress = || bar.inc(1);
+    let fly_all = || -> Result<_, CliError> {
+        let (mut rows, traces) = study::fly_jobs(&jobs, &make, &progress)?;
+        rows.extend(study::fly_ramp(&spec, &make, &progress)?);
+        Ok((rows, traces))
+    };
     let result = match args.inputs.threads {
-        Some(n) => rayon::ThreadPoolBuilder::new()
-            .num_threads(usize::try_from(n).unwrap_or(1))
-            .build()?
-            .install(|| study::fly_jobs(&jobs, &make, &progress)),
-        None => study::fly_jobs(&jobs, &make, &progress),
+        Some(n) => rayon::ThreadPoolBuilder::new().num_threads(usize::try_from(n).unwrap_or(1)).build()?.install(fly_all),
+        None => fly_all(),
     };
     bar.finish_and_clear();
     let (rows, traces) = result?;

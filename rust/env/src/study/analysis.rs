@@ -228,8 +228,15 @@ pub fn sweep_limits(points: &[SweepPoint]) -> SweepLimits {
 /// The sweep points of controller `c` (sorted by intensity).
 #[must_use]
 pub fn sweep_points(rows: &[StudyRow], c: &str) -> Vec<SweepPoint> {
+    points(rows, Part::Sweep, c)
+}
+
+/// The points of controller `c` in an intensity part (`Part::Sweep` or `Part::Ramp`; rows
+/// without an intensity are skipped), sorted by intensity.
+#[must_use]
+pub fn points(rows: &[StudyRow], part: Part, c: &str) -> Vec<SweepPoint> {
     let mut by_x: BTreeMap<u64, SweepPoint> = BTreeMap::new();
-    for r in rows.iter().filter(|r| r.part == Part::Sweep && r.eval.controller == c) {
+    for r in rows.iter().filter(|r| r.part == part && r.eval.controller == c) {
         let Some(x) = r.intensity else { continue };
         let p = by_x.entry(x.to_bits()).or_insert(SweepPoint { intensity: x, successes: 0, flights: 0 });
         p.flights += 1;

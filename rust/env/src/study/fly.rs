@@ -30,6 +30,9 @@ pub struct StudyRow {
     pub perturbation: Option<Perturbation>,
     /// Monte Carlo coordinate: the draw's index
     pub draw: Option<u64>,
+    /// AQB coordinate: the draw (rotor efficiencies, payload, wind)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub aqb: Option<super::AqbDraw>,
     /// Monte Carlo region: torque effectiveness `k_f / J` of the draw (relative to the model's;
     /// [`analysis::torque_effectiveness`])
     #[serde(default)]
@@ -67,6 +70,7 @@ pub fn fly_job_traced(job: &FlightJob, regulators: StudyRegulators<'_>) -> Resul
         intensity: job.intensity,
         perturbation: job.perturbation,
         draw: job.draw,
+        aqb: job.aqb,
         torque_effectiveness: job.perturbation.as_ref().map(analysis::torque_effectiveness),
         thrust_effectiveness: job.perturbation.as_ref().map(analysis::thrust_effectiveness),
         eval,

@@ -2,7 +2,7 @@
 //! [`FlightJob`]s, [`fly_job`] flies one job into a [`StudyRow`], and [`report`] turns rows
 //! into Markdown tables and JSON.
 //!
-//! The study has five parts ([`Part`]):
+//! The study has seven parts ([`Part`]):
 //!
 //! | part | what flies | reported |
 //! |---|---|---|
@@ -11,6 +11,9 @@
 //! | `monte_carlo` | every controller on draw `d`'s scenario (`monte_carlo.scenarios[d mod n]`, the five `EuRoC` scenarios at full length by default) with mass, inertia, `k_f`, `k_m` each drawn uniformly in `1 +- monte_carlo.range`, `monte_carlo.flights` draws | success (Wilson 95 %) overall and per scenario, failures by crash reason and by effectiveness region, oscillation of the successes, the paired per-draw comparison against `hybrid-fixed`, the RMSE spread |
 //! | `urban_canyon` | every controller on `urban_canyon.scenario` over `urban_canyon.seeds` seeds | success rate with a Wilson 95 % interval |
 //! | `step` | every controller on `step.scenario` (a position step), `step.seeds` seeds | rise, settling, overshoot |
+//! | `aqb` | every controller on `aqb.scenario` with AdaptiveQuadBench's randomisation drawn per flight ([`aqb`]: model +-10 %, rotor efficiency +-30 % per rotor, payload 0-50 %, wind 0-3 m/s), `aqb.flights` draws | success (Wilson 95 %), RMSE quantiles, failures by crash reason, the paired per-draw comparison |
+//!
+//! | `ramp` | every controller on `ramp.scenario` (the sweep's), bisecting the intensity in `[ramp.low, ramp.high]` for `ramp.steps` steps, `ramp.seeds` seeds per point ([`ramp`]; adaptive, so flown by [`ramp::fly_ramp`] after the planned jobs) | the ramp to failure: the interval in which success over the seeds drops below 95 % |
 //!
 //! **Determinism.** A job carries everything that defines its flight: the full scenario (with
 //! the part's intensity and drawn perturbation already applied), the controller and the seed.
@@ -22,7 +25,9 @@
 //! **Controllers.** An empty `controllers` list means every [`ControllerKind::ALL`], so a new
 //! controller kind joins the study without a change here.
 pub mod analysis;
+pub mod aqb;
 mod fly;
+pub mod ramp;
 pub mod report;
 
 use std::path::Path as FsPath;
@@ -35,6 +40,8 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+pub use aqb::{AqbDraw, AqbSpec};
+pub use ramp::{fly_ramp, RampError, RampResult, RampSpec};
 pub use fly::{fly_job, fly_job_traced, fly_jobs, StudyRegulators, StudyRow, Traces};
 pub use report::{wilson_interval, write_report, Report};
 
@@ -139,13 +146,17 @@ pub enum Part {
     UrbanCanyon,
     /// the position step
     Step,
+    /// AdaptiveQuadBench's randomisation preset
+    Aqb,
+    /// the ramp to failure (bisection over the sweep's intensity)
+    Ramp,
 }
 
 impl Part {
     /// Every part, in report order.
-    pub const ALL: [Part; 5] = [Part::Euroc, Part::Sweep, Part::MonteCarlo, Part::UrbanCanyon, Part::Step];
+    pub const ALL: [Part; 7] = [Part::Euroc, Part::Sweep, Part::MonteCarlo, Part::UrbanCanyon, Part::Step, Part::Aqb, Part::Ramp];
 
-    /// The JSON / id name (`euroc`, `sweep`, `monte_carlo`, `urban_canyon`, `step`).
+    /// The JSON / id name (`euroc`, `sweep`, `monte_carlo`, `urban_canyon`, `step`, `aqb`, `ramp`).
     #[must_use]
     pub fn name(self) -> &'static str {
         match self {
@@ -154,6 +165,8 @@ impl Part {
             Part::MonteCarlo => "monte_carlo",
             Part::UrbanCanyon => "urban_canyon",
             Part::Step => "step",
+            Part::Aqb => "aqb",
+            Part::Ramp => "ramp",
         }
     }
 }
@@ -304,6 +317,10 @@ pub struct StudySpec {
     pub urban_canyon: SeedsSpec,
     /// the position step
     pub step: SeedsSpec,
+    /// AdaptiveQuadBench's randomisation preset
+    pub aqb: AqbSpec,
+    /// the ramp to failure
+    pub ramp: RampSpec,
     /// the user's trajectory, intensity and perturbation
     pub overrides: Overrides,
     /// seed of the flight whose trace is written per controller for the figures (the
@@ -323,6 +340,8 @@ impl Default for StudySpec {
             monte_carlo: MonteCarloSpec::default(),
             urban_canyon: SeedsSpec { scenario: "urban_canyon".into(), seeds: 200 },
             step: SeedsSpec { scenario: "step".into(), seeds: 1 },
+            aqb: AqbSpec::default(),
+            ramp: RampSpec::default(),
             overrides: Overrides::default(),
             trace_seed_index: 0,
         }
@@ -349,6 +368,9 @@ pub struct FlightJob {
     pub perturbation: Option<Perturbation>,
     /// Monte Carlo coordinate: the draw's index
     pub draw: Option<u64>,
+    /// AQB coordinate: the draw
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub aqb: Option<AqbDraw>,
     /// fly the calm twin too (for the DRR)
     pub calm_twin: bool,
     /// write this flight's trace for the figures
@@ -387,6 +409,8 @@ impl StudySpec {
             sweep: SweepSpec { intensities: vec![0.0, 2.0, 4.0, 8.0], seeds: 1, ..SweepSpec::default() },
             monte_carlo: MonteCarloSpec { flights: 10, ..MonteCarloSpec::default() },
             urban_canyon: SeedsSpec { scenario: "urban_canyon".into(), seeds: 20 },
+            aqb: AqbSpec { flights: 10, ..AqbSpec::default() },
+            ramp: RampSpec { seeds: 4, steps: 2, duration_s: Some(40.0), ..RampSpec::default() },
             ..Self::default()
         }
     }
@@ -399,6 +423,8 @@ impl StudySpec {
         Self {
             sweep: SweepSpec { seeds: FULL_SWEEP_SEEDS, ..SweepSpec::default() },
             monte_carlo: MonteCarloSpec { flights: FULL_MONTE_CARLO_DRAWS, ..MonteCarloSpec::default() },
+            aqb: AqbSpec { flights: aqb::FULL_AQB_DRAWS, ..AqbSpec::default() },
+            ramp: RampSpec { steps: ramp::FULL_RAMP_STEPS, ..RampSpec::default() },
             ..Self::default()
         }
     }
@@ -452,6 +478,8 @@ impl StudySpec {
             ("monte_carlo.flights", self.monte_carlo.flights),
             ("urban_canyon.seeds", self.urban_canyon.seeds),
             ("step.seeds", self.step.seeds),
+            ("aqb.flights", self.aqb.flights),
+            ("ramp.seeds", self.ramp.seeds),
         ];
         for (field, n) in seeds {
             if n > MAX_SEEDS_PER_PART {
@@ -473,6 +501,8 @@ impl StudySpec {
             }
         }
         self.monte_carlo.scenario_names()?;
+        self.aqb.validate()?;
+        self.ramp.validate()?;
         if let Some(x) = self.overrides.intensity {
             if !(x.is_finite() && (0.0..=MAX_INTENSITY).contains(&x)) {
                 return Err(StudyError::invalid("overrides.intensity", &x, "finite, in [0, 100]"));
@@ -495,13 +525,15 @@ impl StudySpec {
         Ok(s)
     }
 
-    /// Expand into jobs, deterministically: parts in [`Part::ALL`] order, then scenario (or
+    /// Expand into jobs (every part but the adaptive ramp, which [`ramp::fly_ramp`] flies),
+    /// deterministically: parts in [`Part::ALL`] order, then scenario (or
     /// intensity, or draw), then controller, then seed. Ids:
     ///
     /// - `euroc/<scenario>/<controller>/s<i>`
     /// - `sweep/<scenario>/x<intensity>/<controller>/s<i>`
     /// - `monte_carlo/<scenario>/d<draw>/<controller>`
     /// - `urban_canyon/<scenario>/<controller>/s<i>`, `step/<scenario>/<controller>/s<i>`
+    /// - `aqb/<scenario>/d<draw>/<controller>`
     ///
     /// # Errors
     /// An invalid value, an unloadable scenario, an override that makes a scenario invalid,
@@ -515,7 +547,9 @@ impl StudySpec {
                 + self.sweep.intensities.len() as u64 * self.sweep.seeds
                 + self.monte_carlo.flights
                 + self.urban_canyon.seeds
-                + self.step.seeds);
+                + self.step.seeds
+                + self.aqb.flights)
+            + self.ramp.max_flights(kinds.len());
         if count > MAX_JOBS as u64 {
             return Err(StudyError::invalid("<spec>", &format!("{count} jobs"), "at most 200000 jobs (MAX_JOBS)"));
         }
@@ -546,6 +580,7 @@ impl StudySpec {
                         intensity: None,
                         perturbation: None,
                         draw: None,
+                        aqb: None,
                         calm_twin: true,
                         trace: si == last_euroc && i == trace_index,
                     })?;
@@ -572,6 +607,7 @@ impl StudySpec {
                             intensity: Some(x),
                             perturbation: None,
                             draw: None,
+                            aqb: None,
                             calm_twin: false,
                             trace: false,
                         })?;
@@ -609,6 +645,7 @@ impl StudySpec {
                         intensity: None,
                         perturbation: Some(factors),
                         draw: Some(d),
+                        aqb: None,
                         calm_twin: self.monte_carlo.calm_twin,
                         trace: false,
                     })?;
@@ -634,8 +671,32 @@ impl StudySpec {
                         intensity: None,
                         perturbation: None,
                         draw: None,
+                        aqb: None,
                         calm_twin: false,
                         trace: part == Part::Step && i == trace_index,
+                    })?;
+                }
+            }
+        }
+        // AQB: draw d is flown by every controller
+        if self.aqb.flights > 0 {
+            let base = load_scenario("aqb.scenario", &self.aqb.scenario)?;
+            for d in 0..self.aqb.flights {
+                let draw = AqbDraw::draw(&self.aqb, d);
+                let s = draw.apply(&base);
+                for k in &kinds {
+                    push(&mut jobs, FlightJob {
+                        id: format!("aqb/{}/d{d}/{}", s.name, k.name()),
+                        part: Part::Aqb,
+                        controller: k.name().into(),
+                        seed: base.seed.wrapping_add(d),
+                        scenario: s.clone(),
+                        intensity: None,
+                        perturbation: Some(s.perturbation),
+                        draw: Some(d),
+                        aqb: Some(draw),
+                        calm_twin: false,
+                        trace: false,
                     })?;
                 }
             }
@@ -646,3 +707,5 @@ impl StudySpec {
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_parts;

@@ -418,8 +418,9 @@ fn monte_carlo(t: &Rows<'_>) -> String {
 
 fn urban(t: &Rows<'_>) -> String {
     let mut s = String::new();
+    let scenario = t.rows.iter().find(|r| r.part == Part::UrbanCanyon).map(|r| r.eval.scenario.clone()).unwrap_or_default();
     let _ = writeln!(s, "## Urban canyon (part 4)\n");
-    let _ = writeln!(s, "Success = no crash and no geofence breach. Paper: 98.5 % for the hybrid.\n");
+    let _ = writeln!(s, "`{scenario}` (`urban_canyon` is issue 20's calibration, `urban_canyon_v1` the canyon before it: docs/MODEL.md). Success = no crash and no geofence breach. Paper: 98.5 % for the hybrid.\n");
     let _ = writeln!(s, "| controller | success (rate, Wilson 95 %) | median RMSE [m] | paper |");
     let _ = writeln!(s, "|---|---|---|---|");
     for c in &t.controllers {
@@ -513,12 +514,91 @@ fn metrics(t: &Rows<'_>) -> String {
     s
 }
 
+fn aqb(t: &Rows<'_>) -> String {
+    let mut s = String::new();
+    let rows: Vec<&StudyRow> = t.rows.iter().filter(|r| r.part == Part::Aqb).collect();
+    let draws = {
+        let mut d: Vec<u64> = rows.iter().filter_map(|r| r.draw).collect();
+        d.sort_unstable();
+        d.dedup();
+        d.len()
+    };
+    let scenario = rows.first().map(|r| r.eval.scenario.clone()).unwrap_or_default();
+    let _ = writeln!(s, "## AdaptiveQuadBench randomisation (part 7)\n");
+    let _ = writeln!(
+        s,
+        "{draws} draws on `{scenario}`, each with mass, inertia, k_f, k_m in 1 +- 10 %, each rotor's efficiency in 1 +- 30 %, a payload of 0-50 % of the mass and a mean wind of 0-3 m/s in a random direction with Dryden turbulence (AdaptiveQuadBench's preset; `spec.json` gives the ranges, docs/MODEL.md how they map onto our plant); every controller flies the same draws. Success with its Wilson 95 % interval; RMSE quantiles over all flights [m].\n"
+    );
+    let _ = writeln!(s, "| controller | success (rate, Wilson 95 %) | RMSE p5 | p25 | median | p75 | p95 | max |{}", cells(analysis::CRASH_REASONS.iter().map(|(_, n)| n)));
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|{}", "---|".repeat(analysis::CRASH_REASONS.len()));
+    for c in &t.controllers {
+        let rs = t.of(Part::Aqb, c);
+        if rs.is_empty() {
+            continue;
+        }
+        let v: Vec<f64> = rs.iter().map(|r| r.eval.rmse_m).collect();
+        let failed: Vec<&&StudyRow> = rs.iter().filter(|r| !r.eval.success).collect();
+        let _ = writeln!(
+            s,
+            "| {c} | {} | {} | {} | {} | {} | {} | {} |{}",
+            success_cell(&rs),
+            fmt(quantile(&v, 0.05), 3),
+            fmt(quantile(&v, 0.25), 3),
+            fmt(quantile(&v, 0.5), 3),
+            fmt(quantile(&v, 0.75), 3),
+            fmt(quantile(&v, 0.95), 3),
+            fmt(quantile(&v, 1.0), 3),
+            cells(analysis::CRASH_REASONS.iter().map(|(reason, _)| failed.iter().filter(|r| r.eval.crash == Some(*reason)).count())),
+        );
+    }
+    s.push_str(&paired_section(t, Part::Aqb, "draw"));
+    s
+}
+
+/// The ramp result of controller `c` (see [`super::ramp::ramp_to_failure`]).
+fn ramp_result(t: &Rows<'_>, c: &str) -> super::ramp::RampResult {
+    super::ramp::ramp_to_failure(&analysis::points(t.rows, Part::Ramp, c))
+}
+
+/// `"(a, b]"`, `"< a"` or `"> b"`.
+fn ramp_cell(r: super::ramp::RampResult) -> String {
+    match (r.holds_to, r.fails_at) {
+        (Some(a), Some(b)) => format!("({a}, {b}]"),
+        (None, Some(b)) => format!("< {b}"),
+        (Some(a), None) => format!("> {a}"),
+        (None, None) => "-".into(),
+    }
+}
+
+fn ramp(t: &Rows<'_>) -> String {
+    let mut s = String::new();
+    let scenario = t.rows.iter().find(|r| r.part == Part::Ramp).map(|r| r.eval.scenario.clone()).unwrap_or_default();
+    let _ = writeln!(s, "## Ramp to failure (part 8)\n");
+    let _ = writeln!(
+        s,
+        "`{scenario}` with its `intensity_scale` multiplied by x, as in the sweep; per controller a bisection over x, every point flown with the same seeds. A point holds when at least {SWEEP_LIMIT_PCT} % of its flights succeed (the sweep's test). **Ramp to failure** `(a, b]`: every point flown up to a holds, b (the next point flown) does not, so success drops below {SWEEP_LIMIT_PCT} % between them; `> a`: the bracket's top holds; `< b`: its bottom fails.\n"
+    );
+    let _ = writeln!(s, "| controller | ramp to failure [x] | resolution [x] | seeds per point | points flown (x: successes/flights) |");
+    let _ = writeln!(s, "|---|---|---|---|---|");
+    for c in &t.controllers {
+        let points = analysis::points(t.rows, Part::Ramp, c);
+        if points.is_empty() {
+            continue;
+        }
+        let r = super::ramp::ramp_to_failure(&points);
+        let seeds = points.iter().map(|p| p.flights).max().unwrap_or(0);
+        let list: Vec<String> = points.iter().map(|p| format!("{}: {}/{}", p.intensity, p.successes, p.flights)).collect();
+        let _ = writeln!(s, "| {c} | {} | {} | {seeds} | {} |", ramp_cell(r), r.width().map_or_else(|| "-".into(), |w| format!("{w}")), list.join(", "));
+    }
+    s
+}
+
 fn summary(t: &Rows<'_>) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "## Summary\n");
-    let _ = writeln!(s, "Medians; the paper's figure in brackets where it gives one. RMSE: the scenario table; sweep limit: the largest intensity factor x such that every sweep point up to x has at least {SWEEP_LIMIT_PCT} % success (sweep.md gives the older all-flights figure too); Monte Carlo: success rate with its Wilson 95 % interval; urban canyon: success rate; step: settling time.\n");
-    let _ = writeln!(s, "| controller | RMSE [m] | RMSE / mpc-pid | sweep limit, >= {SWEEP_LIMIT_PCT} % [x] | Monte Carlo success (Wilson 95 %) | urban canyon success | settling [s] | DRR |");
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(s, "Medians; the paper's figure in brackets where it gives one. RMSE: the scenario table; sweep limit: the largest intensity factor x such that every sweep point up to x has at least {SWEEP_LIMIT_PCT} % success (sweep.md gives the older all-flights figure too); Monte Carlo: success rate with its Wilson 95 % interval; urban canyon and AQB: success rates; ramp to failure: the interval of x in which success drops below {SWEEP_LIMIT_PCT} % (ramp.md); step: settling time.\n");
+    let _ = writeln!(s, "| controller | RMSE [m] | RMSE / mpc-pid | sweep limit, >= {SWEEP_LIMIT_PCT} % [x] | ramp to failure [x] | Monte Carlo success (Wilson 95 %) | urban canyon success | AQB success | settling [s] | DRR |");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|");
     let base = med(&t.of(Part::Euroc, "mpc-pid"), |r| Some(r.eval.rmse_m));
     let rate = |rs: &[&StudyRow]| {
         let (k, n) = successes(rs);
@@ -550,13 +630,15 @@ fn summary(t: &Rows<'_>) -> String {
         let mc_paper = if c == "hybrid" { " [stable]" } else { "" };
         let _ = writeln!(
             s,
-            "| {c} | {} | {}{} | {} | {}{mc_paper} | {}{urban_paper} | {}{settle_paper} | {}{drr_paper} |",
+            "| {c} | {} | {}{} | {} | {} | {}{mc_paper} | {}{urban_paper} | {} | {}{settle_paper} | {}{drr_paper} |",
             fmt(m, 3),
             ratio(m, base),
             paper_rmse_ratio(c),
             sweep_limit(t, c).map_or_else(|| "-".into(), |x| format!("{x:.1}")),
+            ramp_cell(ramp_result(t, c)),
             mc_rate(&t.of(Part::MonteCarlo, c)),
             rate(&t.of(Part::UrbanCanyon, c)),
+            rate(&t.of(Part::Aqb, c)),
             fmt(med(&t.of(Part::Step, c), |r| r.eval.settling_time_s), 2),
             fmt(med(&eu, |r| r.eval.drr), 3),
         );
@@ -585,6 +667,12 @@ impl Report {
         if t.has(Part::Euroc) {
             tables.push(("metrics.md".to_string(), metrics(&t)));
         }
+        let later: [(Part, &str, Section); 2] = [(Part::Aqb, "aqb.md", aqb), (Part::Ramp, "ramp.md", ramp)];
+        for (part, name, f) in later {
+            if t.has(part) {
+                tables.push((name.to_string(), f(&t)));
+            }
+        }
         Self { tables }
     }
 
@@ -603,8 +691,18 @@ pub fn trace_file_name(id: &str) -> String {
 
 /// Every table file a report can hold (`summary.md`, one per part, `metrics.md`,
 /// `report.md`), whether or not a given report writes it.
-pub const TABLE_FILES: [&str; 8] =
-    ["summary.md", "euroc.md", "sweep.md", "monte_carlo.md", "urban_canyon.md", "step.md", "metrics.md", "report.md"];
+pub const TABLE_FILES: [&str; 10] = [
+    "summary.md",
+    "euroc.md",
+    "sweep.md",
+    "monte_carlo.md",
+    "urban_canyon.md",
+    "step.md",
+    "metrics.md",
+    "aqb.md",
+    "ramp.md",
+    "report.md",
+];
 
 /// Write `rows.json`, every table (`*.md`, `report.md` with all of them) and the traces
 /// (`traces/<id>.csv`, `FlightLog` CSV columns, plus `traces/index.json` mapping each file to

@@ -15,6 +15,7 @@ fn tiny() -> StudySpec {
         monte_carlo: MonteCarloSpec { flights: 5, ..MonteCarloSpec::default() },
         urban_canyon: SeedsSpec { scenario: "urban_canyon".into(), seeds: 3 },
         step: SeedsSpec { scenario: "step".into(), seeds: 1 },
+        aqb: AqbSpec { flights: 2, ..AqbSpec::default() },
         ..StudySpec::default()
     }
 }
@@ -26,17 +27,19 @@ fn spec_json(text: &str) -> Result<StudySpec, StudyError> {
 #[test]
 fn plan_counts_and_unique_ids() {
     let jobs = tiny().plan().expect("plan");
-    // 2 controllers x (2 scenarios x 2 seeds + 2 intensities x 1 + 5 draws + 3 + 1)
-    assert_eq!(jobs.len(), 2 * (4 + 2 + 5 + 3 + 1), "job count");
+    // 2 controllers x (2 scenarios x 2 seeds + 2 intensities x 1 + 5 draws + 3 + 1 + 2 AQB draws);
+    // the ramp is adaptive and not planned
+    assert_eq!(jobs.len(), 2 * (4 + 2 + 5 + 3 + 1 + 2), "job count");
     let ids: HashSet<&str> = jobs.iter().map(|j| j.id.as_str()).collect();
     assert_eq!(ids.len(), jobs.len(), "ids are unique");
-    for (part, n) in [(Part::Euroc, 8), (Part::Sweep, 4), (Part::MonteCarlo, 10), (Part::UrbanCanyon, 6), (Part::Step, 2)] {
+    for (part, n) in [(Part::Euroc, 8), (Part::Sweep, 4), (Part::MonteCarlo, 10), (Part::UrbanCanyon, 6), (Part::Step, 2), (Part::Aqb, 4), (Part::Ramp, 0)] {
         assert_eq!(jobs.iter().filter(|j| j.part == part).count(), n, "jobs of {part:?}");
     }
     assert_eq!(jobs[0].id, "euroc/MH_01_easy/cascade-pid/s0");
     assert!(jobs.iter().any(|j| j.id == "sweep/V2_03_difficult/x4/mpc-pid/s0"), "sweep id");
     // draw 4 of the five EuRoC scenarios flies the fifth
     assert!(jobs.iter().any(|j| j.id == "monte_carlo/V2_03_difficult/d4/cascade-pid"), "monte carlo id");
+    assert!(jobs.iter().any(|j| j.id == "aqb/aqb_circle/d1/mpc-pid"), "aqb id");
     // traces: per controller, the last euroc scenario and the step
     assert_eq!(jobs.iter().filter(|j| j.trace).count(), 4, "traced jobs");
 }
@@ -218,7 +221,8 @@ fn effectiveness_bins_are_half_open_at_the_edges() {
 }
 
 /// A synthetic row: `controller` on Monte Carlo draw `draw` (or sweep point `x`, seed `seed`).
-fn row(part: Part, controller: &str, draw: Option<u64>, x: Option<f64>, seed: u64, success: bool) -> StudyRow {
+/// A synthetic row (for the analysis tests here and in `tests_parts`).
+pub(super) fn row(part: Part, controller: &str, draw: Option<u64>, x: Option<f64>, seed: u64, success: bool) -> StudyRow {
     let crash = (!success).then_some(CrashReason::Tilt);
     let p = draw.map(|d| monte_carlo_factors(2500, d, 0.25));
     StudyRow {
@@ -227,6 +231,7 @@ fn row(part: Part, controller: &str, draw: Option<u64>, x: Option<f64>, seed: u6
         intensity: x,
         perturbation: p,
         draw,
+        aqb: None,
         torque_effectiveness: p.as_ref().map(analysis::torque_effectiveness),
         thrust_effectiveness: p.as_ref().map(analysis::thrust_effectiveness),
         eval: crate::eval::EvalRow {
@@ -368,7 +373,8 @@ fn tiny_study_end_to_end_is_identical_on_one_and_two_threads() {
         r#"{"controllers": ["cascade-pid", "hybrid-fixed"], "euroc": {"seeds": 0},
             "sweep": {"intensities": [0, 3], "seeds": 1},
             "monte_carlo": {"scenarios": ["V1_01_easy", "V2_03_difficult", "MH_01_easy"], "flights": 4, "duration_s": 1.5},
-            "urban_canyon": {"scenario": "urban_canyon", "seeds": 0}, "step": {"scenario": "step", "seeds": 0}}"#,
+            "urban_canyon": {"scenario": "urban_canyon", "seeds": 0}, "step": {"scenario": "step", "seeds": 0},
+            "aqb": {"flights": 0}, "ramp": {"seeds": 0}}"#,
     )
     .expect("spec");
     let mut spec = spec;

@@ -1,5 +1,5 @@
-//! Spatial wind fields: constant wind, shear, Rankine vortex, thermal columns and the
-//! channelled urban-canyon wind with building wakes.
+//! Spatial wind fields: constant wind, shear, Rankine vortex and thermal columns (the urban
+//! canyon is in [`super::canyon`]).
 //!
 //! **Shear** (mean wind `U_ref` at height `h_ref` above `ground_z_m`, `h = max(z - ground, 0)`):
 //! power law `U(h) = U_ref (h / h_ref)^alpha`, or linear `U(h) = U_ref max(0, 1 + k (h - h_ref))`.
@@ -14,15 +14,6 @@
 //! with a sinking ring beyond `r = R` whose net vertical flux is zero; `a` is the pulsation
 //! fraction and the phase `phi` is drawn uniformly from the component's stream at reset.
 //!
-//! **Urban canyon** (street axis through `origin` along unit `d`, lateral unit `n = (-d_y, d_x)`,
-//! along/lateral coordinates `(a, y)`, height `h` above ground, walls at `|y| = W`, rooftops
-//! at `H`): below the rooftops the wind is channelled along the street,
-//! `u = U (h/H)^alpha max(0, 1 - (|y|/W)^4)`, above them `u = U`. Each building wake (an
-//! obstacle of width `D` at `(a_k, y_k)`) acts for `s = a - a_k > 0` with envelope
-//! `g = exp(-s/L_k) exp(-((y - y_k)/b)^2)`, `b = D/2 + 0.1 s`: it multiplies `u` by
-//! `1 - delta g` (velocity deficit) and adds a lateral Karman-street oscillation
-//! `A g sin(2 pi f (t - s/U))` along `n`, shedding frequency `f = St U / D`.
-
 use nalgebra::{Vector2, Vector3};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -253,129 +244,5 @@ impl Thermals {
             w += c.updraft_mps * pulse * (1.0 - q) * (-q).exp();
         }
         Vector3::new(0.0, 0.0, w)
-    }
-}
-
-/// A building wake in the canyon.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Wake {
-    /// along-street position of the obstacle, m
-    pub along_m: f64,
-    /// lateral position of the obstacle, m
-    pub lateral_m: f64,
-    /// obstacle width `D`, m
-    pub diameter_m: f64,
-    /// velocity deficit `delta` at the obstacle, dimensionless in `[0, 1]`
-    pub deficit: f64,
-    /// Strouhal number `St`, dimensionless (about 0.2 for bluff bodies)
-    #[serde(default = "default_strouhal")]
-    pub strouhal: f64,
-    /// amplitude `A` of the lateral oscillation, m/s
-    pub lateral_amplitude_mps: f64,
-    /// e-folding decay length `L_k` of the wake, m
-    pub decay_length_m: f64,
-}
-
-fn default_strouhal() -> f64 {
-    0.2
-}
-
-/// Channelled wind in a street canyon.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct CanyonConfig {
-    /// a point on the street centreline `(x, y)`, m
-    pub origin_m: [f64; 2],
-    /// street direction (the wind blows along it; normalised internally), dimensionless
-    pub direction: [f64; 2],
-    /// distance from the centreline to each wall `W`, m
-    pub half_width_m: f64,
-    /// rooftop height `H` above the ground, m
-    pub building_height_m: f64,
-    /// world z of the ground, m
-    #[serde(default)]
-    pub ground_z_m: f64,
-    /// channelled wind speed at rooftop height `U`, m/s
-    pub speed_mps: f64,
-    /// height exponent `alpha`, dimensionless
-    #[serde(default = "default_canyon_exponent")]
-    pub height_exponent: f64,
-    /// building wakes
-    #[serde(default)]
-    pub wakes: Vec<Wake>,
-}
-
-fn default_canyon_exponent() -> f64 {
-    0.3
-}
-
-impl CanyonConfig {
-    /// Checks the fields.
-    ///
-    /// # Errors
-    /// [`SimError::InvalidParameter`] naming the field.
-    pub fn validate(&self) -> Result<(), SimError> {
-        finite_all("origin_m", &self.origin_m)?;
-        finite_all("direction", &self.direction)?;
-        if Vector2::from(self.direction).norm() < 1e-9 {
-            return Err(SimError::invalid("direction[0]", self.direction[0], "part of a non-zero direction vector"));
-        }
-        positive("half_width_m", self.half_width_m)?;
-        positive("building_height_m", self.building_height_m)?;
-        finite("ground_z_m", self.ground_z_m)?;
-        non_negative("speed_mps", self.speed_mps)?;
-        non_negative("height_exponent", self.height_exponent)?;
-        for (k, w) in self.wakes.iter().enumerate() {
-            let at = |n: &str| format!("wakes[{k}].{n}");
-            finite(&at("along_m"), w.along_m)?;
-            finite(&at("lateral_m"), w.lateral_m)?;
-            positive(&at("diameter_m"), w.diameter_m)?;
-            if !(w.deficit.is_finite() && (0.0..=1.0).contains(&w.deficit)) {
-                return Err(SimError::invalid(at("deficit"), w.deficit, "in [0, 1]"));
-            }
-            positive(&at("strouhal"), w.strouhal)?;
-            finite(&at("lateral_amplitude_mps"), w.lateral_amplitude_mps)?;
-            positive(&at("decay_length_m"), w.decay_length_m)?;
-        }
-        Ok(())
-    }
-
-    /// Canyon wind at time `t` (s) and position `p` (m), m/s.
-    #[must_use]
-    pub fn sample(&self, t: f64, p: &Vector3<f64>) -> Vector3<f64> {
-        let d = Vector2::from(self.direction).normalize();
-        let n = Vector2::new(-d.y, d.x);
-        let rel = Vector2::new(p.x - self.origin_m[0], p.y - self.origin_m[1]);
-        let a = rel.dot(&d);
-        let y = rel.dot(&n);
-        let h = p.z - self.ground_z_m;
-        let big_h = self.building_height_m;
-        let mut u = if h <= 0.0 {
-            0.0
-        } else if h < big_h {
-            let q = (y.abs() / self.half_width_m).min(1.0);
-            self.speed_mps * (h / big_h).powf(self.height_exponent) * (1.0 - q.powi(4))
-        } else {
-            self.speed_mps
-        };
-        let mut lateral = 0.0;
-        if h > 0.0 && h < big_h {
-            for w in &self.wakes {
-                let s = a - w.along_m;
-                if s <= 0.0 {
-                    continue;
-                }
-                let b = 0.5 * w.diameter_m + 0.1 * s;
-                let dy = (y - w.lateral_m) / b;
-                let g = (-s / w.decay_length_m).exp() * (-dy * dy).exp();
-                u *= 1.0 - w.deficit * g;
-                let f = w.strouhal * self.speed_mps / w.diameter_m;
-                let delay = if self.speed_mps > 0.0 { s / self.speed_mps } else { 0.0 };
-                lateral += w.lateral_amplitude_mps * g * (std::f64::consts::TAU * f * (t - delay)).sin();
-            }
-        }
-        let v = d * u + n * lateral;
-        Vector3::new(v.x, v.y, 0.0)
     }
 }

@@ -10,7 +10,7 @@
 //!
 //! The wind enters the plant as the aerodynamic force `k_d (v_wind - v)` ([`crate::plant`]);
 //! `tau_d` is added to the rotor torques. Component models and their equations:
-//! [`fields`] (constant, shear, Rankine vortex, thermals, urban canyon), [`dryden`]
+//! [`fields`] (constant, shear, Rankine vortex, thermals), [`canyon`] (urban canyon), [`dryden`]
 //! (Dryden turbulence, torque noise), [`gust`] (1-cosine gusts, door/window drafts, fans).
 //!
 //! [`Disturbances::sample`] is called exactly once per physics step: the stochastic
@@ -20,6 +20,7 @@
 //! Presets ([`DisturbanceConfig::preset`], names in [`PRESET_NAMES`]) map the paper's
 //! Table 5 disturbance characters to components; see `docs/MODEL.md` for their values.
 
+pub mod canyon;
 pub mod dryden;
 pub mod fields;
 pub mod gust;
@@ -31,9 +32,8 @@ use crate::error::{positive, SimError};
 use crate::rng;
 
 pub use dryden::{Dryden, DrydenConfig, TorqueNoise, TorqueNoiseConfig};
-pub use fields::{
-    CanyonConfig, ConstantWind, ShearProfile, ShearWind, ThermalColumn, ThermalConfig, Thermals, VortexConfig, Wake,
-};
+pub use canyon::{Canyon, CanyonConfig, CanyonScaling, CanyonVortex, SideStreet, Wake};
+pub use fields::{ConstantWind, ShearProfile, ShearWind, ThermalColumn, ThermalConfig, Thermals, VortexConfig};
 pub use gust::{DraftConfig, DraftFront, Fan, FanConfig, GustConfig, Gusts, RandomGusts, ScheduledGust};
 
 /// What the disturbances do at one instant.
@@ -126,8 +126,33 @@ impl Default for DisturbanceConfig {
 }
 
 /// Names accepted by [`DisturbanceConfig::preset`].
-pub const PRESET_NAMES: &[&str] =
-    &["calm", "ventilation", "fan_gusts", "confined_vortex", "door_drafts", "thermal_convection", "urban_canyon"];
+pub const PRESET_NAMES: &[&str] = &[
+    "calm",
+    "ventilation",
+    "fan_gusts",
+    "confined_vortex",
+    "door_drafts",
+    "thermal_convection",
+    "urban_canyon",
+    "urban_canyon_v1",
+];
+
+/// Rooftop reference wind `U` of the `urban_canyon` preset (version 2, the calibration of
+/// issue 20), m/s: the first rung of the ladder 4, 6, 8, 10, 12 m/s at which every baseline
+/// (`cascade-pid`, `mpc-pid`, `se3`) has the upper end of its Wilson 95 % interval below
+/// 99 % over 200 seeds (`docs/MODEL.md`, "Urban canyon calibration", gives every rung).
+pub const URBAN_CANYON_WIND_MPS: f64 = 8.0;
+
+/// The `urban_canyon` preset's components at rooftop wind `u` (m/s): the calibration ladder
+/// flies this at each rung (`cargo run -p quadgain-sim --example canyon_ladder`);
+/// `urban_canyon_components(URBAN_CANYON_WIND_MPS)` is the preset.
+#[must_use]
+pub fn urban_canyon_components(u: f64) -> Vec<DisturbanceComponent> {
+    presets::urban_canyon(u, presets::side_streets(), Some(presets::vortex()))
+}
+
+/// Rooftop reference wind of `urban_canyon_v1`, the canyon before issue 20, m/s.
+pub const URBAN_CANYON_V1_WIND_MPS: f64 = 4.0;
 
 impl DisturbanceConfig {
     /// Checks `scale >= 0` and every component; errors are prefixed `components[i].<kind>.`.
@@ -156,7 +181,8 @@ impl DisturbanceConfig {
             "confined_vortex" => presets::confined_vortex(),
             "door_drafts" => presets::door_drafts(),
             "thermal_convection" => presets::thermal_convection(),
-            "urban_canyon" => presets::urban_canyon(),
+            "urban_canyon" => urban_canyon_components(URBAN_CANYON_WIND_MPS),
+            "urban_canyon_v1" => presets::urban_canyon(URBAN_CANYON_V1_WIND_MPS, vec![], None),
             _ => {
                 return Err(SimError::UnknownPreset { name: name.to_owned(), valid: PRESET_NAMES.join(", ") });
             }
@@ -176,7 +202,7 @@ enum Component {
     Thermals(Thermals),
     DraftFronts(DraftConfig),
     Fan(Box<Fan>),
-    Canyon(CanyonConfig),
+    Canyon(Box<Canyon>),
     TorqueNoise(Box<TorqueNoise>),
 }
 
@@ -192,7 +218,7 @@ impl Component {
             DisturbanceComponent::Thermals(c) => Self::Thermals(Thermals::new(c.clone(), rng)?),
             DisturbanceComponent::DraftFronts(c) => Self::DraftFronts(c.clone()),
             DisturbanceComponent::Fan(c) => Self::Fan(Box::new(Fan::new(*c, dt, rng)?)),
-            DisturbanceComponent::Canyon(c) => Self::Canyon(c.clone()),
+            DisturbanceComponent::Canyon(c) => Self::Canyon(Box::new(Canyon::new(c.clone(), rng)?)),
             DisturbanceComponent::TorqueNoise(c) => Self::TorqueNoise(Box::new(TorqueNoise::new(*c, dt, rng)?)),
         })
     }
@@ -308,8 +334,9 @@ impl Disturbances {
 /// Preset component lists (coordinates chosen to cover the `EuRoC` sequences' flight volumes).
 mod presets {
     use super::{
-        CanyonConfig, DisturbanceComponent as C, DraftConfig, DraftFront, DrydenConfig, FanConfig, GustConfig,
-        RandomGusts, ShearProfile, ShearWind, ThermalColumn, ThermalConfig, TorqueNoiseConfig, VortexConfig, Wake,
+        CanyonConfig, CanyonVortex, DisturbanceComponent as C, DraftConfig, DraftFront, DrydenConfig, FanConfig,
+        GustConfig, RandomGusts, ShearProfile, ShearWind, SideStreet, ThermalColumn, ThermalConfig, TorqueNoiseConfig,
+        VortexConfig, Wake,
     };
 
     fn dryden(sigma: [f64; 3], length: [f64; 3], airspeed: f64) -> C {
@@ -435,16 +462,20 @@ mod presets {
         ]
     }
 
-    /// Urban canyon: channelled wind along x between walls at y = +-5 m, two building wakes,
-    /// Dryden and gusts.
-    pub(super) fn urban_canyon() -> Vec<C> {
+    /// Urban canyon at rooftop wind `u` (m/s): channelled wind along x between walls at
+    /// y = +-5 m, two building wakes, Dryden turbulence, gusts and torque noise, every magnitude
+    /// a fixed ratio of `u` ([`super::CanyonScaling`] gives the ratios and their sources),
+    /// `side_streets` and `vortex`. `(4, [], None)` is the canyon before issue 20
+    /// (`urban_canyon_v1`), value for value.
+    pub(super) fn urban_canyon(u: f64, side_streets: Vec<SideStreet>, vortex: Option<CanyonVortex>) -> Vec<C> {
+        let k = super::CanyonScaling::new(u);
         let wake = |along: f64, lateral: f64| Wake {
             along_m: along,
             lateral_m: lateral,
             diameter_m: 2.0,
             deficit: 0.5,
             strouhal: 0.2,
-            lateral_amplitude_mps: 1.5,
+            lateral_amplitude_mps: k.wake_lateral_mps(),
             decay_length_m: 8.0,
         };
         vec![
@@ -454,13 +485,32 @@ mod presets {
                 half_width_m: 5.0,
                 building_height_m: 20.0,
                 ground_z_m: 0.0,
-                speed_mps: 4.0,
+                speed_mps: u,
                 height_exponent: 0.3,
                 wakes: vec![wake(-9.0, 3.0), wake(-4.0, -3.0)],
+                side_streets,
+                vortex,
             }),
-            dryden([0.8, 0.8, 0.4], [3.0, 3.0, 1.5], 4.0),
-            random_gusts(0.15, [1.0, 2.5], [0.5, 1.5], 0.3),
-            torque(0.015),
+            dryden(k.turbulence_sigma_mps(), [3.0, 3.0, 1.5], u),
+            random_gusts(0.15, k.gust_amplitude_mps(), [0.5, 1.5], 0.3),
+            torque(k.torque_std_nm()),
         ]
+    }
+
+    /// The side streets of `urban_canyon` (version 2): 4 m wide at x = -4 m (jet entering
+    /// through the wall at y = +5 m) and x = +4 m (through y = -5 m), each jet at the rooftop
+    /// wind (`speed_ratio` 1), pulsing with periods of 17 s and 23 s.
+    pub(super) fn side_streets() -> Vec<SideStreet> {
+        vec![
+            SideStreet { along_m: -4.0, width_m: 4.0, speed_ratio: 1.0, from_side: 1.0, period_s: 17.0 },
+            SideStreet { along_m: 4.0, width_m: 4.0, speed_ratio: 1.0, from_side: -1.0, period_s: 23.0 },
+        ]
+    }
+
+    /// The canyon vortex of `urban_canyon` (version 2): the ambient wind veers by up to
+    /// `atan 0.5 = 27 deg` about the street axis over 40 s, and the vortex's downwash at the
+    /// walls peaks at 0.3 of the cross wind (docs/MODEL.md gives the sources).
+    pub(super) fn vortex() -> CanyonVortex {
+        CanyonVortex { cross_ratio: 0.5, downwash_ratio: 0.3, period_s: 40.0 }
     }
 }
