@@ -157,7 +157,7 @@ fn ramp_result_reads_the_sweep_grid_too_and_reports_the_interval() {
 fn flown_ramp_stops_at_a_holding_top_and_repeats() {
     // the step scenario is calm, so every intensity holds: two points, then done
     let spec = StudySpec::from_json_str(
-        r#"{"controllers": ["cascade-pid"], "ramp": {"scenario": "step", "seeds": 2, "steps": 3, "duration_s": 1.0}}"#,
+        r#"{"controllers": ["cascade-pid"], "ramp": {"scenario": "step", "seeds": 2, "steps": 3, "duration_s": 2.0}}"#,
         "spec.json",
     )
     .expect("spec");
@@ -167,7 +167,7 @@ fn flown_ramp_stops_at_a_holding_top_and_repeats() {
     let rows = fly_ramp(&spec, &regulators, &|| {}).expect("fly");
     assert_eq!(rows.len(), 4, "2 ends x 2 seeds");
     assert_eq!(rows[0].id, "ramp/step/x4/cascade-pid/s0");
-    assert!(rows.iter().all(|r| r.part == Part::Ramp && r.eval.flown_s <= 1.0 + 1e-9));
+    assert!(rows.iter().all(|r| r.part == Part::Ramp && r.eval.flown_s <= 2.0 + 1e-9));
     let again = fly_ramp(&spec, &regulators, &|| {}).expect("fly");
     let strip = |v: &[StudyRow]| v.iter().map(|r| (r.id.clone(), r.eval.rmse_m.to_bits(), r.eval.success)).collect::<Vec<_>>();
     assert_eq!(strip(&rows), strip(&again), "deterministic");

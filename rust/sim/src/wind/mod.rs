@@ -138,10 +138,12 @@ pub const PRESET_NAMES: &[&str] = &[
 ];
 
 /// Rooftop reference wind `U` of the `urban_canyon` preset (version 2, the calibration of
-/// issue 20), m/s: the first rung of the ladder 4, 6, 8, 10, 12 m/s at which every baseline
-/// (`cascade-pid`, `mpc-pid`, `se3`) has the upper end of its Wilson 95 % interval below
-/// 99 % over 200 seeds (`docs/MODEL.md`, "Urban canyon calibration", gives every rung).
-pub const URBAN_CANYON_WIND_MPS: f64 = 8.0;
+/// issue 20), m/s: the first rung of the ladder 8, 10, 12, ... m/s (2 m/s apart) at which
+/// every baseline (`cascade-pid`, `mpc-pid`, `se3`) has the upper end of its Wilson 95 %
+/// interval below 99 % over 200 seeds, the other controllers not flown (`docs/MODEL.md`,
+/// "Urban canyon calibration", gives every rung: 12 m/s 200/200 for all three, 14 m/s
+/// 199, 185, 200 of 200, 16 m/s 148, 56, 170 of 200).
+pub const URBAN_CANYON_WIND_MPS: f64 = 16.0;
 
 /// The `urban_canyon` preset's components at rooftop wind `u` (m/s): the calibration ladder
 /// flies this at each rung (`cargo run -p quadgain-sim --example canyon_ladder`);
