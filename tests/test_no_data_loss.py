@@ -29,7 +29,7 @@ HOVER = {"name": "hover", "path": {"kind": "hover", "position": [0, 0, 1], "dura
 
 def _one_row() -> list[str]:
     spec = {"controllers": ["cascade-pid"], "euroc": {"seeds": 0}, "sweep": {"seeds": 0}, "monte_carlo": {"flights": 0},
-            "urban_canyon": {"scenario": "urban_canyon", "seeds": 0}, "step": {"scenario": "step", "seeds": 1}}
+            "urban_canyon": {"scenario": "urban_canyon", "seeds": 0}, "step": {"scenario": "step", "seeds": 1}, "aqb": {"flights": 0}}
     jobs = list(_core.study_plan(json.dumps(spec)))
     assert len(jobs) == 1
     return list(_core.fly_study_jobs(jobs, None, 1))
@@ -84,7 +84,7 @@ def test_a_report_of_no_rows_is_refused(tmp_path):
 def test_ctrl_c_stops_fly_study_jobs_between_flights():
     # far more flights than the test's timeout allows: only an interrupted call returns in time
     spec = {"controllers": ["mpc-pid"], "euroc": {"seeds": 0}, "sweep": {"seeds": 0}, "monte_carlo": {"flights": 0},
-            "urban_canyon": {"scenario": "urban_canyon", "seeds": 5000}, "step": {"scenario": "step", "seeds": 0}}
+            "urban_canyon": {"scenario": "urban_canyon", "seeds": 5000}, "step": {"scenario": "step", "seeds": 0}, "aqb": {"flights": 0}}
     jobs = list(_core.study_plan(json.dumps(spec)))
     timer = threading.Timer(1.0, lambda: os.kill(os.getpid(), signal.SIGINT))
     timer.start()

@@ -207,7 +207,7 @@ def test_study_cli_ray(tmp_path, capsys) -> None:
     """``study.py --ray`` writes the single-process report's rows, and a rerun resumes."""
     spec = {"controllers": ["cascade-pid", "mpc-pid"], "euroc": {"scenarios": ["MH_01_easy"], "seeds": 1},
             "sweep": {"intensities": [2.0], "seeds": 1}, "monte_carlo": {"flights": 2},
-            "urban_canyon": {"scenario": "urban_canyon", "seeds": 1}, "step": {"scenario": "step", "seeds": 1}}
+            "urban_canyon": {"scenario": "urban_canyon", "seeds": 1}, "step": {"scenario": "step", "seeds": 1}, "aqb": {"flights": 0}}
     path = tmp_path / "spec.json"
     path.write_text(json.dumps(spec))
     common = ["--spec", str(path), "--no-progress"]

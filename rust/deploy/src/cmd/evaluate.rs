@@ -28,11 +28,11 @@ pub struct EvaluateArgs {
     /// output folder (created if missing; locked while the study runs)
     #[arg(long, default_value = "out")]
     pub out: PathBuf,
-    /// the small preset (CI, a first look): 1 seed, a 4-point sweep, 10 full-length Monte Carlo draws, 20 urban-canyon seeds
+    /// the small preset (CI, a first look): 1 seed, a 4-point sweep, 10 full-length Monte Carlo draws, 20 urban-canyon seeds, 10 AQB draws, a 4-seed 2-step ramp
     #[arg(long, conflicts_with_all = ["spec", "full"])]
     pub quick: bool,
     /// the full preset (issue 18's goals; hours on 2 cores): 1000 full-length Monte Carlo draws
-    /// over the five EuRoC scenarios, 20 seeds per sweep intensity
+    /// over the five EuRoC scenarios, 20 seeds per sweep intensity, 300 AQB draws, a 6-step ramp
     #[arg(long, conflicts_with = "spec")]
     pub full: bool,
     /// a study spec JSON file (fields in docs/CLI.md; unknown fields are refused)

@@ -401,7 +401,8 @@ fn load_scenario(field: &str, name: &str) -> Result<Scenario, StudyError> {
 
 impl StudySpec {
     /// A small study for CI and a first look: 1 seed per scenario, a 4-point sweep, 10
-    /// full-length Monte Carlo draws (two per `EuRoC` scenario), 20 urban-canyon seeds, the step.
+    /// full-length Monte Carlo draws (two per `EuRoC` scenario), 20 urban-canyon seeds, the step,
+    /// 10 AQB draws and a ramp of 4 seeds per point, 2 bisection steps, 40 s flights.
     #[must_use]
     pub fn quick() -> Self {
         Self {
@@ -417,7 +418,8 @@ impl StudySpec {
 
     /// The study behind issue 18's goals: [`FULL_MONTE_CARLO_DRAWS`] full-length Monte Carlo
     /// draws over the five `EuRoC` scenarios, the 9-point sweep with [`FULL_SWEEP_SEEDS`] seeds
-    /// per point; the scenario table, urban canyon and step as the default.
+    /// per point, [`aqb::FULL_AQB_DRAWS`] AQB draws, [`ramp::FULL_RAMP_STEPS`] ramp bisection
+    /// steps (0.125x); the scenario table, urban canyon and step as the default.
     #[must_use]
     pub fn full() -> Self {
         Self {
