@@ -116,8 +116,8 @@ def test_rows_json(study):
 
 def test_tables_rows_and_columns(study):
     header, body = _table((study / "summary.md").read_text(), "controller")
-    assert header == ["controller", "RMSE [m]", "RMSE / mpc-pid", "sweep limit, >= 95 % [x]",
-                      "Monte Carlo success (Wilson 95 %)", "urban canyon success", "settling [s]", "DRR"]
+    assert header == ["controller", "RMSE [m]", "RMSE / mpc-pid", "sweep limit, >= 95 % [x]", "ramp to failure [x]",
+                      "Monte Carlo success (Wilson 95 %)", "urban canyon success", "AQB success", "settling [s]", "DRR"]
     assert [r[0] for r in body] == CONTROLLERS
     assert all(len(r) == len(header) for r in body)
     header, body = _table((study / "sweep.md").read_text(), "x")
@@ -144,6 +144,12 @@ def test_tables_rows_and_columns(study):
     assert header[1].startswith("limit, >= 95 %") and [r[0] for r in body] == CONTROLLERS
     header, body = _table((study / "urban_canyon.md").read_text(), "controller")
     assert [r[0] for r in body] == CONTROLLERS
+    header, body = _table((study / "aqb.md").read_text(), "controller")
+    assert header[:2] == ["controller", "success (rate, Wilson 95 %)"] and len(header) == 8 + 5
+    assert [r[0] for r in body] == CONTROLLERS and all(r[1].startswith(("0/2", "1/2", "2/2")) for r in body)
+    header, body = _table((study / "ramp.md").read_text(), "controller")
+    assert header[:3] == ["controller", "ramp to failure [x]", "resolution [x]"]
+    assert [r[0] for r in body] == CONTROLLERS and all(r[3] == "2" for r in body), "2 seeds per point"
     header, body = _table((study / "step.md").read_text(), "controller")
     assert header[1:4] == ["rise [s]", "settling [s]", "overshoot [%]"]
     assert [r[0] for r in body] == CONTROLLERS
