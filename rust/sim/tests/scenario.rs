@@ -21,7 +21,7 @@ fn parse_error(text: &str) -> (String, String, String) {
 
 #[test]
 fn every_builtin_parses_and_builds_a_world() {
-    assert_eq!(Scenario::builtin_names().len(), 8, "eight built-in scenarios");
+    assert_eq!(Scenario::builtin_names().len(), 10, "ten built-in scenarios (urban_canyon_v1 and aqb_circle since issue 20)");
     for name in Scenario::builtin_names() {
         let s = Scenario::builtin(name).unwrap_or_else(|e| panic!("builtin {name}: {e}"));
         assert_eq!(s.name, *name, "scenario name matches its key");

@@ -288,8 +288,9 @@ pub struct SeedsSpec {
     pub seeds: u64,
 }
 
-/// What the user's trajectory and disturbances replace (applied to the `euroc`, `sweep` and
-/// `monte_carlo` parts; `urban_canyon` and `step` keep their own paths).
+/// What the user's trajectory and disturbances replace (applied to the `euroc`, `sweep`,
+/// `ramp` and `monte_carlo` parts, the ramp as the sweep; `urban_canyon`, `step` and `aqb`
+/// keep their own paths).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Overrides {
