@@ -106,6 +106,13 @@ def test_rows_json(study):
             assert r["scenario"] == ("V1_02_medium", "MH_01_easy")[r["draw"] % 2], "draw d flies scenarios[d mod 2]"
             assert r["torque_effectiveness"] == pytest.approx(p["kf_scale"] / p["inertia_scale"], rel=1e-12)
             assert r["thrust_effectiveness"] == pytest.approx(p["kf_scale"] / p["mass_scale"], rel=1e-12)
+        elif r["part"] == "aqb":
+            # the plant's factors of an AdaptiveQuadBench draw: payload on the mass, the best rotor on k_f
+            p, a = r["perturbation"], r["aqb"]
+            assert 0.0 <= a["payload_ratio"] <= 0.5 and all(0.7 <= e <= 1.3 for e in a["rotor_efficiency"])
+            assert p["mass_scale"] == pytest.approx(a["model"]["mass_scale"] * (1.0 + a["payload_ratio"]), rel=1e-12)
+            assert p["kf_scale"] == pytest.approx(a["model"]["kf_scale"] * max(a["rotor_efficiency"]), rel=1e-12)
+            assert r["torque_effectiveness"] == pytest.approx(p["kf_scale"] / p["inertia_scale"], rel=1e-12)
         else:
             assert r["torque_effectiveness"] is None
         if r["part"] == "sweep":
