@@ -36,6 +36,8 @@ def study(quadgain_binary, tmp_path_factory) -> pathlib.Path:
         "monte_carlo": {"scenarios": ["V1_02_medium", "MH_01_easy"], "flights": 3, "duration_s": 10.0},
         "urban_canyon": {"scenario": "urban_canyon", "seeds": 2},
         "step": {"scenario": "step", "seeds": 1},
+        "aqb": {"flights": 2},
+        "ramp": {"scenario": "V1_02_medium", "seeds": 2, "low": 1.0, "high": 20.0, "steps": 1, "duration_s": 5.0},
     }
     spec_file = out / "tiny.json"
     spec_file.write_text(json.dumps(spec))
@@ -79,10 +81,14 @@ def _tables(md: str) -> list[tuple[list[str], list[list[str]]]]:
 
 def test_rows_json(study):
     rows = json.loads((study / "rows.json").read_text())
-    # 5 controllers x (1 scenario x 1 seed + 2 intensities + 3 draws + 2 seeds + 1 step)
-    assert len(rows) == 5 * (1 + 2 + 3 + 2 + 1)
+    # 5 controllers x (1 scenario x 1 seed + 2 intensities + 3 draws + 2 seeds + 1 step + 2 AQB draws),
+    # then the ramp: per controller its two ends and at most one midpoint, 2 seeds each
+    planned = [r for r in rows if r["part"] != "ramp"]
+    assert len(planned) == 5 * (1 + 2 + 3 + 2 + 1 + 2)
+    ramp = [r for r in rows if r["part"] == "ramp"]
+    assert 5 * 2 * 2 <= len(ramp) <= 5 * 3 * 2
     assert len({r["id"] for r in rows}) == len(rows)
-    assert {r["part"] for r in rows} == {"euroc", "sweep", "monte_carlo", "urban_canyon", "step"}
+    assert {r["part"] for r in rows} == {"euroc", "sweep", "monte_carlo", "urban_canyon", "step", "aqb", "ramp"}
     for r in rows:
         assert r["controller"] in CONTROLLERS
         assert r["rmse_m"] >= 0.0
@@ -93,6 +99,13 @@ def test_rows_json(study):
             assert r["scenario"] == ("V1_02_medium", "MH_01_easy")[r["draw"] % 2], "draw d flies scenarios[d mod 2]"
             assert r["torque_effectiveness"] == pytest.approx(p["kf_scale"] / p["inertia_scale"], rel=1e-12)
             assert r["thrust_effectiveness"] == pytest.approx(p["kf_scale"] / p["mass_scale"], rel=1e-12)
+        elif r["part"] == "aqb":
+            # the plant's factors of an AdaptiveQuadBench draw: payload on the mass, the best rotor on k_f
+            p, a = r["perturbation"], r["aqb"]
+            assert 0.0 <= a["payload_ratio"] <= 0.5 and all(0.7 <= e <= 1.3 for e in a["rotor_efficiency"])
+            assert p["mass_scale"] == pytest.approx(a["model"]["mass_scale"] * (1.0 + a["payload_ratio"]), rel=1e-12)
+            assert p["kf_scale"] == pytest.approx(a["model"]["kf_scale"] * max(a["rotor_efficiency"]), rel=1e-12)
+            assert r["torque_effectiveness"] == pytest.approx(p["kf_scale"] / p["inertia_scale"], rel=1e-12)
         else:
             assert r["torque_effectiveness"] is None
         if r["part"] == "sweep":
@@ -103,8 +116,8 @@ def test_rows_json(study):
 
 def test_tables_rows_and_columns(study):
     header, body = _table((study / "summary.md").read_text(), "controller")
-    assert header == ["controller", "RMSE [m]", "RMSE / mpc-pid", "sweep limit, >= 95 % [x]",
-                      "Monte Carlo success (Wilson 95 %)", "urban canyon success", "settling [s]", "DRR"]
+    assert header == ["controller", "RMSE [m]", "RMSE / mpc-pid", "sweep limit, >= 95 % [x]", "ramp to failure [x]",
+                      "Monte Carlo success (Wilson 95 %)", "urban canyon success", "AQB success", "settling [s]", "DRR"]
     assert [r[0] for r in body] == CONTROLLERS
     assert all(len(r) == len(header) for r in body)
     header, body = _table((study / "sweep.md").read_text(), "x")
@@ -131,6 +144,12 @@ def test_tables_rows_and_columns(study):
     assert header[1].startswith("limit, >= 95 %") and [r[0] for r in body] == CONTROLLERS
     header, body = _table((study / "urban_canyon.md").read_text(), "controller")
     assert [r[0] for r in body] == CONTROLLERS
+    header, body = _table((study / "aqb.md").read_text(), "controller")
+    assert header[:2] == ["controller", "success (rate, Wilson 95 %)"] and len(header) == 8 + 5
+    assert [r[0] for r in body] == CONTROLLERS and all(r[1].startswith(("0/2", "1/2", "2/2")) for r in body)
+    header, body = _table((study / "ramp.md").read_text(), "controller")
+    assert header[:3] == ["controller", "ramp to failure [x]", "resolution [x]"]
+    assert [r[0] for r in body] == CONTROLLERS and all(r[3] == "2" for r in body), "2 seeds per point"
     header, body = _table((study / "step.md").read_text(), "controller")
     assert header[1:4] == ["rise [s]", "settling [s]", "overshoot [%]"]
     assert [r[0] for r in body] == CONTROLLERS
