@@ -1,4 +1,4 @@
-//! The randomisation preset of AdaptiveQuadBench (github Dz298/AdaptiveQuadBench,
+//! The randomisation preset of `AdaptiveQuadBench` (github Dz298/AdaptiveQuadBench,
 //! `config/randomization_config.py` and `experiments/experiment_runner.py`) as a study part.
 //!
 //! Draw `d` comes from its own `ChaCha8Rng::seed_from_u64(aqb.seed + d)` on stream
@@ -21,7 +21,7 @@
 //! The efficiencies are applied exactly: the largest, `e_max`, multiplies `k_f` and `k_m` in
 //! the scenario's perturbation, and each rotor gets a motor fault of efficiency
 //! `e_j / e_max <= 1` from `t = 0`. The wind is the mean vector plus Dryden turbulence of
-//! MIL-F-8785C's low-altitude form at `h = 2 m` (RotorPy's `DrydenWind` default):
+//! MIL-F-8785C's low-altitude form at `h = 2 m` (`RotorPy`'s `DrydenWind` default):
 //! `sigma_u = sigma_v = 0.2 |w|`, `sigma_w = 0.1 |w|`, `L_u = L_v = 15.4 m`, `L_w = 2 m`,
 //! `V = 1 m/s`.
 //!
@@ -32,7 +32,7 @@
 //! against the controllers' nominal model, with one factor for the three inertias and no arm
 //! length or drag factor. AQB offsets the payload from the centre of mass by up to 20 % of the
 //! arm length per axis; our plant has no centre-of-mass offset, so the payload only adds mass.
-//! AQB's Dryden intensity is drawn in `[30, 60]` in RotorPy's units; ours is tied to the mean
+//! AQB's Dryden intensity is drawn in `[30, 60]` in `RotorPy`'s units; ours is tied to the mean
 //! speed as above. AQB flies 5 s random motion primitives or a 2 m circle; the default base
 //! scenario here is that circle (`aqb_circle`, 15 s).
 use quadgain_sim::faults::{FaultConfig, MotorFault};

@@ -11,7 +11,7 @@
 //! | `monte_carlo` | every controller on draw `d`'s scenario (`monte_carlo.scenarios[d mod n]`, the five `EuRoC` scenarios at full length by default) with mass, inertia, `k_f`, `k_m` each drawn uniformly in `1 +- monte_carlo.range`, `monte_carlo.flights` draws | success (Wilson 95 %) overall and per scenario, failures by crash reason and by effectiveness region, oscillation of the successes, the paired per-draw comparison against `hybrid-fixed`, the RMSE spread |
 //! | `urban_canyon` | every controller on `urban_canyon.scenario` over `urban_canyon.seeds` seeds | success rate with a Wilson 95 % interval |
 //! | `step` | every controller on `step.scenario` (a position step), `step.seeds` seeds | rise, settling, overshoot |
-//! | `aqb` | every controller on `aqb.scenario` with AdaptiveQuadBench's randomisation drawn per flight ([`aqb`]: model +-10 %, rotor efficiency +-30 % per rotor, payload 0-50 %, wind 0-3 m/s), `aqb.flights` draws | success (Wilson 95 %), RMSE quantiles, failures by crash reason, the paired per-draw comparison |
+//! | `aqb` | every controller on `aqb.scenario` with `AdaptiveQuadBench`'s randomisation drawn per flight ([`aqb`]: model +-10 %, rotor efficiency +-30 % per rotor, payload 0-50 %, wind 0-3 m/s), `aqb.flights` draws | success (Wilson 95 %), RMSE quantiles, failures by crash reason, the paired per-draw comparison |
 //!
 //! | `ramp` | every controller on `ramp.scenario` (the sweep's), bisecting the intensity in `[ramp.low, ramp.high]` for `ramp.steps` steps, `ramp.seeds` seeds per point ([`ramp`]; adaptive, so flown by [`ramp::fly_ramp`] after the planned jobs) | the ramp to failure: the interval in which success over the seeds drops below 95 % |
 //!
@@ -146,7 +146,7 @@ pub enum Part {
     UrbanCanyon,
     /// the position step
     Step,
-    /// AdaptiveQuadBench's randomisation preset
+    /// `AdaptiveQuadBench`'s randomisation preset
     Aqb,
     /// the ramp to failure (bisection over the sweep's intensity)
     Ramp,
@@ -318,7 +318,7 @@ pub struct StudySpec {
     pub urban_canyon: SeedsSpec,
     /// the position step
     pub step: SeedsSpec,
-    /// AdaptiveQuadBench's randomisation preset
+    /// `AdaptiveQuadBench`'s randomisation preset
     pub aqb: AqbSpec,
     /// the ramp to failure
     pub ramp: RampSpec,

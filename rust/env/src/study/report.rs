@@ -527,7 +527,7 @@ fn aqb(t: &Rows<'_>) -> String {
     let _ = writeln!(s, "## AdaptiveQuadBench randomisation (part 7)\n");
     let _ = writeln!(
         s,
-        "{draws} draws on `{scenario}`, each with mass, inertia, k_f, k_m in 1 +- 10 %, each rotor's efficiency in 1 +- 30 %, a payload of 0-50 % of the mass and a mean wind of 0-3 m/s in a random direction with Dryden turbulence (AdaptiveQuadBench's preset; `spec.json` gives the ranges, docs/MODEL.md how they map onto our plant); every controller flies the same draws. Success with its Wilson 95 % interval; RMSE quantiles over all flights [m].\n"
+        "{draws} draws on `{scenario}`, each with its own mass, inertia, k_f, k_m factors, rotor efficiencies, payload and mean wind with Dryden turbulence (by default AdaptiveQuadBench's preset: factors in 1 +- 10 %, each rotor's efficiency in 1 +- 30 %, a payload of 0-50 % of the mass, 0-3 m/s in a random direction; `spec.json` gives the ranges flown, rows.json each draw, docs/MODEL.md how they map onto our plant); every controller flies the same draws. Success with its Wilson 95 % interval; RMSE quantiles over all flights [m].\n"
     );
     let _ = writeln!(s, "| controller | success (rate, Wilson 95 %) | RMSE p5 | p25 | median | p75 | p95 | max |{}", cells(analysis::CRASH_REASONS.iter().map(|(_, n)| n)));
     let _ = writeln!(s, "|---|---|---|---|---|---|---|---|{}", "---|".repeat(analysis::CRASH_REASONS.len()));

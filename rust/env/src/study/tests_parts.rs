@@ -1,4 +1,4 @@
-//! Unit tests of the AdaptiveQuadBench part (its draws: ranges, seeding, what the flight sees)
+//! Unit tests of the `AdaptiveQuadBench` part (its draws: ranges, seeding, what the flight sees)
 //! and of the ramp to failure (the bisection on synthetic success curves, its report, and a
 //! short flown ramp).
 use super::analysis::SweepPoint;
