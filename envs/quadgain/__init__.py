@@ -5,7 +5,8 @@ Importing the package registers the environments (Gymnasium 1.x has no plugin en
 
 * ``quadgain/Track-v0``: track a reference path (default: EuRoC V1_02_medium);
 * ``quadgain/Step-v0``: a position step (rise and settling);
-* ``quadgain/UrbanCanyon-v0``: channelled wind and wakes between geofence walls.
+* ``quadgain/UrbanCanyon-v0``: a 16 m/s rooftop wind channelled along a street, with wakes,
+  side-street jets and the canyon vortex, between geofence walls (issue 20; docs/MODEL.md).
 
 A trained regulator runs without torch: :func:`quadgain.load_regulator` loads an export of
 ``training/export.py`` into the Rust forward pass (``regulator(obs) -> alpha``).
