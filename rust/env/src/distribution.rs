@@ -24,6 +24,9 @@
 //! The **nominal** episodes ([`DistributionSpec::nominal_episode`]) are the five `EuRoC`
 //! scenarios as shipped (no perturbation, preset intensity, no fault, the scenario's own seed),
 //! cut to `duration_s`: the "never worse than fixed gains" check.
+//!
+//! The fixed gains (what alpha = 0 flies) are tuned on a set of their own, disjoint from all
+//! three splits' paths and seed ranges (`crate::tune::check_disjoint`, checked by a test).
 use quadgain_control::ControlError;
 use quadgain_sim::{MotorFault, Perturbation, Scenario};
 use rand::{Rng, SeedableRng};
@@ -88,8 +91,9 @@ impl PathEntry {
         }
     }
 
-    /// The scenario of this path (before randomisation), `duration_s` long.
-    fn scenario(&self, duration_s: f64, preset: &str) -> Result<Scenario, EnvError> {
+    /// The scenario of this path (before randomisation), `duration_s` long, with `preset` for
+    /// a synthetic path (the gain tuner builds its own paths with it, `crate::tune`).
+    pub(crate) fn scenario(&self, duration_s: f64, preset: &str) -> Result<Scenario, EnvError> {
         let synthetic = |path: String| -> Result<Scenario, EnvError> {
             let text = format!(
                 r#"{{"name": "{}", "path": {path}, "disturbance": {{"preset": "{preset}"}}, "sensors": {SYNTHETIC_SENSORS}}}"#,

@@ -59,6 +59,9 @@ pub enum EnvError {
     /// The tuner's budget is inconsistent.
     #[error("tune: {0}")]
     TuneBudget(&'static str),
+    /// The gain tuner's set shares a path or a seed with a split of the distribution.
+    #[error("tuning set: {0}")]
+    TuningSet(String),
     /// The hybrid flies hybrid-fixed's base gains: tuning it separately is refused.
     #[error("hybrid flies hybrid-fixed's base gains (its regulator adapts them); tune hybrid-fixed")]
     TuneHybrid,

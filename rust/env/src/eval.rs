@@ -120,13 +120,29 @@ pub fn evaluate_with(
     regulators: RegulatorFactory<'_>,
     with_calm_twin: bool,
 ) -> Result<(EvalRow, FlightLog), ControlError> {
-    let config = config_for(kind);
+    evaluate_config(scenario, path, kind, &config_for(kind), seed, regulators, with_calm_twin)
+}
+
+/// [`evaluate_with`] with an explicit loop configuration (e.g. gains other than the tuned
+/// ones: the Pareto sweep, `crate::pareto`).
+///
+/// # Errors
+/// Loop construction, regulator or metrics errors.
+pub fn evaluate_config(
+    scenario: &Scenario,
+    path: Arc<Path>,
+    kind: ControllerKind,
+    config: &FlightConfig,
+    seed: u64,
+    regulators: RegulatorFactory<'_>,
+    with_calm_twin: bool,
+) -> Result<(EvalRow, FlightLog), ControlError> {
     let mut regulator = regulators()?;
     let regulator_name = regulator.name().to_string();
-    let (flight, log) = fly(scenario, Arc::clone(&path), kind, &config, seed, regulator.as_mut())?;
+    let (flight, log) = fly(scenario, Arc::clone(&path), kind, config, seed, regulator.as_mut())?;
     let calm_log = if with_calm_twin {
         let calm = calm_twin(scenario);
-        Some(fly(&calm, path, kind, &config, seed, regulators()?.as_mut())?.1)
+        Some(fly(&calm, path, kind, config, seed, regulators()?.as_mut())?.1)
     } else {
         None
     };
@@ -148,6 +164,15 @@ pub fn calm_twin(scenario: &Scenario) -> Scenario {
     calm
 }
 
+/// The study's **chattering**, N m/s: the total variation per second of the commanded roll,
+/// pitch and yaw torques (`Metrics::chattering_pid[0..3]`, inner-rate when the metrics come from
+/// `FlightLoop::metrics`), averaged over the three axes. The gain tuner's effort term
+/// (`crate::tune`) uses this same function.
+#[must_use]
+pub fn torque_chattering(m: &Metrics) -> f64 {
+    (m.chattering_pid[0] + m.chattering_pid[1] + m.chattering_pid[2]) / 3.0
+}
+
 fn row(scenario: &Scenario, kind: ControllerKind, seed: u64, flight: &FlightLoop, m: &Metrics, log: &FlightLog) -> EvalRow {
     let crash = match flight.status() {
         FlightStatus::Crashed(r) => Some(r),
@@ -167,7 +192,7 @@ fn row(scenario: &Scenario, kind: ControllerKind, seed: u64, flight: &FlightLoop
         rmse_pct_path: m.position_rmse_pct_path,
         max_err_m: m.max_position_error_m,
         attitude_osc: m.attitude_oscillation_rad_s,
-        chattering: (m.chattering_pid[0] + m.chattering_pid[1] + m.chattering_pid[2]) / 3.0,
+        chattering: torque_chattering(m),
         drr: m.drr,
         rise_time_s: m.step.as_ref().and_then(|s| s.rise_time_s),
         settling_time_s: m.step.as_ref().and_then(|s| s.settling_time_s),

@@ -16,6 +16,7 @@ pub mod error;
 pub mod eval;
 pub mod oracle;
 pub mod output;
+pub mod pareto;
 pub mod study;
 pub mod tune;
 

@@ -1,10 +1,19 @@
-//! Tuning the fixed gains of every controller with one optimiser and one budget.
+//! Tuning the fixed gains of every controller with one optimiser, one budget and one objective.
 //!
 //! The paper's baseline gains were lost, so each controller's gains are set by the same
-//! **cross-entropy method** (CEM) with the same budget, on **training** scenarios and seeds that
-//! the evaluation never uses (synthetic circle / lemniscate / helix paths under the ventilation,
-//! door-draft and thermal presets, seeds 9001-9002; the evaluation flies the `EuRoC` paths with
-//! their own seeds).
+//! **cross-entropy method** (CEM) with the same budget, against the same objective, on a
+//! **tuning set** of its own ([`tuning_paths`], [`TUNING_SEEDS`]): three synthetic paths under
+//! the ventilation, door-draft and thermal presets, seeds 700001-700002. The set is disjoint
+//! from every split of the regulator's distribution (`crate::distribution`: no tuning path is a
+//! train, validation or test path, and no tuning seed lies in a split's seed range) and from the
+//! study's seeds (every built-in scenario's `seed .. seed + MAX_SEEDS_PER_PART` and the Monte
+//! Carlo's keys); [`check_disjoint`] checks it and [`tune`] refuses to run otherwise.
+//!
+//! | tuning path | preset | closest split paths (for contrast) |
+//! |---|---|---|
+//! | circle r 1.8 m at 1.1 m/s | ventilation | train r 1.5 at 0.8 / 1.5; validation r 1.5 at 1.2; test r 1.2 at 1.8 |
+//! | lemniscate half-width 1.6 m, period 11 s | door drafts | train 2.0 m at 10 / 14 s; validation 2.0 / 12; test 1.8 / 9 |
+//! | helix r 1.4 m at 1.1 m/s, climb 0.05 m/s | thermal convection x0.7 | train r 1.2 at 0.8 / 1.3; validation 1.2 / 1.0; test 1.0 / 1.6 |
 //!
 //! Search space: 9 log-multipliers on the defaults, the same count for every controller:
 //!
@@ -49,16 +58,40 @@
 //! `certificate.rs`) score as crashed flights, so the tuner only ever returns gains that the
 //! certificate accepts; the certified alpha box is then whatever the certificate finds for them.
 //!
-//! The training flights are the three scenarios above with their nominal vehicle (seeds
-//! 9001-9002) **and** at the two edges of the +-25 % family (seed 9001): the weak vehicle
+//! The tuning flights ([`tuning_flights`]) are the three paths with their nominal vehicle
+//! (both seeds) **and** at the two edges of the +-25 % family (the first seed): the weak vehicle
 //! (mass and inertia x1.25, `k_f`, `k_m` x0.75: control effectiveness 0.6 in every channel) and
 //! the strong one (the inverse factors: 1.667), so gains that fly the nominal vehicle well and
-//! limit-cycle at an edge lose.
+//! limit-cycle at an edge lose. 12 flights of 20 s per candidate.
+//!
+//! # The objective (the same for every controller)
+//!
+//! ```text
+//! score = mean over the tuning flights of  RMSE_m + w_e * C / C_ref + 10 * crashed
+//! C     = (TV(M_x) + TV(M_y) + TV(M_z)) / 3 / flown time           (N m/s)
+//! ```
+//!
+//! `RMSE_m` is the position RMSE in metres (10 if not finite), `crashed` 1 for a crash or a
+//! geofence breach. `C` is the study's **chattering** (`EvalRow::chattering`,
+//! [`crate::eval::torque_chattering`]): the total variation per second of the commanded
+//! roll, pitch and yaw torques, accumulated at the inner rate (500 Hz,
+//! `metrics::InnerRateStats`), averaged over the three axes. For the PID controllers these are
+//! the PID's torque outputs; for `se3`, `indi` and `l1-se3` the law's commanded moments (the
+//! quantities the PID's torques stand for, `flight` module docs), so one definition covers all.
+//! `C_ref` ([`CHATTERING_REF_NMS`]) is the chattering of `mpc-pid` **at its default gains**,
+//! the mean over the six nominal-vehicle tuning flights, measured once and pinned by a test; so
+//! `C / C_ref` is the chattering in units of the reference controller's, and the effort weight
+//! `w_e` ([`TuneConfig::effort_weight`]) is dimensionless in the sense that it prices one
+//! reference level of chattering in metres of RMSE (`w_e = 0.01`: chattering like the
+//! reference's costs as much as 1 cm of RMSE). `w_e = 0` is the earlier tracking-only score.
+//! The shipped `w_e` ([`SHIPPED_EFFORT_WEIGHT`]) was chosen on the tuning set by the knee rule
+//! of [`crate::pareto`] (the lower median over the tuned controllers of the `w_e` at the knee
+//! of each one's tuning-set front); benchmarks/RESULTS.md ("Issue 20: a fair Pareto") has the
+//! numbers.
 //!
 //! CEM: `theta ~ N(mu, diag(sigma^2))`, `mu_0 = 0`, `sigma_0 = 0.4`; each iteration draws
 //! `population` candidates from the seeded stream, scores them, and refits `mu, sigma` to the
-//! `elite` best (with a floor on sigma). The score of a candidate is the mean over the training
-//! flights of `RMSE (m) + 10 * crashed`. The best candidate ever scored is returned.
+//! `elite` best (with a floor on sigma). The best candidate ever scored is returned.
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -72,10 +105,20 @@ use quadgain_control::{tuned, ControlError};
 use quadgain_sim::Scenario;
 
 use crate::cem;
+use crate::distribution::{DistributionSpec, PathEntry};
 use crate::error::EnvError;
+use crate::eval::torque_chattering;
 
 /// Number of tuned parameters (the same for every controller).
 pub const DIM: usize = 9;
+
+/// The effort weight `w_e` of the shipped gains (module docs; chosen by the knee rule of
+/// [`crate::pareto`] on the tuning set).
+pub const SHIPPED_EFFORT_WEIGHT: f64 = 0.01;
+
+/// `C_ref`: chattering of `mpc-pid` at its default gains, mean over the nominal-vehicle tuning
+/// flights, N m/s (re-measured by the test `chattering_reference_is_mpc_pid_at_its_defaults`).
+pub const CHATTERING_REF_NMS: f64 = 2.122;
 
 /// Budget and settings of one tuning run.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -93,11 +136,14 @@ pub struct TuneConfig {
     pub sigma_min: f64,
     /// seed of the candidate stream
     pub seed: u64,
+    /// effort weight `w_e` of the objective (module docs): part of the config, so that one
+    /// gains file holds controllers tuned against one objective
+    pub effort_weight: f64,
 }
 
 impl Default for TuneConfig {
     fn default() -> Self {
-        Self { iterations: 10, population: 16, elite: 4, sigma0: 0.4, sigma_min: 0.05, seed: 2026 }
+        Self { iterations: 10, population: 16, elite: 4, sigma0: 0.4, sigma_min: 0.05, seed: 2026, effort_weight: SHIPPED_EFFORT_WEIGHT }
     }
 }
 
@@ -112,47 +158,105 @@ pub struct TuneResult {
     pub default_score: f64,
     /// score of the best candidate
     pub best_score: f64,
+    /// the best candidate's terms on the tuning flights
+    pub best_terms: ScoreTerms,
     /// best log-multipliers
     pub theta: [f64; DIM],
     /// flights flown
     pub evaluations: usize,
 }
 
-/// The training scenarios (never evaluated on).
+/// Flight length of the tuning set, s.
+pub const TUNING_DURATION_S: f64 = 20.0;
+
+/// One path of the tuning set: a synthetic path of the distribution's kinds, its preset and a
+/// factor on the preset's intensity.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TuningPath {
+    /// the reference path (the distribution's path type, so that disjointness is checked by
+    /// the same equality the splits use)
+    pub path: PathEntry,
+    /// disturbance preset
+    pub preset: &'static str,
+    /// factor on the preset's `intensity_scale`
+    pub intensity_scale: f64,
+}
+
+/// The tuning set's paths (module docs); none is a path of any split of the distribution.
+#[must_use]
+pub fn tuning_paths() -> Vec<TuningPath> {
+    vec![
+        TuningPath { path: PathEntry::Circle { radius_m: 1.8, speed_mps: 1.1 }, preset: "ventilation", intensity_scale: 1.0 },
+        TuningPath { path: PathEntry::Lemniscate { half_width_m: 1.6, period_s: 11.0 }, preset: "door_drafts", intensity_scale: 1.0 },
+        TuningPath {
+            path: PathEntry::Helix { radius_m: 1.4, speed_mps: 1.1, climb_mps: 0.05 },
+            preset: "thermal_convection",
+            intensity_scale: 0.7,
+        },
+    ]
+}
+
+/// Seeds of the tuning flights: outside every split's seed range and every evaluation seed.
+pub const TUNING_SEEDS: [u64; 2] = [700_001, 700_002];
+
+/// The tuning set's scenarios (`tune_<path>`, [`TUNING_DURATION_S`] long; never evaluated on).
 ///
 /// # Errors
-/// Only if the embedded definitions were broken (checked by tests).
-pub fn training_scenarios() -> Result<Vec<Scenario>, EnvError> {
-    const DEFS: [&str; 3] = [
-        r#"{"name": "train_circle", "path": {"kind": "circle", "center": [0, 0, 1.5], "radius_m": 1.5, "speed_mps": 1.2, "duration_s": 20},
-            "disturbance": {"preset": "ventilation"},
-            "sensors": {"position_std_m": 0.005, "velocity_std_mps": 0.01, "attitude_std_rad": 0.002, "rate_std_radps": 0.005}}"#,
-        r#"{"name": "train_lemniscate", "path": {"kind": "lemniscate", "center": [0, 0, 1.5], "half_width_m": 2.0, "period_s": 12, "duration_s": 20},
-            "disturbance": {"preset": "door_drafts"},
-            "sensors": {"position_std_m": 0.005, "velocity_std_mps": 0.01, "attitude_std_rad": 0.002, "rate_std_radps": 0.005}}"#,
-        r#"{"name": "train_helix", "path": {"kind": "helix", "center": [0, 0, 1.0], "radius_m": 1.2, "speed_mps": 1.0, "climb_mps": 0.05, "duration_s": 20},
-            "disturbance": {"preset": "thermal_convection", "intensity_scale": 0.7},
-            "sensors": {"position_std_m": 0.005, "velocity_std_mps": 0.01, "attitude_std_rad": 0.002, "rate_std_radps": 0.005}}"#,
-    ];
-    DEFS.iter()
-        .map(|d| Scenario::from_json_str(d, "training scenario").map_err(EnvError::from))
+/// Only if the definitions were broken (checked by tests).
+pub fn tuning_scenarios() -> Result<Vec<Scenario>, EnvError> {
+    tuning_paths()
+        .iter()
+        .map(|t| {
+            let mut s = t.path.scenario(TUNING_DURATION_S, t.preset)?;
+            s.name = format!("tune_{}", t.path.name());
+            s.disturbance.intensity_scale *= t.intensity_scale;
+            Ok(s)
+        })
         .collect()
 }
 
-/// Training seeds (the evaluation uses the scenarios' own seeds and `seed + i`).
-pub const TRAINING_SEEDS: [u64; 2] = [9001, 9002];
+/// Check that the tuning set shares no path and no seed with `spec`'s splits, and no seed
+/// with the study (every built-in scenario's `seed .. seed + MAX_SEEDS_PER_PART`, the Monte
+/// Carlo's keys `seed .. seed + MAX_SEEDS_PER_PART`).
+///
+/// # Errors
+/// [`EnvError::TuningSet`] naming the split (or scenario) and the path or seed.
+pub fn check_disjoint(spec: &DistributionSpec) -> Result<(), EnvError> {
+    let paths = tuning_paths();
+    for (name, split) in [("train", &spec.train), ("validation", &spec.validation), ("test", &spec.test)] {
+        if let Some(t) = paths.iter().find(|t| split.paths.contains(&t.path)) {
+            return Err(EnvError::TuningSet(format!("path `{}` is also a {name} path", t.path.name())));
+        }
+        let [lo, hi] = split.seeds;
+        if let Some(seed) = TUNING_SEEDS.iter().find(|s| (lo..hi).contains(*s)) {
+            return Err(EnvError::TuningSet(format!("seed {seed} lies in {name}.seeds [{lo}, {hi})")));
+        }
+    }
+    let span = crate::study::MAX_SEEDS_PER_PART;
+    let mut ranges: Vec<(String, u64)> = Vec::new();
+    for name in Scenario::builtin_names() {
+        ranges.push(((*name).to_string(), Scenario::builtin(name)?.seed));
+    }
+    ranges.push(("the study's Monte Carlo".into(), crate::study::StudySpec::default().monte_carlo.seed));
+    for (name, lo) in ranges {
+        if let Some(seed) = TUNING_SEEDS.iter().find(|s| (lo..lo.saturating_add(span)).contains(*s)) {
+            return Err(EnvError::TuningSet(format!("seed {seed} lies in {name}'s evaluation seeds [{lo}, {})", lo + span)));
+        }
+    }
+    Ok(())
+}
 
-/// The two edges of the +-25 % family flown beside the nominal vehicle (seed 9001 only):
+/// The two edges of the +-25 % family flown beside the nominal vehicle (first seed only):
 /// `[mass, inertia, k_f, k_m]` factors of the weak and the strong vehicle.
 pub const EDGE_VEHICLES: [[f64; 4]; 2] = [[1.25, 1.25, 0.75, 0.75], [0.75, 0.75, 1.25, 1.25]];
 
-/// The training flights: `(scenario, seed)` for every scenario with the nominal vehicle and
+/// The tuning flights: `(scenario, seed)` for every scenario with the nominal vehicle and
 /// both seeds, then with each edge vehicle and the first seed.
 #[must_use]
-pub fn training_flights(scenarios: &[Scenario]) -> Vec<(Scenario, u64)> {
+pub fn tuning_flights(scenarios: &[Scenario]) -> Vec<(Scenario, u64)> {
     let mut flights = Vec::new();
     for sc in scenarios {
-        for &seed in &TRAINING_SEEDS {
+        for &seed in &TUNING_SEEDS {
             flights.push((sc.clone(), seed));
         }
     }
@@ -160,7 +264,7 @@ pub fn training_flights(scenarios: &[Scenario]) -> Vec<(Scenario, u64)> {
         for sc in scenarios {
             let mut edge = sc.clone();
             edge.perturbation = quadgain_sim::Perturbation { mass_scale: mass, inertia_scale: inertia, kf_scale: kf, km_scale: km };
-            flights.push((edge, TRAINING_SEEDS[0]));
+            flights.push((edge, TUNING_SEEDS[0]));
         }
     }
     flights
@@ -230,84 +334,157 @@ pub fn gains_from_theta(kind: ControllerKind, theta: &[f64; DIM]) -> ControllerG
     g
 }
 
-/// Score gains on the training flights ([`training_flights`]): mean of `RMSE + 10 * crashed`.
+/// One flight's terms of the objective.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FlightTerms {
+    /// position RMSE, m (10 if not finite)
+    pub rmse_m: f64,
+    /// chattering `C / C_ref`, dimensionless
+    pub chattering: f64,
+    /// crash or geofence breach (or gains a layer refused)
+    pub crashed: bool,
+}
+
+impl FlightTerms {
+    /// The terms of a flown flight's metrics (inner-rate chattering: `FlightLoop::metrics`).
+    #[must_use]
+    pub fn of(m: &Metrics) -> Self {
+        let rmse_m = if m.position_rmse_m.is_finite() { m.position_rmse_m } else { 10.0 };
+        let c = torque_chattering(m);
+        Self { rmse_m, chattering: if c.is_finite() { c / CHATTERING_REF_NMS } else { 0.0 }, crashed: !m.success }
+    }
+
+    /// The terms of gains a layer refused (scored as the old `20` per flight: a crash with a
+    /// 10 m error, no effort).
+    #[must_use]
+    pub fn refused() -> Self {
+        Self { rmse_m: 10.0, chattering: 0.0, crashed: true }
+    }
+
+    /// `RMSE_m + w_e C / C_ref + 10 crashed`.
+    #[must_use]
+    pub fn score(&self, effort_weight: f64) -> f64 {
+        self.rmse_m + effort_weight * self.chattering + 10.0 * f64::from(u8::from(self.crashed))
+    }
+}
+
+/// Means of the objective's terms over a set of flights.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ScoreTerms {
+    /// mean position RMSE, m (crashed flights included)
+    pub rmse_m: f64,
+    /// mean chattering `C / C_ref`
+    pub chattering: f64,
+    /// crashed (or refused) flights
+    pub crashes: usize,
+    /// flights
+    pub flights: usize,
+}
+
+impl ScoreTerms {
+    /// Means of `flights`' terms.
+    #[must_use]
+    pub fn mean(flights: &[FlightTerms]) -> Self {
+        let n = flights.len().max(1) as f64;
+        Self {
+            rmse_m: flights.iter().map(|f| f.rmse_m).sum::<f64>() / n,
+            chattering: flights.iter().map(|f| f.chattering).sum::<f64>() / n,
+            crashes: flights.iter().filter(|f| f.crashed).count(),
+            flights: flights.len(),
+        }
+    }
+
+    /// The objective: the mean of the flights' scores (it is linear in the terms).
+    #[must_use]
+    pub fn score(&self, effort_weight: f64) -> f64 {
+        self.rmse_m + effort_weight * self.chattering + 10.0 * self.crashes as f64 / self.flights.max(1) as f64
+    }
+}
+
+/// Fly `gains` on every flight of [`tuning_flights`]`(scenarios)` and return each one's terms.
+///
+/// # Errors
+/// A configuration error of the loop other than a refusal of the gains.
+pub fn flight_terms(kind: ControllerKind, gains: &ControllerGains, scenarios: &[Scenario]) -> Result<Vec<FlightTerms>, ControlError> {
+    tuning_flights(scenarios).iter().map(|(sc, seed)| fly_terms(kind, gains, sc, *seed)).collect()
+}
+
+fn fly_terms(kind: ControllerKind, gains: &ControllerGains, sc: &Scenario, seed: u64) -> Result<FlightTerms, ControlError> {
+    let mut config = FlightConfig::default();
+    config.apply_gains(gains);
+    let mut flight = match FlightLoop::new(sc, kind, config, seed) {
+        Ok(f) => f,
+        // gains outside a layer's admissible range (including MPC weights for which the
+        // paper's gamma = 1.5 is no longer admissible, and PID gains with an unstable corner of
+        // the alpha box) score as a crash
+        Err(ControlError::InvalidParameter { .. } | ControlError::InadmissibleGamma { .. } | ControlError::GainMargin { .. }) => {
+            return Ok(FlightTerms::refused());
+        }
+        Err(e) => return Err(e),
+    };
+    let mut log = FlightLog::with_capacity(flight.periods() as usize);
+    flight.run(&mut ZeroRegulator, Some(&mut log))?;
+    Ok(FlightTerms::of(&flight.metrics(&log, None)?))
+}
+
+/// Score gains on the tuning flights: the mean of `RMSE + w_e C / C_ref + 10 * crashed`.
 ///
 /// # Errors
 /// A configuration error of the loop.
-pub fn score(kind: ControllerKind, gains: &ControllerGains, scenarios: &[Scenario]) -> Result<f64, ControlError> {
-    let mut total = 0.0;
-    let mut n = 0.0;
-    for (sc, seed) in training_flights(scenarios) {
-        {
-            let sc = &sc;
-            let mut config = FlightConfig::default();
-            config.apply_gains(gains);
-            let mut flight = match FlightLoop::new(sc, kind, config, seed) {
-                Ok(f) => f,
-                // gains outside a layer's admissible range (including MPC weights for which the
-                // paper's gamma = 1.5 is no longer admissible, and PID gains with an unstable
-                // corner of the alpha box) score as a crash
-                Err(
-                    ControlError::InvalidParameter { .. }
-                    | ControlError::InadmissibleGamma { .. }
-                    | ControlError::GainMargin { .. },
-                ) => {
-                    total += 20.0;
-                    n += 1.0;
-                    continue;
-                }
-                Err(e) => return Err(e),
-            };
-            let mut log = FlightLog::with_capacity(flight.periods() as usize);
-            let outcome = flight.run(&mut ZeroRegulator, Some(&mut log))?;
-            let m = Metrics::compute(&log, &outcome, &flight.metrics_config(), None)?;
-            let crashed = f64::from(u8::from(!m.success));
-            total += if m.position_rmse_m.is_finite() { m.position_rmse_m } else { 10.0 } + 10.0 * crashed;
-            n += 1.0;
-        }
-    }
-    Ok(total / n)
+pub fn score(kind: ControllerKind, gains: &ControllerGains, scenarios: &[Scenario], effort_weight: f64) -> Result<f64, ControlError> {
+    Ok(ScoreTerms::mean(&flight_terms(kind, gains, scenarios)?).score(effort_weight))
 }
 
-/// Tune `kind` with `config`'s budget (candidates scored in parallel on the current rayon pool).
+/// Tune `kind` with `config`'s budget and objective (candidates scored in parallel on the
+/// current rayon pool).
 ///
 /// # Errors
-/// A bad budget (naming the field) or a loop configuration error.
+/// A bad budget or effort weight (naming the field), a tuning set that overlaps the
+/// distribution ([`check_disjoint`]), or a loop configuration error.
 pub fn tune(kind: ControllerKind, config: &TuneConfig) -> Result<TuneResult, EnvError> {
     if config.population < 2 || config.elite == 0 || config.elite > config.population || config.iterations == 0 {
         return Err(EnvError::TuneBudget("need iterations >= 1, population >= 2 and 1 <= elite <= population"));
     }
+    if !(config.effort_weight.is_finite() && config.effort_weight >= 0.0) {
+        return Err(EnvError::TuneBudget("effort_weight must be finite and >= 0"));
+    }
     if kind == ControllerKind::Hybrid {
         return Err(EnvError::TuneHybrid);
     }
-    let scenarios = training_scenarios()?;
-    let default_score = score(kind, &tuned::defaults(kind), &scenarios)?;
+    check_disjoint(&DistributionSpec::default())?;
+    let w = config.effort_weight;
+    let scenarios = tuning_scenarios()?;
+    let default_terms = ScoreTerms::mean(&flight_terms(kind, &tuned::defaults(kind), &scenarios)?);
+    let default_score = default_terms.score(w);
     let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
     let mut mu = [0.0; DIM];
     let mut sigma = [config.sigma0; DIM];
-    let mut best = ([0.0; DIM], default_score);
-    let flights_per_candidate = training_flights(&scenarios).len();
+    let mut best = ([0.0; DIM], default_score, default_terms);
+    let flights_per_candidate = tuning_flights(&scenarios).len();
     let mut evaluations = flights_per_candidate;
     for _ in 0..config.iterations {
         let candidates: Vec<[f64; DIM]> = (0..config.population).map(|_| cem::sample(&mut rng, &mu, &sigma, -1.6, 1.6)).collect();
-        let scores: Vec<Result<f64, ControlError>> =
-            candidates.par_iter().map(|th| score(kind, &gains_from_theta(kind, th), &scenarios)).collect();
-        let mut ranked: Vec<(f64, [f64; DIM])> = Vec::with_capacity(candidates.len());
-        for (s, th) in scores.into_iter().zip(candidates) {
-            ranked.push((s.map_err(EnvError::from)?, th));
+        let terms: Vec<Result<Vec<FlightTerms>, ControlError>> =
+            candidates.par_iter().map(|th| flight_terms(kind, &gains_from_theta(kind, th), &scenarios)).collect();
+        let mut ranked: Vec<(f64, [f64; DIM], ScoreTerms)> = Vec::with_capacity(candidates.len());
+        for (t, th) in terms.into_iter().zip(candidates) {
+            let t = ScoreTerms::mean(&t.map_err(EnvError::from)?);
+            ranked.push((t.score(w), th, t));
         }
         evaluations += ranked.len() * flights_per_candidate;
         ranked.sort_by(|a, b| a.0.total_cmp(&b.0));
         if ranked[0].0 < best.1 {
-            best = (ranked[0].1, ranked[0].0);
+            best = (ranked[0].1, ranked[0].0, ranked[0].2);
         }
-        cem::refit(&ranked[..config.elite], &mut mu, &mut sigma, config.sigma_min);
+        let elite: Vec<(f64, [f64; DIM])> = ranked[..config.elite].iter().map(|(s, th, _)| (*s, *th)).collect();
+        cem::refit(&elite, &mut mu, &mut sigma, config.sigma_min);
     }
     Ok(TuneResult {
         controller: kind.name().to_string(),
         gains: gains_from_theta(kind, &best.0),
         default_score,
         best_score: best.1,
+        best_terms: best.2,
         theta: best.0,
         evaluations,
     })

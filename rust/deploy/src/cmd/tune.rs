@@ -35,9 +35,31 @@ pub struct TuneArgs {
     /// seed of the candidate stream
     #[arg(long, default_value_t = TuneConfig::default().seed)]
     pub seed: u64,
+    /// effort weight w_e of the objective: score = mean of RMSE + w_e C / C_ref + 10 crashed
+    /// (docs/CONTROL.md, "The tuner's objective")
+    #[arg(long, default_value_t = tune::SHIPPED_EFFORT_WEIGHT, value_parser = parse_weight)]
+    pub effort_weight: f64,
     /// output file: its folder must exist (checked before tuning); written atomically
     #[arg(long, default_value = "tuned/gains.json")]
     pub out: PathBuf,
+    /// write the Pareto sweep here instead of a gains file: each controller tuned at each of
+    /// --effort-weights (same budget and seed), its gains flown on the study's nominal EuRoC
+    /// flights as the study flies them (tuned/pareto.json; docs/CONTROL.md)
+    #[arg(long, conflicts_with = "effort_weight")]
+    pub pareto: Option<PathBuf>,
+    /// the sweep's effort weights (comma list, strictly increasing, each >= 0); with --pareto
+    #[arg(long, value_delimiter = ',', requires = "pareto", value_parser = parse_weight)]
+    pub effort_weights: Vec<f64>,
+}
+
+/// A clap parser of an effort weight (finite, >= 0).
+fn parse_weight(text: &str) -> Result<f64, String> {
+    let w: f64 = text.trim().parse().map_err(|e| format!("`{text}`: {e} (a number >= 0)"))?;
+    if w.is_finite() && w >= 0.0 {
+        Ok(w)
+    } else {
+        Err(format!("{w} is not a finite number >= 0"))
+    }
 }
 
 /// Most CEM iterations `tune` accepts (the default is 10).
@@ -66,6 +88,9 @@ fn bounded(lo: usize, hi: usize) -> impl Fn(&str) -> Result<usize, String> + Clo
 /// # Errors
 /// Bad names or budget, output errors.
 pub fn run(args: &TuneArgs) -> Result<(), CliError> {
+    if let Some(p) = &args.pareto {
+        return pareto(args, p);
+    }
     // opened before the (long) tuning run, so that a missing folder fails now
     let out = AtomicFile::create(&args.out, &[] as &[&Path])?;
     let config = TuneConfig {
@@ -73,6 +98,7 @@ pub fn run(args: &TuneArgs) -> Result<(), CliError> {
         population: args.population,
         elite: args.elite,
         seed: args.seed,
+        effort_weight: args.effort_weight,
         ..TuneConfig::default()
     };
     let kinds: Vec<ControllerKind> =
@@ -86,32 +112,37 @@ pub fn run(args: &TuneArgs) -> Result<(), CliError> {
         let r = tune::tune(kind, &config)?;
         writeln!(
             err,
-            "{:<16} default score {:.4} -> tuned {:.4}  ({} flights, {:.1} s)",
+            "{:<16} default score {:.4} -> tuned {:.4} (RMSE {:.4} m, chattering {:.2} C_ref, {} crashed; {} flights, {:.1} s)",
             kind.name(),
             r.default_score,
             r.best_score,
+            r.best_terms.rmse_m,
+            r.best_terms.chattering,
+            r.best_terms.crashes,
             r.evaluations,
             started.elapsed().as_secs_f64()
         )?;
         report.insert(
             kind.name().to_string(),
-            serde_json::json!({"default_score": r.default_score, "best_score": r.best_score, "theta": r.theta, "flights": r.evaluations}),
+            serde_json::json!({"default_score": r.default_score, "best_score": r.best_score, "best_terms": r.best_terms, "theta": r.theta, "flights": r.evaluations}),
         );
         controllers.insert(kind.name().to_string(), r.gains);
     }
     let command = format!(
-        "quadgain tune --controllers {} --iterations {} --population {} --elite {} --seed {} --out {}",
+        "quadgain tune --controllers {} --iterations {} --population {} --elite {} --seed {} --effort-weight {} --out {}",
         args.controllers,
         args.iterations,
         args.population,
         args.elite,
         args.seed,
+        args.effort_weight,
         args.out.display()
     );
+    let objective = objective(config.effort_weight)?;
     let file = match kept {
         None => TunedGains {
             command,
-            report: serde_json::json!({"budget": config, "score": SCORE, "controllers": report}),
+            report: serde_json::json!({"budget": config, "score": SCORE, "objective": objective, "controllers": report}),
             controllers,
         },
         Some(mut old) => {
@@ -123,7 +154,7 @@ pub fn run(args: &TuneArgs) -> Result<(), CliError> {
                 old_report.insert(name, entry);
             }
             old.controllers.extend(controllers);
-            old.report = serde_json::json!({"budget": config, "score": SCORE, "controllers": old_report});
+            old.report = serde_json::json!({"budget": config, "score": SCORE, "objective": objective, "controllers": old_report});
             old
         }
     };
@@ -134,7 +165,101 @@ pub fn run(args: &TuneArgs) -> Result<(), CliError> {
 }
 
 /// What the score of a candidate is (written into the report).
-const SCORE: &str = "mean over training flights of RMSE [m] + 10 * crashed";
+const SCORE: &str = "mean over the tuning flights of RMSE [m] + w_e * C / C_ref + 10 * crashed \
+                     (C: the study's torque chattering, N m/s; C_ref: mpc-pid's at its defaults)";
+
+/// The objective and the tuning set, for the gains file's provenance.
+fn objective(effort_weight: f64) -> Result<serde_json::Value, CliError> {
+    Ok(serde_json::json!({
+        "effort_weight": effort_weight,
+        "chattering_ref_nms": tune::CHATTERING_REF_NMS,
+        "tuning_set": quadgain_env::pareto::TuningSetInfo::current()?,
+    }))
+}
+
+/// `tune --pareto FILE`: the sweep of the effort weight (`quadgain_env::pareto`).
+fn pareto(args: &TuneArgs, path: &Path) -> Result<(), CliError> {
+    use quadgain_env::pareto::{self, ParetoFile, TuningSetInfo, PARETO_SCHEMA};
+    let out = AtomicFile::create(path, &[] as &[&Path])?;
+    pareto::check_weights(&args.effort_weights)?;
+    let budget = TuneConfig {
+        iterations: args.iterations,
+        population: args.population,
+        elite: args.elite,
+        seed: args.seed,
+        ..TuneConfig::default()
+    };
+    let kinds = common::controllers(&args.controllers)?;
+    let part = quadgain_env::study::EurocSpec::default();
+    let source = quadgain_control::regulators::RegulatorSource::shipped()?;
+    let mut err = std::io::stderr().lock();
+    let mut tuned: std::collections::BTreeMap<&'static str, Vec<pareto::Tuned>> = std::collections::BTreeMap::new();
+    let mut fronts = Vec::new();
+    for kind in kinds {
+        let gains_of = if kind == ControllerKind::Hybrid { ControllerKind::HybridFixed } else { kind };
+        if !tuned.contains_key(gains_of.name()) {
+            let started = std::time::Instant::now();
+            let t = pareto::tune_weights(gains_of, &args.effort_weights, &budget)?;
+            for p in &t {
+                writeln!(
+                    err,
+                    "{:<16} w_e {:<8} score {:.4}: RMSE {:.4} m, chattering {:.2} C_ref, {} crashed",
+                    gains_of.name(),
+                    p.effort_weight,
+                    p.result.best_score,
+                    p.result.best_terms.rmse_m,
+                    p.result.best_terms.chattering,
+                    p.result.best_terms.crashes
+                )?;
+            }
+            writeln!(err, "{:<16} tuned at {} weights in {:.1} s", gains_of.name(), t.len(), started.elapsed().as_secs_f64())?;
+            tuned.insert(gains_of.name(), t);
+        }
+        let factory = || source.make(kind);
+        let f = pareto::front(kind, gains_of, &tuned[gains_of.name()], &part, &factory, &source.label(kind))?;
+        for p in &f.points {
+            writeln!(
+                err,
+                "{:<16} w_e {:<8} EuRoC: RMSE median {:.4} m, chattering median {:.3} N m/s, {}/{} flown",
+                kind.name(),
+                p.effort_weight,
+                p.evaluation.rmse_m_median,
+                p.evaluation.chattering_median,
+                p.evaluation.successes,
+                p.evaluation.flights
+            )?;
+        }
+        fronts.push(f);
+    }
+    let rule = pareto::rule(&fronts);
+    let weights: Vec<String> = args.effort_weights.iter().map(ToString::to_string).collect();
+    let command = format!(
+        "quadgain tune --controllers {} --iterations {} --population {} --elite {} --seed {} --pareto {} --effort-weights {}",
+        args.controllers,
+        args.iterations,
+        args.population,
+        args.elite,
+        args.seed,
+        path.display(),
+        weights.join(",")
+    );
+    writeln!(err, "knees {:?}: the rule picks w_e = {:?}", rule.knees, rule.chosen_effort_weight)?;
+    let file = ParetoFile {
+        schema: PARETO_SCHEMA,
+        command,
+        budget,
+        chattering_ref_nms: tune::CHATTERING_REF_NMS,
+        tuning_set: TuningSetInfo::current()?,
+        evaluation: part,
+        effort_weights: args.effort_weights.clone(),
+        rule,
+        fronts,
+    };
+    let text = serde_json::to_string_pretty(&file)? + "\n";
+    out.commit(|w| w.write_all(text.as_bytes()))?;
+    writeln!(err, "wrote {}", path.display())?;
+    Ok(())
+}
 
 /// The existing gains file at `out` when tuning `kinds` leaves some of its entries in place
 /// (`None` when there is no file or every entry is retuned).
