@@ -22,6 +22,7 @@ Needs only numpy, matplotlib and the standard library (no torch, no ``quadgain``
 | ``bars_drr.png`` | disturbance rejection ratio (Fig. 6) |
 | ``ablation.png`` | the ablations' RMSE and attitude oscillation against the reference hybrid (Fig. 7) |
 | ``urban_canyon.png`` | urban-canyon success rate with Wilson 95 % intervals (Fig. 8) |
+| ``pareto.png`` | RMSE against chattering on the nominal EuRoC flights: each controller's front over the tuner's effort weight (the committed ``tuned/pareto.json``, or ``--pareto FILE``; never re-run here) and its shipped point |
 
 Every figure is drawn at ``STYLE["figsize"]`` (or a panel multiple of it) and ``STYLE["dpi"]``
 with matplotlib's constrained layout, which keeps labels inside the canvas, so each PNG has
@@ -91,7 +92,12 @@ FIGURES: dict[str, tuple[int, int]] = {
     "bars_drr.png": (1, 1),
     "ablation.png": (2, 1),
     "urban_canyon.png": (1, 1),
+    "pareto.png": (1, 1),
 }
+
+#: The Pareto sweep drawn by ``pareto.png`` (``quadgain tune --pareto``; docs/CONTROL.md section 9).
+PARETO_FILE = pathlib.Path(__file__).resolve().parent.parent / "tuned" / "pareto.json"
+PARETO_SCHEMA = 1
 
 PANEL = (4.0, 3.2)  # inches per panel of a grid figure
 
@@ -523,6 +529,82 @@ def fig_urban(s: Study, out: pathlib.Path) -> pathlib.Path | None:
     return _save(fig, out, "urban_canyon.png")
 
 
+def read_pareto(path: pathlib.Path) -> dict:
+    """Load and check a Pareto file (``PARETO_SCHEMA``); a missing or mistyped field is named."""
+    data = json.loads(path.read_text())
+
+    def need(obj: object, key: str, kind: type | tuple[type, ...], where: str) -> object:
+        if not isinstance(obj, dict) or key not in obj:
+            raise ValueError(f"{path}: {where}{key} is missing")
+        if not isinstance(obj[key], kind) or isinstance(obj[key], bool) and kind is not bool:
+            raise ValueError(f"{path}: {where}{key} has the wrong type ({type(obj[key]).__name__})")
+        return obj[key]
+
+    if need(data, "schema", int, "") != PARETO_SCHEMA:
+        raise ValueError(f"{path}: schema {data['schema']} is not {PARETO_SCHEMA}")
+    weights = need(data, "effort_weights", list, "")
+    rule = need(data, "rule", dict, "")
+    chosen = rule.get("chosen_effort_weight")
+    if chosen is not None and chosen not in weights:
+        raise ValueError(f"{path}: rule.chosen_effort_weight {chosen} is not one of effort_weights")
+    evaluation = need(data, "evaluation", dict, "")
+    need(evaluation, "scenarios", list, "evaluation.")
+    need(evaluation, "seeds", int, "evaluation.")
+    for i, f in enumerate(need(data, "fronts", list, "")):
+        where = f"fronts[{i}]."
+        need(f, "controller", str, where)
+        points = need(f, "points", list, where)
+        if [p.get("effort_weight") for p in points] != weights:
+            raise ValueError(f"{path}: {where}points do not follow effort_weights")
+        for j, p in enumerate(points):
+            ev = need(p, "evaluation", dict, f"{where}points[{j}].")
+            for key in ("rmse_m_median", "chattering_median"):
+                need(ev, key, (int, float), f"{where}points[{j}].evaluation.")
+    return data
+
+
+def fig_pareto(s: Study, out: pathlib.Path, pareto: pathlib.Path | None = None) -> pathlib.Path | None:
+    """RMSE against chattering: each controller's effort-weight front and its shipped point."""
+    path = PARETO_FILE if pareto is None else pareto
+    if not path.exists():
+        return None
+    data = read_pareto(path)
+    chosen = data["rule"].get("chosen_effort_weight")
+    ev = data["evaluation"]
+    cs = [f["controller"] for f in data["fronts"]]
+    order = s.controllers + [c for c in cs if c not in s.controllers]
+    # the study's own EuRoC rows are the shipped points when it flew the sweep's flights
+    same = lambda c: sorted({r["scenario"] for r in s.part("euroc", c)}) == sorted(ev["scenarios"]) and len(  # noqa: E731
+        s.part("euroc", c)) == len(ev["scenarios"]) * ev["seeds"]
+    fig, ax = _new("pareto.png")
+    from_study = 0
+    for f in data["fronts"]:
+        c = f["controller"]
+        st = _line(order, c)
+        x = [p["evaluation"]["chattering_median"] for p in f["points"]]
+        y = [p["evaluation"]["rmse_m_median"] for p in f["points"]]
+        ax.plot(x, y, color=st["color"], ls=st["ls"], marker=st["marker"], ms=3.5, lw=1.0, alpha=0.8, label=c)
+        if same(c):
+            sx, sy = _median([r["chattering"] for r in s.part("euroc", c)]), _median([r["rmse_m"] for r in s.part("euroc", c)])
+            from_study += 1
+        elif chosen is not None:
+            p = f["points"][data["effort_weights"].index(chosen)]
+            sx, sy = p["evaluation"]["chattering_median"], p["evaluation"]["rmse_m_median"]
+        else:
+            continue
+        ax.plot([sx], [sy], color=st["color"], marker=st["marker"], ms=10, mec="black", mew=1.2, ls="none")
+    ax.set_xscale("log")
+    ax.set_xlabel("chattering: torque total variation [N m/s] (median)")
+    ax.set_ylabel("position RMSE [m] (median)")
+    weights = ", ".join(f"{w:g}" for w in data["effort_weights"])
+    src = "this study's rows" if from_study == len(cs) else "the sweep's point at the shipped weight"
+    ax.set_title(f"Nominal EuRoC ({len(ev['scenarios'])} x {ev['seeds']} flights): fronts over w_e = {weights};\n"
+                 f"large markers: shipped gains (w_e = {chosen}; {src})", fontsize=9)
+    ax.legend(fontsize=7, ncol=3, loc="upper right")
+    ax.grid(True, which="both", lw=0.3, alpha=0.5)
+    return _save(fig, out, "pareto.png")
+
+
 ALL = [
     fig_path3d,
     fig_position_error,
@@ -536,18 +618,20 @@ ALL = [
     fig_bars_drr,
     fig_ablation,
     fig_urban,
+    fig_pareto,
 ]
 
 
-def draw_all(folder: pathlib.Path) -> list[pathlib.Path]:
-    """Draw every figure the study's rows and traces allow into ``folder/figures``."""
+def draw_all(folder: pathlib.Path, pareto: pathlib.Path | None = None) -> list[pathlib.Path]:
+    """Draw every figure the study's rows and traces allow into ``folder/figures`` (``pareto.png``
+    from ``pareto``, default ``PARETO_FILE``)."""
     plt.rcParams.update({"font.size": STYLE["font.size"]})
     s = Study(folder)
     out = folder / "figures"
     out.mkdir(parents=True, exist_ok=True)
     written = []
     for f in ALL:
-        p = f(s, out)
+        p = fig_pareto(s, out, pareto) if f is fig_pareto else f(s, out)
         if p is not None:
             written.append(p)
     return written
@@ -557,11 +641,12 @@ def main(argv: list[str] | None = None) -> int:
     """Command-line entry point."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("folder", type=pathlib.Path, help="the --out folder of quadgain evaluate")
+    ap.add_argument("--pareto", type=pathlib.Path, default=None, help=f"the Pareto sweep to draw (default {PARETO_FILE})")
     args = ap.parse_args(argv)
     if not (args.folder / "rows.json").exists():
         print(f"error: {args.folder / 'rows.json'} not found: run `quadgain evaluate --out {args.folder}` first", file=sys.stderr)
         return 2
-    written = draw_all(args.folder)
+    written = draw_all(args.folder, args.pareto)
     missing = sorted(set(FIGURES) - {p.name for p in written})
     for p in written:
         print(p)

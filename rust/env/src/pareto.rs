@@ -20,7 +20,8 @@
 //! is the point minimising `r_j + c_j` (ties: the smaller `w_e`): for a front whose extremes
 //! are `(0, 1)` and `(1, 0)`, the point farthest below the chord joining them (Das 1999's
 //! normal-boundary knee; Satopaa et al. 2011's Kneedle in two objectives). A controller whose
-//! RMSE or chattering does not move over the sweep has no knee. The shipped `w_e` is the
+//! RMSE or chattering does not move over the sweep, or whose every point lies at an extreme
+//! (no point strictly below the chord, `r_j + c_j >= 1`), has no knee. The shipped `w_e` is the
 //! **lower median** of the knees' `w_e` over the controllers that have one, so it is one of
 //! the swept weights. Only tuning-set figures enter the rule; the evaluation part is drawn,
 //! never used to choose.
@@ -203,8 +204,13 @@ pub fn knee(points: &[(f64, f64, f64)]) -> Option<f64> {
             _ => best = Some((d, w)),
         }
     }
-    best.map(|b| b.1)
+    // a knee lies strictly below the chord: a front of two clusters (every point at an
+    // extreme, sum 1) has none
+    best.filter(|b| b.0 < 1.0 - KNEE_TOLERANCE).map(|b| b.1)
 }
+
+/// How far below the chord (in the normalised sum) a point must lie to be a knee.
+pub const KNEE_TOLERANCE: f64 = 1e-9;
 
 /// The lower median of `v` (`None` when empty).
 #[must_use]
@@ -334,8 +340,9 @@ mod tests {
         let pts = [(0.0, 0.030, 10.0), (0.01, 0.031, 4.0), (0.02, 0.034, 2.0), (0.04, 0.045, 1.5)];
         // normalised (r, c): (0, 1), (0.067, 0.294), (0.267, 0.059), (1, 0): sums 1, 0.361, 0.325, 1
         assert_eq!(knee(&pts), Some(0.02));
-        // a flat front has no knee
+        // a flat front has no knee, nor one of two clusters (every point at an extreme)
         assert_eq!(knee(&[(0.0, 0.03, 1.0), (0.01, 0.03, 1.0)]), None);
+        assert_eq!(knee(&[(0.0, 0.030, 2.0), (0.01, 0.031, 1.0), (0.02, 0.031, 1.0)]), None);
         // scale-free: multiplying either figure does not move it
         let scaled: Vec<_> = pts.iter().map(|&(w, r, c)| (w, 100.0 * r, 0.01 * c)).collect();
         assert_eq!(knee(&scaled), Some(0.02));

@@ -104,3 +104,23 @@ fn chattering_reference_is_mpc_pid_at_its_defaults() {
     let c = terms[..nominal].iter().map(|t| t.chattering * tune::CHATTERING_REF_NMS).sum::<f64>() / nominal as f64;
     assert!((c / tune::CHATTERING_REF_NMS - 1.0).abs() < 0.01, "measured C_ref = {c} N m/s, pinned {}", tune::CHATTERING_REF_NMS);
 }
+
+/// The shipped gains were tuned against the shipped objective on this tuning set, and the
+/// committed Pareto sweep's rule picked that weight.
+#[test]
+fn the_shipped_gains_and_the_sweep_record_the_shipped_objective() {
+    let report = &tuned::embedded().report;
+    let objective = &report["objective"];
+    assert_eq!(objective["effort_weight"].as_f64(), Some(tune::SHIPPED_EFFORT_WEIGHT), "{objective}");
+    assert_eq!(report["budget"]["effort_weight"].as_f64(), Some(tune::SHIPPED_EFFORT_WEIGHT));
+    assert_eq!(objective["chattering_ref_nms"].as_f64(), Some(tune::CHATTERING_REF_NMS));
+    let set = serde_json::to_value(quadgain_env::pareto::TuningSetInfo::current().unwrap()).unwrap();
+    assert_eq!(objective["tuning_set"], set, "tuned on the current tuning set");
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../tuned/pareto.json")).unwrap();
+    let sweep: quadgain_env::pareto::ParetoFile = serde_json::from_str(&text).unwrap();
+    assert_eq!(sweep.schema, quadgain_env::pareto::PARETO_SCHEMA);
+    assert_eq!(sweep.rule.chosen_effort_weight, Some(tune::SHIPPED_EFFORT_WEIGHT), "the rule picked the shipped weight");
+    assert_eq!(sweep.rule, quadgain_env::pareto::rule(&sweep.fronts), "the recorded rule is the rule applied to the fronts");
+    assert_eq!(serde_json::to_value(&sweep.tuning_set).unwrap(), set);
+    assert_eq!(sweep.fronts.iter().map(|f| f.controller.as_str()).collect::<Vec<_>>(), ControllerKind::ALL.map(ControllerKind::name));
+}
