@@ -593,7 +593,12 @@ def fig_pareto(s: Study, out: pathlib.Path, pareto: pathlib.Path | None = None) 
         else:
             continue
         ax.plot([sx], [sy], color=st["color"], marker=st["marker"], ms=10, mec="black", mew=1.2, ls="none")
+    from matplotlib.ticker import FuncFormatter, LogLocator
+
     ax.set_xscale("log")
+    ax.xaxis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 3.0, 5.0, 7.0)))
+    ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    ax.xaxis.set_minor_formatter(FuncFormatter(lambda v, _: ""))
     ax.set_xlabel("chattering: torque total variation [N m/s] (median)")
     ax.set_ylabel("position RMSE [m] (median)")
     weights = ", ".join(f"{w:g}" for w in data["effort_weights"])

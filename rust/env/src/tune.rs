@@ -114,7 +114,7 @@ pub const DIM: usize = 9;
 
 /// The effort weight `w_e` of the shipped gains (module docs; chosen by the knee rule of
 /// [`crate::pareto`] on the tuning set).
-pub const SHIPPED_EFFORT_WEIGHT: f64 = 0.01;
+pub const SHIPPED_EFFORT_WEIGHT: f64 = 0.005;
 
 /// `C_ref`: chattering of `mpc-pid` at its default gains, mean over the nominal-vehicle tuning
 /// flights, N m/s (re-measured by the test `chattering_reference_is_mpc_pid_at_its_defaults`).
