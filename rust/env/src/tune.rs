@@ -84,10 +84,10 @@
 //! `w_e` ([`TuneConfig::effort_weight`]) is dimensionless in the sense that it prices one
 //! reference level of chattering in metres of RMSE (`w_e = 0.01`: chattering like the
 //! reference's costs as much as 1 cm of RMSE). `w_e = 0` is the earlier tracking-only score.
-//! The shipped `w_e` ([`SHIPPED_EFFORT_WEIGHT`]) was chosen on the tuning set by the knee rule
-//! of [`crate::pareto`] (the lower median over the tuned controllers of the `w_e` at the knee
-//! of each one's tuning-set front); benchmarks/RESULTS.md ("Issue 20: a fair Pareto") has the
-//! numbers.
+//! The shipped `w_e` ([`SHIPPED_EFFORT_WEIGHT`], 0.005) was chosen on the tuning set by the
+//! knee rule of [`crate::pareto`] (the lower median over the tuned controllers of the `w_e` at
+//! the knee of each one's tuning-set front; `tuned/pareto.json`); benchmarks/RESULTS.md
+//! ("Issue 20: a fair Pareto") has the numbers.
 //!
 //! CEM: `theta ~ N(mu, diag(sigma^2))`, `mu_0 = 0`, `sigma_0 = 0.4`; each iteration draws
 //! `population` candidates from the seeded stream, scores them, and refits `mu, sigma` to the
