@@ -34,7 +34,9 @@ fn se3_tracks_a_circle() {
     let (f, m) = fly(&sc);
     assert_eq!(f.status(), FlightStatus::Finished, "ended {:?} at t = {:.2} s", f.status(), f.time());
     assert!(m.success);
-    assert!(m.position_rmse_m < 0.05, "circle RMSE {} m", m.position_rmse_m);
+    // 5.6 cm with the shipped gains, which the tuner's effort term (w_e = 0.005, issue 20) makes
+    // trade tracking for torque chattering; the tracking-only gains flew under 3 cm
+    assert!(m.position_rmse_m < 0.08, "circle RMSE {} m", m.position_rmse_m);
 }
 
 #[test]
