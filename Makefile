@@ -54,7 +54,8 @@ test: build test-rs test-py
 # controller on the five EuRoC scenarios, the intensity sweep, the +-25 % Monte Carlo, the urban
 # canyon and the step), its tables and its figures. Installs only numpy + matplotlib.
 # `make demo DEMO_FLAGS=--quick` runs the small preset, `DEMO_FLAGS=--full` issue 18's full one
-# (about 30 CPU-minutes of flights); OUT picks the folder.
+# (about 30 CPU-minutes of flights); OUT picks the folder. pareto.png is drawn from the
+# committed effort-weight sweep (tuned/pareto.json, `quadgain tune --pareto`), never re-run here.
 OUT ?= out
 DEMO_FLAGS ?=
 demo: install-demo build-bin
