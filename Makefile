@@ -66,7 +66,8 @@ test-zoo: build-py
 # canyon and the step), its tables and its figures. Installs only numpy + matplotlib (the
 # figures run from the checkout, `python -m training.figures`: quadgain itself is not installed).
 # `make demo DEMO_FLAGS=--quick` runs the small preset, `DEMO_FLAGS=--full` issue 18's full one
-# (about 30 CPU-minutes of flights); OUT picks the folder.
+# (about 30 CPU-minutes of flights); OUT picks the folder. pareto.png is drawn from the
+# committed effort-weight sweep (tuned/pareto.json, `quadgain tune --pareto`), never re-run here.
 OUT ?= out
 DEMO_FLAGS ?=
 demo: install-demo build-bin
