@@ -1,6 +1,8 @@
 """Supervised imitation of the oracle labels, with DAgger rounds (DESIGN.md section 8, Eq. 16).
 
-The Table-2 network (:mod:`training.model`, Xavier-uniform init) is fitted by Adam to the MSE
+The Table-2 network (:mod:`training.model`, Xavier-uniform init; or, with ``model="mlp"`` /
+``"gru"``, one of the small networks over the same window that issue 19 compares it with) is
+fitted by Adam to the MSE
 between its output and ``alpha*`` (Eq. 16), on windows normalised by per-feature statistics
 fitted on the **training** dataset only (exported as the manifest's ``normalization``).
 After round 0 (the expert's labels), each DAgger round exports the current network, flies it
@@ -37,13 +39,14 @@ from tqdm import tqdm
 from training import export as export_mod
 from training.data import dataset, labels
 from training.files import FileFieldError, atomic_write, write_text_atomic
-from training.model import GainTransformer, ModelConfig, build_model
+from training.export_small import export_any
+from training.model import ARCHITECTURES, build_network
 
 CHECKPOINT_FORMAT = "quadgain-imitation-checkpoint"
 CHECKPOINT_VERSION = 1
 #: arguments that must match for ``--resume`` (the rest, e.g. threads or progress, may differ)
 RUN_KEYS = ("train", "val", "epochs", "batch_size", "lr", "seed", "dagger_rounds", "dagger_episodes",
-            "dagger_start", "std_floor", "weight_decay", "select")
+            "dagger_start", "std_floor", "weight_decay", "select", "model", "train_episodes")
 
 
 @dataclasses.dataclass
@@ -51,7 +54,10 @@ class ImitationConfig:
     """One imitation run (the options of ``quadgain-imitate``).
 
     The fields of :data:`RUN_KEYS` must match a checkpoint's for ``resume``; the others
-    (threads, progress, ...) may differ.
+    (threads, progress, ...) may differ. ``model`` is one of
+    :data:`training.model.ARCHITECTURES` (DAgger flies the learner in Rust, so it needs the
+    transformer); ``train_episodes`` keeps only the training dataset's first ``N`` episodes
+    (the learning curve's nested subsets: :mod:`training.compare`).
     """
 
     train: str | pathlib.Path
@@ -67,6 +73,8 @@ class ImitationConfig:
     dagger_rounds: int = 0
     dagger_episodes: int = 8
     dagger_start: int = 100_000
+    model: str = "transformer"
+    train_episodes: int | None = None
     threads: int = 2
     resume: bool = False
     overwrite: bool = False
@@ -86,6 +94,24 @@ def fit_normalisation(windows: np.ndarray, floor: float) -> tuple[np.ndarray, np
     """Per-feature mean and std over every token of the training windows (std floored)."""
     flat = windows.reshape(-1, windows.shape[-1]).astype(np.float64)
     return flat.mean(0).astype(np.float32), np.maximum(flat.std(0), floor).astype(np.float32)
+
+
+def first_episodes(arrays: dict[str, np.ndarray], n: int, path) -> dict[str, np.ndarray]:
+    """The labels of the dataset's first ``n`` episode rows (episode tables cut to match).
+
+    Raises:
+        DatasetError: ``n`` not in ``[1, episodes]``.
+    """
+    total = len(arrays["ep_seed"])
+    if not 1 <= n <= total:
+        raise dataset.DatasetError(path, "ep_seed", f"has {total} episodes, --train-episodes asks for {n}")
+    keep = arrays["episode"] < n
+    out = {k: arrays[k][keep] for k in dataset.LABEL_ARRAYS}
+    out.update({k: arrays[k][:n] for k in dataset.EPISODE_ARRAYS})
+    meta = dataset.metadata(arrays)
+    meta["subset"] = {"first_episodes": n, "of": total}
+    out["metadata"] = np.array(json.dumps(meta, sort_keys=True))
+    return out
 
 
 def atomic_bytes(path: pathlib.Path, data: bytes) -> None:
@@ -134,7 +160,7 @@ def epoch_order(seed: int, rnd: int, epoch: int, n: int) -> np.ndarray:
     return np.random.default_rng([seed, rnd, epoch]).permutation(n)
 
 
-def evaluate_loss(model: GainTransformer, x: torch.Tensor, y: torch.Tensor, batch: int = 1024) -> float:
+def evaluate_loss(model: torch.nn.Module, x: torch.Tensor, y: torch.Tensor, batch: int = 1024) -> float:
     """Mean squared error over a dataset (no gradient)."""
     model.eval()
     total = 0.0
@@ -172,11 +198,18 @@ def run(args: ImitationConfig) -> dict:
 
     if args.select == "val" and args.val is None:
         raise ValueError("--select val needs a validation dataset (--val)")
+    if args.model not in ARCHITECTURES:
+        raise ValueError(f"unknown model {args.model!r} (choices: {', '.join(ARCHITECTURES)})")
+    if args.model != "transformer" and args.dagger_rounds > 0:
+        raise ValueError(f"DAgger flies the learner in Rust, which runs only the transformer: "
+                         f"--dagger-rounds must be 0 with --model {args.model}")
     train = dataset.load(args.train)
+    if args.train_episodes is not None:
+        train = first_episodes(train, args.train_episodes, args.train)
     val = dataset.load(args.val) if args.val else None
     if val is not None:
         dataset.check_compatible(train, val, args.val)
-    cfg = ModelConfig(window=dataset.metadata(train)["window"])
+    window = dataset.metadata(train)["window"]
     datasets = [{"path": str(args.train), "sha256": dataset.fingerprint(args.train)}]
 
     state = None
@@ -202,7 +235,7 @@ def run(args: ImitationConfig) -> dict:
     parts = [train] + [dataset.load(d["path"]) for d in datasets[1:]]
     for p, d in zip(parts[1:], datasets[1:]):
         dataset.check_compatible(train, p, d["path"])
-    model = build_model(cfg, seed=args.seed, mean=torch.from_numpy(mean), std=torch.from_numpy(std))
+    model = build_network(args.model, window, seed=args.seed, mean=torch.from_numpy(mean), std=torch.from_numpy(std))
     if args.weight_decay > 0:
         opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=args.weight_decay)
     else:
@@ -274,7 +307,8 @@ def run(args: ImitationConfig) -> dict:
         model.load_state_dict(best["model"])
         selected = {"round": best["round"], "epoch": best["epoch"], "val_loss": best["val_loss"]}
     model.eval()
-    export_mod.export(model, out)
+    export_any(model, out)
     write_text_atomic(out / "imitation.json", json.dumps({"run": run_args, "datasets": datasets, "selected": selected,
-                                                     "model": dataclasses.asdict(cfg)}, indent=2) + "\n")
+                                                     "architecture": args.model,
+                                                     "model": dataclasses.asdict(model.cfg)}, indent=2) + "\n")
     return {"history": history, "stopped": False, "selected": selected}

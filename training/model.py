@@ -308,3 +308,200 @@ def build_model(
         torch.manual_seed(seed)
         model = GainTransformer(cfg, mean=mean, std=std)
     return model.eval()
+
+
+# --------------------------------------------------------------------------------------------
+# Small networks over the same window (issue 19: the Table-2 model against a small one at
+# equal data). Same input (``(B, W, 20)`` windows, the same fixed normalisation buffers) and
+# the same output (``tanh`` -> 12 factors), so they train, select and fly exactly as the
+# transformer does; only the body differs.
+# --------------------------------------------------------------------------------------------
+#: The architectures :func:`build_network` knows (``quadgain-imitate --model``).
+ARCHITECTURES: tuple[str, ...] = ("transformer", "mlp", "gru")
+
+
+@dataclasses.dataclass(frozen=True)
+class SmallConfig:
+    """Hyper-parameters of :class:`WindowMLP` and :class:`WindowGRU`.
+
+    Attributes:
+        kind: ``"mlp"`` (an MLP over the flattened, normalised window) or ``"gru"`` (a GRU
+            over the window's tokens, oldest first; the head reads its last hidden state).
+        window: Tokens per window ``W``.
+        features: Features per token.
+        outputs: Number of outputs (12).
+        hidden: Hidden widths: the MLP's layers, or ``(h,)`` * layers of the GRU (all equal).
+    """
+
+    kind: str = "mlp"
+    window: int = 16
+    features: int = 20
+    outputs: int = 12
+    hidden: tuple[int, ...] = (256, 256)
+
+    def __post_init__(self) -> None:
+        """Validate (positive sizes, a known kind, equal GRU widths).
+
+        Raises:
+            ValueError: Naming the field.
+        """
+        if self.kind not in ("mlp", "gru"):
+            raise ValueError(f"SmallConfig.kind must be 'mlp' or 'gru', got {self.kind!r}")
+        object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
+        for name in ("window", "features", "outputs"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"SmallConfig.{name} must be positive, got {getattr(self, name)}")
+        if not self.hidden or any(h <= 0 for h in self.hidden):
+            raise ValueError(f"SmallConfig.hidden must be non-empty and positive, got {self.hidden}")
+        if self.kind == "gru" and len(set(self.hidden)) != 1:
+            raise ValueError(f"a GRU's layers share one width, got hidden={self.hidden}")
+
+
+#: The small networks compared in benchmarks/RESULTS.md ("Issue 19: models, data and RL"):
+#: the MLP has Table 2's parameter count (151 k against 153 k) at a sixteenth of its
+#: multiply-adds per window (151 k against 2.4 M); the GRU 17 k parameters.
+SMALL_DEFAULTS: dict[str, SmallConfig] = {
+    "mlp": SmallConfig(kind="mlp", hidden=(256, 256)),
+    "gru": SmallConfig(kind="gru", hidden=(64,)),
+}
+
+
+class _Normalised(nn.Module):
+    """The fixed input normalisation shared by the small networks (the transformer's buffers)."""
+
+    def __init__(self, features: int, mean: torch.Tensor | None, std: torch.Tensor | None) -> None:
+        """Register ``input_mean`` / ``input_std`` (zeros / ones by default).
+
+        Raises:
+            ValueError: Wrong shape, or ``std`` not finite and positive.
+        """
+        super().__init__()
+        mean_t = torch.zeros(features) if mean is None else torch.as_tensor(mean, dtype=torch.float32)
+        std_t = torch.ones(features) if std is None else torch.as_tensor(std, dtype=torch.float32)
+        if mean_t.shape != (features,) or std_t.shape != (features,):
+            raise ValueError(f"mean and std must have shape ({features},)")
+        if not bool(torch.all(std_t > 0)) or not bool(torch.all(torch.isfinite(std_t))):
+            raise ValueError("std must be finite and positive")
+        self.register_buffer("input_mean", mean_t.clone())
+        self.register_buffer("input_std", std_t.clone())
+
+    def check(self, x: torch.Tensor, window: int, features: int) -> torch.Tensor:
+        """``(x - mean) / std`` after checking ``x`` is ``(B, window, features)``.
+
+        Raises:
+            ValueError: On another shape.
+        """
+        if x.dim() != 3 or x.shape[1] != window or x.shape[2] != features:
+            raise ValueError(f"expected (B, {window}, {features}) input, got {tuple(x.shape)}")
+        return (x - self.input_mean) / self.input_std
+
+
+class WindowMLP(_Normalised):
+    """``alpha = tanh(head(relu(... relu(fc_0(flatten(x_n))))))`` over the whole window.
+
+    ``x_n`` is the normalised ``(W, 20)`` window flattened oldest step first (index
+    ``t * 20 + f``); ``fc_i`` are ``Linear`` layers of widths ``cfg.hidden``, ReLU between,
+    the head a ``Linear(hidden[-1], 12)``. Xavier-uniform weights, zero biases (as Table 2's).
+    """
+
+    def __init__(self, cfg: SmallConfig, mean: torch.Tensor | None = None, std: torch.Tensor | None = None) -> None:
+        """Build the layers (``cfg.kind`` must be ``"mlp"``)."""
+        if cfg.kind != "mlp":
+            raise ValueError(f"WindowMLP needs kind 'mlp', got {cfg.kind!r}")
+        super().__init__(cfg.features, mean, std)
+        self.cfg = cfg
+        widths = (cfg.window * cfg.features, *cfg.hidden)
+        self.fcs = nn.ModuleList(nn.Linear(a, b) for a, b in zip(widths[:-1], widths[1:]))
+        self.head = nn.Linear(widths[-1], cfg.outputs)
+        for m in self.modules():
+            if isinstance(m, nn.Linear):
+                nn.init.xavier_uniform_(m.weight)
+                nn.init.zeros_(m.bias)
+
+    def encode(self, x: torch.Tensor) -> torch.Tensor:
+        """The last hidden layer ``(B, hidden[-1])`` (what the head reads)."""
+        h = self.check(x, self.cfg.window, self.cfg.features).flatten(1)
+        for fc in self.fcs:
+            h = torch.relu(fc(h))
+        return h
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """``(B, W, 20)`` -> ``(B, 12)`` in ``(-1, 1)``."""
+        return torch.tanh(self.head(self.encode(x)))
+
+
+class WindowGRU(_Normalised):
+    """A GRU (``len(cfg.hidden)`` layers, width ``cfg.hidden[0]``) over the normalised tokens,
+    oldest first, from a zero state; ``alpha = tanh(head(h_W))`` on the top layer's last state.
+
+    PyTorch's GRU equations (``r, z, n`` gates, ``h' = (1 - z) n + z h``); Xavier-uniform
+    input and hidden weights, zero biases; the head as the MLP's.
+    """
+
+    def __init__(self, cfg: SmallConfig, mean: torch.Tensor | None = None, std: torch.Tensor | None = None) -> None:
+        """Build the GRU (``cfg.kind`` must be ``"gru"``)."""
+        if cfg.kind != "gru":
+            raise ValueError(f"WindowGRU needs kind 'gru', got {cfg.kind!r}")
+        super().__init__(cfg.features, mean, std)
+        self.cfg = cfg
+        self.gru = nn.GRU(cfg.features, cfg.hidden[0], num_layers=len(cfg.hidden), batch_first=True)
+        self.head = nn.Linear(cfg.hidden[0], cfg.outputs)
+        for name, p in self.named_parameters():
+            if name.endswith("bias") or "bias" in name:
+                nn.init.zeros_(p)
+            else:
+                nn.init.xavier_uniform_(p)
+
+    def encode(self, x: torch.Tensor) -> torch.Tensor:
+        """The top layer's hidden state after the newest token ``(B, hidden)``."""
+        out, _ = self.gru(self.check(x, self.cfg.window, self.cfg.features))
+        return out[:, -1, :]
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """``(B, W, 20)`` -> ``(B, 12)`` in ``(-1, 1)``."""
+        return torch.tanh(self.head(self.encode(x)))
+
+
+def build_network(
+    kind: str = "transformer",
+    window: int = 16,
+    seed: int = 0,
+    mean: torch.Tensor | None = None,
+    std: torch.Tensor | None = None,
+    small: SmallConfig | None = None,
+) -> nn.Module:
+    """One of :data:`ARCHITECTURES`, deterministic from ``seed``, in eval mode.
+
+    Args:
+        kind: ``"transformer"`` (Table 2, :func:`build_model`), ``"mlp"`` or ``"gru"``.
+        window: ``W`` (the dataset's).
+        seed: Seed of the initial weights.
+        mean: Fixed input mean.
+        std: Fixed input scale.
+        small: A small network's config (default :data:`SMALL_DEFAULTS` ``[kind]`` at ``window``).
+
+    Returns:
+        The network.
+
+    Raises:
+        ValueError: An unknown ``kind``.
+    """
+    if kind == "transformer":
+        return build_model(ModelConfig(window=window), seed=seed, mean=mean, std=std)
+    if kind not in SMALL_DEFAULTS:
+        raise ValueError(f"unknown architecture {kind!r} (choices: {', '.join(ARCHITECTURES)})")
+    cfg = small if small is not None else dataclasses.replace(SMALL_DEFAULTS[kind], window=window)
+    cls = WindowMLP if kind == "mlp" else WindowGRU
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(seed)
+        model = cls(cfg, mean=mean, std=std)
+    return model.eval()
+
+
+def architecture_of(model: nn.Module) -> str:
+    """``"transformer"``, ``"mlp"`` or ``"gru"`` for a network of this module."""
+    if isinstance(model, GainTransformer):
+        return "transformer"
+    if isinstance(model, (WindowMLP, WindowGRU)):
+        return model.cfg.kind
+    raise TypeError(f"not a regulator network of training.model: {type(model).__name__}")

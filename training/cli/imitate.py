@@ -18,6 +18,7 @@ import argparse
 import json
 
 from training.imitate import ImitationConfig, run
+from training.model import ARCHITECTURES
 
 #: The defaults (one owner: the config).
 D = ImitationConfig
@@ -30,6 +31,12 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--train", required=True, help="training dataset (.npz of quadgain-label)")
     p.add_argument("--val", help="validation dataset")
     p.add_argument("--out", required=True, help="run folder: checkpoint, log.csv, export")
+    p.add_argument("--model", choices=ARCHITECTURES, default=D.model,
+                   help="the Table-2 transformer (shipped), or a small network over the same window: an MLP over "
+                        "the flattened window or a GRU (exported in training.export_small's format, which rust/nn "
+                        "does not read; no DAgger)")
+    p.add_argument("--train-episodes", type=int, default=D.train_episodes,
+                   help="use only the training dataset's first N episodes (learning curves)")
     p.add_argument("--epochs", type=int, default=D.epochs, help="epochs per round")
     p.add_argument("--batch-size", type=int, default=D.batch_size)
     p.add_argument("--lr", type=float, default=D.lr)

@@ -13,10 +13,11 @@ import os
 from collections.abc import Callable
 from typing import Any
 
-from stable_baselines3 import PPO, SAC
+from stable_baselines3 import SAC
 from stable_baselines3.common.base_class import BaseAlgorithm
 
 from training.model import GainTransformer
+from training.rl.anchor import AnchoredPPO
 from training.rl.policies import GainTransformerPolicy, GainTransformerSACPolicy
 
 
@@ -47,7 +48,7 @@ class AlgoSpec:
 
 ALGOS: dict[str, AlgoSpec] = {
     "ppo": AlgoSpec(
-        PPO,
+        AnchoredPPO,  # SB3's PPO, plus the anchor term when train_sb3's anchor_coef > 0
         GainTransformerPolicy,
         (
             "learning_rate",

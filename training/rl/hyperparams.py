@@ -40,6 +40,9 @@ TRAIN_SB3_KEYS = (
     "n_eval_episodes",
     "n_heldout_episodes",
     "checkpoint_freq",
+    "anchor",
+    "anchor_coef",
+    "nominal_share",
 )
 #: The top-level section of :data:`TRAIN_SB3_KEYS` entries.
 TRAIN_SB3_SECTION = "train_sb3"

@@ -48,9 +48,11 @@ from training.rl.algos import get_algo, make_model
 from training.rl.callbacks import ExportBestCallback, HeldOutEvalCallback, TqdmCallback
 from training.rl.heldout import heldout_report
 from training.rl.hyperparams import algo_kwargs, env_kwargs_for
+from training.rl.mixed import NOMINAL_TRAIN_KWARGS, MixedVecEnv
 
 
-def make_venv(env_kw: dict[str, Any], n: int, seed: int, monitor: str | None = None) -> VecMonitor:
+def make_venv(env_kw: dict[str, Any], n: int, seed: int, monitor: str | None = None,
+              nominal: int = 0) -> VecMonitor:
     """A seeded ``QuadgainVecEnv`` (env ``i`` seeded ``seed + i``) in a ``VecMonitor``.
 
     Args:
@@ -58,15 +60,27 @@ def make_venv(env_kw: dict[str, Any], n: int, seed: int, monitor: str | None = N
         n: Number of envs.
         seed: Master seed of env 0.
         monitor: Optional ``VecMonitor`` CSV path.
+        nominal: How many of the ``n`` envs (the last ones) fly nominal flight on the training
+            paths instead (:data:`training.rl.mixed.NOMINAL_TRAIN_KWARGS`, same reward and limits).
 
     Returns:
         The wrapped env.
     """
     from quadgain.sb3 import QuadgainVecEnv
 
-    return VecMonitor(
-        QuadgainVecEnv(num_envs=n, seed=seed, num_threads=1, **env_kw), filename=monitor
-    )
+    if not 0 <= nominal <= n:
+        raise ValueError(f"nominal envs {nominal} not in [0, {n}]")
+    if nominal == 0:
+        venv = QuadgainVecEnv(num_envs=n, seed=seed, num_threads=1, **env_kw)
+    else:
+        parts = []
+        if n > nominal:
+            parts.append(QuadgainVecEnv(num_envs=n - nominal, seed=seed, num_threads=1, **env_kw))
+        nominal_kw = {k: v for k, v in env_kw.items() if k not in ("scenario", "scenario_json")}
+        nominal_kw.update(NOMINAL_TRAIN_KWARGS)
+        parts.append(QuadgainVecEnv(num_envs=nominal, seed=seed + n - nominal, num_threads=1, **nominal_kw))
+        venv = MixedVecEnv(parts)
+    return VecMonitor(venv, filename=monitor)
 
 
 def train(
@@ -120,9 +134,20 @@ def train(
     # the held-out env: the training env's kwargs, then eval_env_kwargs (e.g. the validation
     # split of the training distribution, so that evaluation also holds out the paths)
     eval_kw = {**env_kw, **dict(hp.get("eval_env_kwargs") or {})}
-    venv = make_venv(env_kw, n_envs, seed, str(out / "train_monitor"))
+    share = float(hp.get("nominal_share", 0.0))
+    if not 0.0 <= share <= 1.0:
+        raise ValueError(f"nominal_share must be in [0, 1], got {share}")
+    n_nominal = int(round(share * n_envs))
+    venv = make_venv(env_kw, n_envs, seed, str(out / "train_monitor"), nominal=n_nominal)
     eval_env = make_venv(eval_kw, n_eval, eval_seed, str(out / "eval_monitor"))
     model = make_model(algo, venv, kw, seed, init_model, verbose)
+    anchor, anchor_coef = hp.get("anchor"), float(hp.get("anchor_coef", 0.0))
+    if anchor_coef > 0 or anchor is not None:
+        if algo != "ppo":
+            raise ValueError(f"anchor / anchor_coef are PPO's (training.rl.anchor), not {algo}'s")
+        if anchor == "init" and init_model is None:
+            raise ValueError("anchor: init needs --init (the export to stay near)")
+        model.set_anchor(anchor, anchor_coef)
     fmt = ["csv"]
     try:
         import tensorboard  # noqa: F401
@@ -165,6 +190,9 @@ def train(
         "eval_seeds": [eval_seed, eval_seed + n_eval],
         "heldout_seeds": [eval_seed, eval_seed + n_heldout],
         "init": init,
+        "nominal_envs": n_nominal,
+        "anchor": hp.get("anchor"),
+        "anchor_coef": float(hp.get("anchor_coef", 0.0)),
         "torch": torch.__version__,
         "argv": sys.argv,
     }

@@ -1,0 +1,111 @@
+"""The small networks of issue 19 (an MLP over the flattened window, a GRU) beside Table 2's:
+shapes, seeded determinism, their export format, imitation with them, the Python-loop flight
+of pinned distribution episodes, and the comparison / learning-curve command on a tiny set.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from quadgain import _core  # noqa: E402
+
+from training import export_small, fly  # noqa: E402
+from training.cli import compare as compare_cli  # noqa: E402
+from training.data import dataset, labels  # noqa: E402
+from training.model import ARCHITECTURES, SmallConfig, WindowGRU, WindowMLP, build_network  # noqa: E402
+
+TINY_SETTINGS = {"population": 4, "iterations": 2, "elite": 2, "futures": 2, "horizon": 4}
+
+
+@pytest.mark.parametrize("kind", ARCHITECTURES)
+def test_shapes_and_seeded_determinism(kind: str) -> None:
+    """(B, W, 20) -> (B, 12) in (-1, 1); the same seed gives the same weights, another seed others."""
+    x = torch.randn(7, 16, 20, generator=torch.Generator().manual_seed(1))
+    a, b, c = (build_network(kind, 16, seed=s) for s in (3, 3, 4))
+    ya = a(x)
+    assert ya.shape == (7, 12) and bool(torch.all(ya.abs() < 1))
+    assert all(torch.equal(p, q) for p, q in zip(a.state_dict().values(), b.state_dict().values()))
+    assert torch.equal(ya, b(x)) and not torch.equal(ya, c(x))
+    with pytest.raises(ValueError, match="expected"):
+        a(torch.zeros(2, 15, 20))
+
+
+def test_small_config_is_validated() -> None:
+    with pytest.raises(ValueError, match="kind"):
+        SmallConfig(kind="lstm")
+    with pytest.raises(ValueError, match="one width"):
+        SmallConfig(kind="gru", hidden=(32, 64))
+    with pytest.raises(ValueError, match="positive"):
+        SmallConfig(hidden=(0,))
+    m = build_network("mlp", 8, small=SmallConfig(kind="mlp", window=8, hidden=(32,)))
+    assert isinstance(m, WindowMLP) and m.fcs[0].weight.shape == (32, 8 * 20)
+    g = build_network("gru", 16)
+    assert isinstance(g, WindowGRU) and g.gru.hidden_size == 64
+
+
+@pytest.mark.parametrize("kind", ["mlp", "gru"])
+def test_export_round_trip(kind: str, tmp_path) -> None:
+    """The small format: bit-identical reload, the manifest's tensor list and checksum."""
+    model = build_network(kind, 16, seed=2, mean=torch.linspace(-1, 1, 20), std=torch.linspace(0.5, 2, 20))
+    w, m = export_small.export_any(model, tmp_path)
+    manifest = json.loads(m.read_text())
+    assert manifest["format"] == "quadgain-small-regulator" and manifest["architecture"]["kind"] == kind
+    assert [t["name"] for t in manifest["tensors"]] == export_small.tensor_names(model.cfg)
+    back = export_small.load_any(tmp_path)
+    x = torch.randn(5, 16, 20)
+    assert torch.equal(back(x), model(x))
+    w.write_bytes(w.read_bytes()[:-1] + b"\0")
+    with pytest.raises(ValueError, match="sha256"):
+        export_small.load(tmp_path)
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    """Labels of 6 training and 2 validation episodes of 1.5 s (a cheap oracle)."""
+    root = tmp_path_factory.mktemp("tiny")
+    spec = json.loads(_core.default_distribution())
+    spec["duration_s"] = 1.5
+    train = labels.generate("train", list(range(6)), distribution=spec, settings=TINY_SETTINGS, progress=False)
+    val = labels.generate("validation", list(range(2)), distribution=spec, settings=TINY_SETTINGS, progress=False)
+    return {"train": dataset.save(root / "train.npz", train), "val": dataset.save(root / "val.npz", val), "spec": spec}
+
+
+def test_python_loop_flies_the_pinned_episodes(tiny) -> None:
+    """alpha = 0 in the Python loop flies the same episodes as Rust: the same path, crashes and
+    number of periods, and RMSEs within 10 % (the loop samples the error once per period,
+    Rust's figure is its own; ratios are compared within one method)."""
+    spec, eps = tiny["spec"], [0, 1, 2]
+    r = _core.oracle_episodes(json.dumps(spec), "validation", eps, _core.default_oracle_settings(), 1, "zero", None, False)
+    z = fly.fly(fly.zero_policy, "validation", eps, spec)
+    assert z["scenario"] == list(r["ep_scenario"])
+    assert list(z["crashed"]) == [bool(c) for c in r["ep_crashed"]]
+    np.testing.assert_allclose(z["rmse_m"], np.asarray(r["ep_rmse_m"]), rtol=0.1)
+    again = fly.fly(fly.zero_policy, "validation", eps, spec)
+    assert np.array_equal(again["rmse_m"], z["rmse_m"]), "seeded: the same episodes fly bit-identically"
+    with pytest.raises(ValueError, match="past"):
+        fly.pinned_spec(spec, "validation", 10**9)
+
+
+def test_compare_command_on_a_tiny_dataset(tiny, tmp_path) -> None:
+    """The learning-curve / model-comparison command: 2 models x 2 sizes x 1 seed, rows and
+    a summary per (model, size), the transformer also flown in Rust; a rerun keeps the runs."""
+    out = tmp_path / "grid"
+    argv = ["--train", str(tiny["train"]), "--val", str(tiny["val"]), "--out", str(out), "--models", "transformer,mlp",
+            "--sizes", "3,6", "--seeds", "0", "--epochs", "2", "--val-episodes", "0:2", "--threads", "1"]
+    assert compare_cli.main(argv) == 0
+    doc = json.loads((out / "results.json").read_text())
+    rows = {(r["model"], r["train_episodes"]): r for r in doc["rows"]}
+    assert set(rows) == {("transformer", 3), ("transformer", 6), ("mlp", 3), ("mlp", 6)}
+    assert rows[("mlp", 3)]["labels"] < rows[("mlp", 6)]["labels"], "nested subsets: 3 episodes are fewer labels"
+    for r in rows.values():
+        assert np.isfinite(r["mean_ratio"]) and np.isfinite(r["val_loss"]) and r["crashes"] >= 0
+    assert "rust_mean_ratio" in rows[("transformer", 6)] and "rust_mean_ratio" not in rows[("mlp", 6)]
+    assert len(doc["summary"]) == 4 and (out / "results.csv").is_file()
+    mtime = (out / "mlp_n3_s0" / "model.safetensors").stat().st_mtime_ns
+    assert compare_cli.main(argv) == 0
+    assert (out / "mlp_n3_s0" / "model.safetensors").stat().st_mtime_ns == mtime, "a rerun keeps the runs done"
