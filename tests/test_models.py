@@ -109,3 +109,35 @@ def test_compare_command_on_a_tiny_dataset(tiny, tmp_path) -> None:
     mtime = (out / "mlp_n3_s0" / "model.safetensors").stat().st_mtime_ns
     assert compare_cli.main(argv) == 0
     assert (out / "mlp_n3_s0" / "model.safetensors").stat().st_mtime_ns == mtime, "a rerun keeps the runs done"
+
+
+def test_imitation_targets_lie_in_the_certified_box(tiny, tmp_path) -> None:
+    """Imitation fits the oracle's alpha projected into the certified box (what flies; the raw
+    labels are not projected), so the network is asked for nothing the box forbids; what it
+    outputs is projected in flight anyway (the env's info["alpha"] is the applied alpha)."""
+    from quadgain.env import QuadgainEnv
+
+    from training import imitate
+
+    env = QuadgainEnv(distribution={"split": "train", "spec": tiny["spec"]})
+    lo, hi = env.alpha_bounds()
+    assert np.array_equal(imitate.certified_box(tiny["spec"])[0], lo)
+    assert np.all(lo <= 0) and np.all(hi >= 0) and np.any(hi - lo < 2), "a box inside [-1, 1], holding 0"
+    imitate.run(imitate.ImitationConfig(train=tiny["train"], val=tiny["val"], out=tmp_path, epochs=1, model="mlp",
+                                        progress=False))
+    targets = json.loads((tmp_path / "imitation.json").read_text())["targets"]
+    raw = dataset.load(tiny["train"])["alpha_star"]
+    outside = int(np.any((raw < lo) | (raw > hi), axis=1).sum())
+    assert targets["box_targets"] and targets["labels_projected"]["train"] == outside
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.ones(12))
+    np.testing.assert_array_equal(np.asarray(info["alpha"]), np.minimum(1.0, hi))
+
+
+def test_small_models_refuse_dagger(tiny, tmp_path) -> None:
+    from training import imitate
+
+    with pytest.raises(ValueError, match="DAgger"):
+        imitate.run(imitate.ImitationConfig(train=tiny["train"], out=tmp_path, model="mlp", dagger_rounds=1))
+    with pytest.raises(dataset.DatasetError, match="episodes"):
+        imitate.run(imitate.ImitationConfig(train=tiny["train"], out=tmp_path, model="mlp", train_episodes=99))

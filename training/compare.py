@@ -126,7 +126,8 @@ def run(cfg: CompareConfig) -> dict:
                 train_s = time.perf_counter() - t0
                 net = load_any(run_dir)
                 r = fly.fly(fly.torch_policy(net), cfg.val_split, episodes, spec, window=net.cfg.window)
-                row = {"model": model, "train_episodes": size, "seed": seed,
+                targets = json.loads((run_dir / "imitation.json").read_text())["targets"]
+                row = {"model": model, "train_episodes": size, "seed": seed, "box_targets": targets["box_targets"],
                        "labels": summary["history"][-1]["labels"], "val_loss": summary["selected"]["val_loss"],
                        "selected_epoch": summary["selected"]["epoch"], **fly.ratios(r, zero),
                        "train_s": round(train_s, 1), "dir": str(run_dir)}

@@ -46,7 +46,7 @@ CHECKPOINT_FORMAT = "quadgain-imitation-checkpoint"
 CHECKPOINT_VERSION = 1
 #: arguments that must match for ``--resume`` (the rest, e.g. threads or progress, may differ)
 RUN_KEYS = ("train", "val", "epochs", "batch_size", "lr", "seed", "dagger_rounds", "dagger_episodes",
-            "dagger_start", "std_floor", "weight_decay", "select", "model", "train_episodes")
+            "dagger_start", "std_floor", "weight_decay", "select", "model", "train_episodes", "box_targets")
 
 
 @dataclasses.dataclass
@@ -57,7 +57,8 @@ class ImitationConfig:
     (threads, progress, ...) may differ. ``model`` is one of
     :data:`training.model.ARCHITECTURES` (DAgger flies the learner in Rust, so it needs the
     transformer); ``train_episodes`` keeps only the training dataset's first ``N`` episodes
-    (the learning curve's nested subsets: :mod:`training.compare`).
+    (the learning curve's nested subsets: :mod:`training.compare`); ``box_targets`` projects
+    the targets into the certified box (:func:`certified_box`) before fitting.
     """
 
     train: str | pathlib.Path
@@ -75,6 +76,7 @@ class ImitationConfig:
     dagger_start: int = 100_000
     model: str = "transformer"
     train_episodes: int | None = None
+    box_targets: bool = True
     threads: int = 2
     resume: bool = False
     overwrite: bool = False
@@ -94,6 +96,21 @@ def fit_normalisation(windows: np.ndarray, floor: float) -> tuple[np.ndarray, np
     """Per-feature mean and std over every token of the training windows (std floored)."""
     flat = windows.reshape(-1, windows.shape[-1]).astype(np.float64)
     return flat.mean(0).astype(np.float32), np.maximum(flat.std(0), floor).astype(np.float32)
+
+
+def certified_box(spec: dict) -> tuple[np.ndarray, np.ndarray]:
+    """The certified gain box ``(lo, hi)`` (12 each) of the loop the labels were flown on.
+
+    Every flight clips alpha to ``[-1, 1]`` and projects it into this box before it sets a gain
+    (``rust/control/src/flight/period.rs``), but the oracle's labels ``alpha_star`` are the
+    searched alpha *before* that projection: in the 48-episode training set of
+    benchmarks/RESULTS.md (issue 19) 404 of 2304 labels have an entry outside the box (up to
+    1.0 outside). Two labels that differ only outside the box fly identically, so imitation
+    fits ``clip(alpha_star, lo, hi)``: the alpha that was flown.
+    """
+    from quadgain.env import QuadgainEnv
+
+    return QuadgainEnv(distribution={"split": "train", "spec": spec}).alpha_bounds()
 
 
 def first_episodes(arrays: dict[str, np.ndarray], n: int, path) -> dict[str, np.ndarray]:
@@ -251,12 +268,20 @@ def run(args: ImitationConfig) -> dict:
         history, rnd, epoch = state["history"], state["round"], state["epoch"]
         best = state.get("best")
 
-    def tensors(ds_list):
+    box = certified_box(dataset.metadata(train)["distribution"]) if args.box_targets else None
+    projected = {}
+
+    def tensors(ds_list, name="train"):
         merged = dataset.merge(ds_list) if len(ds_list) > 1 else ds_list[0]
-        return torch.from_numpy(merged["windows"]), torch.from_numpy(merged["alpha_star"].astype(np.float32))
+        y = merged["alpha_star"]
+        if box is not None:
+            yb = np.clip(y, box[0], box[1])
+            projected[name] = int(np.any(yb != y, axis=1).sum())
+            y = yb
+        return torch.from_numpy(merged["windows"]), torch.from_numpy(y.astype(np.float32))
 
     x, y = tensors(parts)
-    xv, yv = tensors([val]) if val is not None else (None, None)
+    xv, yv = tensors([val], "val") if val is not None else (None, None)
 
     def checkpoint() -> None:
         save_checkpoint(ckpt_path, {
@@ -310,5 +335,9 @@ def run(args: ImitationConfig) -> dict:
     export_any(model, out)
     write_text_atomic(out / "imitation.json", json.dumps({"run": run_args, "datasets": datasets, "selected": selected,
                                                      "architecture": args.model,
+                                                     "targets": {"box_targets": args.box_targets,
+                                                                 "labels_projected": projected,
+                                                                 "box": None if box is None else
+                                                                 [box[0].tolist(), box[1].tolist()]},
                                                      "model": dataclasses.asdict(model.cfg)}, indent=2) + "\n")
     return {"history": history, "stopped": False, "selected": selected}
