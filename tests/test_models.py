@@ -112,9 +112,9 @@ def test_compare_command_on_a_tiny_dataset(tiny, tmp_path) -> None:
 
 
 def test_imitation_targets_lie_in_the_certified_box(tiny, tmp_path) -> None:
-    """Imitation fits the oracle's alpha projected into the certified box (what flies; the raw
-    labels are not projected), so the network is asked for nothing the box forbids; what it
-    outputs is projected in flight anyway (the env's info["alpha"] is the applied alpha)."""
+    """With box_targets imitation fits the oracle's alpha projected into the certified box (what
+    flies; the raw labels are not projected); what any network outputs is projected in flight
+    (the env's info["alpha"] is the applied alpha)."""
     from quadgain.env import QuadgainEnv
 
     from training import imitate
@@ -124,7 +124,7 @@ def test_imitation_targets_lie_in_the_certified_box(tiny, tmp_path) -> None:
     assert np.array_equal(imitate.certified_box(tiny["spec"])[0], lo)
     assert np.all(lo <= 0) and np.all(hi >= 0) and np.any(hi - lo < 2), "a box inside [-1, 1], holding 0"
     imitate.run(imitate.ImitationConfig(train=tiny["train"], val=tiny["val"], out=tmp_path, epochs=1, model="mlp",
-                                        progress=False))
+                                        box_targets=True, progress=False))
     targets = json.loads((tmp_path / "imitation.json").read_text())["targets"]
     raw = dataset.load(tiny["train"])["alpha_star"]
     outside = int(np.any((raw < lo) | (raw > hi), axis=1).sum())

@@ -51,6 +51,7 @@ class CompareConfig:
     val_split: str = "validation"
     val_episodes: tuple[int, ...] = tuple(range(16))
     rust: bool = True
+    box_targets: bool = False
     threads: int = 2
     progress: bool = False
 
@@ -122,7 +123,7 @@ def run(cfg: CompareConfig) -> dict:
                 summary = imitate.run(imitate.ImitationConfig(
                     train=cfg.train, val=cfg.val, out=run_dir, epochs=cfg.epochs, seed=seed, model=model,
                     train_episodes=size if size != total else None, overwrite=True, progress=cfg.progress,
-                    threads=cfg.threads, **SHIPPED))
+                    threads=cfg.threads, box_targets=cfg.box_targets, **SHIPPED))
                 train_s = time.perf_counter() - t0
                 net = load_any(run_dir)
                 r = fly.fly(fly.torch_policy(net), cfg.val_split, episodes, spec, window=net.cfg.window)

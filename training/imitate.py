@@ -58,7 +58,8 @@ class ImitationConfig:
     :data:`training.model.ARCHITECTURES` (DAgger flies the learner in Rust, so it needs the
     transformer); ``train_episodes`` keeps only the training dataset's first ``N`` episodes
     (the learning curve's nested subsets: :mod:`training.compare`); ``box_targets`` projects
-    the targets into the certified box (:func:`certified_box`) before fitting.
+    the targets into the certified box (:func:`certified_box`) before fitting (off by default:
+    on validation it flew worse, benchmarks/RESULTS.md, issue 19).
     """
 
     train: str | pathlib.Path
@@ -76,7 +77,7 @@ class ImitationConfig:
     dagger_start: int = 100_000
     model: str = "transformer"
     train_episodes: int | None = None
-    box_targets: bool = True
+    box_targets: bool = False
     threads: int = 2
     resume: bool = False
     overwrite: bool = False
@@ -105,8 +106,11 @@ def certified_box(spec: dict) -> tuple[np.ndarray, np.ndarray]:
     (``rust/control/src/flight/period.rs``), but the oracle's labels ``alpha_star`` are the
     searched alpha *before* that projection: in the 48-episode training set of
     benchmarks/RESULTS.md (issue 19) 404 of 2304 labels have an entry outside the box (up to
-    1.0 outside). Two labels that differ only outside the box fly identically, so imitation
-    fits ``clip(alpha_star, lo, hi)``: the alpha that was flown.
+    1.0 outside). Two labels that differ only outside the box fly identically; with
+    ``box_targets`` imitation fits ``clip(alpha_star, lo, hi)``, the alpha that was flown.
+    Measured on validation (issue 19) the raw targets flew better (mean ratio 0.988 against
+    1.005, two seeds each), so they stay the default; either way the regulator's output is
+    projected in flight.
     """
     from quadgain.env import QuadgainEnv
 

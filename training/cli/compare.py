@@ -51,6 +51,8 @@ def main(argv: list[str] | None = None) -> int:
                    help="the split flown (never test: the test split is flown once, by make_regulator)")
     p.add_argument("--val-episodes", type=parse_range, default=list(D.val_episodes), help="episodes flown, A:B")
     p.add_argument("--no-rust", dest="rust", action="store_false", help="skip the Rust evaluation of the transformers")
+    p.add_argument("--box-targets", action="store_true",
+                   help="fit the labels projected into the certified box (quadgain-imitate --box-targets)")
     p.add_argument("--threads", type=int, default=D.threads)
     p.add_argument("--progress", action="store_true")
     args = p.parse_args(argv)

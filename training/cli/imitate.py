@@ -37,8 +37,8 @@ def parser() -> argparse.ArgumentParser:
                         "does not read; no DAgger)")
     p.add_argument("--train-episodes", type=int, default=D.train_episodes,
                    help="use only the training dataset's first N episodes (learning curves)")
-    p.add_argument("--no-box-targets", dest="box_targets", action="store_false",
-                   help="fit the oracle's raw alpha* instead of its projection into the certified box (what flies)")
+    p.add_argument("--box-targets", action="store_true",
+                   help="fit alpha* projected into the certified box (what flies) instead of the oracle's raw alpha*")
     p.add_argument("--epochs", type=int, default=D.epochs, help="epochs per round")
     p.add_argument("--batch-size", type=int, default=D.batch_size)
     p.add_argument("--lr", type=float, default=D.lr)
