@@ -358,8 +358,8 @@ class SmallConfig:
 
 
 #: The small networks compared in benchmarks/RESULTS.md ("Issue 19: models, data and RL"):
-#: the MLP has Table 2's parameter count (151 k against 153 k) at a sixteenth of its
-#: multiply-adds per window (151 k against 2.4 M); the GRU 17 k parameters.
+#: the MLP has Table 2's parameter count (151 k against 153 k) at an eighth of its FLOPs per
+#: window (0.30 M against 2.4 M); the GRU 17 k parameters and 0.52 M FLOPs.
 SMALL_DEFAULTS: dict[str, SmallConfig] = {
     "mlp": SmallConfig(kind="mlp", hidden=(256, 256)),
     "gru": SmallConfig(kind="gru", hidden=(64,)),
