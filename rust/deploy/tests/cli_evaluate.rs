@@ -60,7 +60,8 @@ fn tiny_study_reports_regions_pairs_and_the_sweep_limit() {
     let spec = r#"{"controllers": ["hybrid-fixed", "se3"], "euroc": {"seeds": 0},
         "sweep": {"scenario": "step", "intensities": [0, 2], "seeds": 2},
         "monte_carlo": {"scenarios": ["V1_01_easy", "V2_02_medium"], "flights": 4, "duration_s": 2.0},
-        "urban_canyon": {"scenario": "urban_canyon", "seeds": 0}, "step": {"scenario": "step", "seeds": 0}}"#;
+        "urban_canyon": {"scenario": "urban_canyon", "seeds": 0}, "step": {"scenario": "step", "seeds": 0},
+  "aqb": {"flights": 0}, "ramp": {"seeds": 0}}"#;
     let o = evaluate(&dir, spec, &["--threads", "2"]);
     assert!(o.status.success(), "evaluate failed: {}", stderr(&o));
     let out = dir.join("out");

@@ -32,7 +32,8 @@ fn temporaries(dir: &Path) -> Vec<String> {
 /// The smallest study: one cascade-PID step flight.
 const STEP_SPEC: &str = r#"{"controllers": ["cascade-pid"], "euroc": {"seeds": 0}, "sweep": {"seeds": 0},
   "monte_carlo": {"flights": 0}, "urban_canyon": {"scenario": "urban_canyon", "seeds": 0},
-  "step": {"scenario": "step", "seeds": 1}}"#;
+  "step": {"scenario": "step", "seeds": 1},
+  "aqb": {"flights": 0}, "ramp": {"seeds": 0}}"#;
 
 #[test]
 fn an_output_never_replaces_a_file_the_command_reads() {
@@ -64,7 +65,8 @@ fn an_output_never_replaces_a_file_the_command_reads() {
         dir.join("spec2.json"),
         r#"{"controllers": ["cascade-pid"], "euroc": {"scenarios": ["study/rows.json"], "seeds": 1}, "sweep": {"seeds": 0},
   "monte_carlo": {"flights": 0}, "urban_canyon": {"scenario": "urban_canyon", "seeds": 0},
-  "step": {"scenario": "step", "seeds": 0}}"#,
+  "step": {"scenario": "step", "seeds": 0},
+  "aqb": {"flights": 0}, "ramp": {"seeds": 0}}"#,
     )
     .expect("write spec");
     let o = run_in(&dir, &["evaluate", "--spec", "spec2.json", "--out", "study"]);
