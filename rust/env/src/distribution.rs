@@ -11,19 +11,32 @@
 //! wind       log-uniform in [wind_scale[0], wind_scale[1]]       x the path's preset intensity
 //! preset     uniform over synthetic_presets                       (synthetic paths only)
 //! fault      with probability fault_probability: motor U{1..4}, efficiency U(fault_efficiency),
-//!            onset U(0, duration_s / 2)
+//!            onset window start s0 ~ U(0, duration_s / 2)
 //! ```
+//!
+//! The fault's realised onset is drawn by the world at reset, uniformly in
+//! `[s0, s0 + fault_onset_jitter_s]`, from the scenario seed's fault stream
+//! (`quadgain_sim::faults`): the scenario names only the window, not the instant, and the
+//! oracle's lookahead treats a fault that has not begun as absent (`crate::oracle`).
 //!
 //! `EuRoC` paths keep their own disturbance preset and sensor noise; synthetic paths (circle,
 //! lemniscate, helix at several speeds) fly the drawn preset with the `EuRoC` sensor noise.
-//! Every episode is `duration_s` long (or the path's duration, if shorter). The default spec
+//! Every episode is `duration_s` long (or the path's duration, if shorter); with
+//! `euroc_whole_path` an `EuRoC` path flies its whole sequence (84-182 s) instead, which is
+//! how evaluation flies "full length" ([`DistributionSpec::at_length`]: synthetic paths
+//! `duration_s`, at least 60 s, `EuRoC` paths whole). The default spec
 //! ([`DistributionSpec::default`], also `quadgain._core.default_distribution()`) holds out one
 //! `EuRoC` path and three synthetic speeds for validation and another `EuRoC` path and three
 //! speeds for test; `training/README.md` tabulates it.
 //!
-//! The **nominal** episodes ([`DistributionSpec::nominal_episode`]) are the five `EuRoC`
-//! scenarios as shipped (no perturbation, preset intensity, no fault, the scenario's own seed),
-//! cut to `duration_s`: the "never worse than fixed gains" check.
+//! The **nominal** episodes ([`DistributionSpec::nominal_episode`]) are the `EuRoC` scenarios
+//! of `nominal` as shipped (no perturbation, preset intensity, no fault, the scenario's own
+//! seed), cut to `duration_s` (whole with `euroc_whole_path`): the "never worse than fixed
+//! gains" check that selection may look at. `nominal` must not name a test path
+//! ([`DistributionSpec::validate`] refuses it): the default is the four `EuRoC` scenarios other
+//! than the test split's `V2_03_difficult`. The test split's own `EuRoC` paths flown nominally
+//! ([`DistributionSpec::nominal_test_episode`]) belong to the test report, flown once at the
+//! end with the test split.
 use quadgain_control::ControlError;
 use quadgain_sim::{MotorFault, Perturbation, Scenario};
 use rand::{Rng, SeedableRng};
@@ -169,12 +182,45 @@ pub struct DistributionSpec {
     pub fault_probability: f64,
     /// range of the faulty motor's efficiency, dimensionless
     pub fault_efficiency: [f64; 2],
+    /// width of the window the realised fault onset is drawn in, s (after its start
+    /// `U(0, duration_s / 2)`)
+    #[serde(default = "default_onset_jitter")]
+    pub fault_onset_jitter_s: f64,
+    /// `EuRoC` paths fly their whole sequence rather than `duration_s` (full-length evaluation)
+    #[serde(default)]
+    pub euroc_whole_path: bool,
+    /// the `EuRoC` scenarios of the nominal check (none may be a test path)
+    #[serde(default = "default_nominal")]
+    pub nominal: Vec<String>,
     /// training split
     pub train: SplitSpec,
     /// validation split
     pub validation: SplitSpec,
     /// test split
     pub test: SplitSpec,
+}
+
+/// Default width of the fault-onset window, s.
+pub const FAULT_ONSET_JITTER_S: f64 = 3.0;
+
+/// Length of a synthetic path's flight at full length, s (the issue's "at least 60 s").
+pub const FULL_LENGTH_S: f64 = 60.0;
+
+fn default_onset_jitter() -> f64 {
+    FAULT_ONSET_JITTER_S
+}
+
+fn default_nominal() -> Vec<String> {
+    ["MH_01_easy", "V1_01_easy", "V1_02_medium", "V2_02_medium"].map(String::from).to_vec()
+}
+
+/// How long the episodes of a spec fly ([`DistributionSpec::at_length`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Length {
+    /// every path `duration_s` long (the `EuRoC` paths cut to it)
+    Seconds(f64),
+    /// synthetic paths [`FULL_LENGTH_S`], `EuRoC` paths their whole sequence
+    Full,
 }
 
 impl Default for DistributionSpec {
@@ -184,7 +230,7 @@ impl Default for DistributionSpec {
         let lemniscate = |half_width_m, period_s| PathEntry::Lemniscate { half_width_m, period_s };
         let helix = |radius_m, speed_mps| PathEntry::Helix { radius_m, speed_mps, climb_mps: 0.05 };
         Self {
-            version: 1,
+            version: 2,
             duration_s: 12.0,
             perturbation: 0.25,
             wind_scale: [0.5, 4.0],
@@ -193,6 +239,9 @@ impl Default for DistributionSpec {
                 .to_vec(),
             fault_probability: 0.3,
             fault_efficiency: [0.7, 0.95],
+            fault_onset_jitter_s: FAULT_ONSET_JITTER_S,
+            euroc_whole_path: false,
+            nominal: default_nominal(),
             train: SplitSpec {
                 paths: vec![
                     euroc("MH_01_easy"),
@@ -222,7 +271,8 @@ impl Default for DistributionSpec {
 /// One episode of the distribution, as flown.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Episode {
-    /// index of the path in its split's list (the nominal episodes: index into [`EUROC`])
+    /// index of the path in its split's list (the nominal episodes: index into `nominal`, or
+    /// into the test split's `EuRoC` paths)
     pub scenario_id: usize,
     /// master seed of the flight
     pub seed: u64,
@@ -251,8 +301,9 @@ impl DistributionSpec {
         Ok(spec)
     }
 
-    /// Check ranges, non-empty splits, disjoint seed ranges and that no validation or test
-    /// path is a training path.
+    /// Check ranges, non-empty splits, disjoint seed ranges, that no validation or test path is
+    /// a training path, that validation and test share no path, and that the nominal set names
+    /// `EuRoC` scenarios (each once) none of which is a test path.
     ///
     /// # Errors
     /// [`EnvError`] naming the field.
@@ -273,6 +324,9 @@ impl DistributionSpec {
         let [elo, ehi] = self.fault_efficiency;
         if !(elo.is_finite() && ehi.is_finite() && 0.0 < elo && elo <= ehi && ehi <= 1.0) {
             return Err(invalid("fault_efficiency", elo, "must be [lo, hi] with 0 < lo <= hi <= 1"));
+        }
+        if !(self.fault_onset_jitter_s.is_finite() && self.fault_onset_jitter_s >= 0.0) {
+            return Err(invalid("fault_onset_jitter_s", self.fault_onset_jitter_s, "must be finite and >= 0"));
         }
         if self.synthetic_presets.is_empty() {
             return Err(EnvError::Distribution("synthetic_presets: name at least one preset".into()));
@@ -308,7 +362,51 @@ impl DistributionSpec {
                 return Err(EnvError::Distribution(format!("{name}.paths: `{}` is also a training path", p.name())));
             }
         }
+        if let Some(p) = self.test.paths.iter().find(|p| self.validation.paths.contains(p)) {
+            return Err(EnvError::Distribution(format!("test.paths: `{}` is also a validation path", p.name())));
+        }
+        for (k, n) in self.nominal.iter().enumerate() {
+            if !EUROC.contains(&n.as_str()) {
+                return Err(EnvError::Distribution(format!("nominal[{k}]: `{n}` is not an EuRoC scenario ({})", EUROC.join(", "))));
+            }
+            if self.nominal[..k].contains(n) {
+                return Err(EnvError::Distribution(format!("nominal[{k}]: `{n}` is named twice")));
+            }
+            if self.test.paths.contains(&PathEntry::Euroc { name: n.clone() }) {
+                return Err(EnvError::Distribution(format!(
+                    "nominal[{k}]: `{n}` is a test path (the nominal check is seen by selection; the test split's paths are flown once, at the end)"
+                )));
+            }
+        }
         Ok(())
+    }
+
+    /// This spec with its episodes flying `length` (the draws are unchanged: the same path,
+    /// perturbation, wind, fault motor and efficiency; the fault window scales with
+    /// `duration_s`).
+    #[must_use]
+    pub fn at_length(&self, length: Length) -> Self {
+        let mut spec = self.clone();
+        match length {
+            Length::Seconds(d) => {
+                spec.duration_s = d;
+                spec.euroc_whole_path = false;
+            }
+            Length::Full => {
+                spec.duration_s = FULL_LENGTH_S;
+                spec.euroc_whole_path = true;
+            }
+        }
+        spec
+    }
+
+    /// The scenario of path `p` at this spec's length.
+    fn path_scenario(&self, p: &PathEntry, preset: &str) -> Result<Scenario, EnvError> {
+        let mut s = p.scenario(self.duration_s, preset)?;
+        if self.euroc_whole_path && matches!(p, PathEntry::Euroc { .. }) {
+            s.duration_s = None;
+        }
+        Ok(s)
     }
 
     /// The spec of `split`.
@@ -342,14 +440,20 @@ impl DistributionSpec {
         let [lo, hi] = self.wind_scale;
         let wind_scale = (lo.ln() + rng.random::<f64>() * (hi.ln() - lo.ln())).exp();
         let preset = &self.synthetic_presets[rng.random_range(0..self.synthetic_presets.len())];
-        let mut scenario = s.paths[scenario_id].scenario(self.duration_s, preset)?;
+        let mut scenario = self.path_scenario(&s.paths[scenario_id], preset)?;
         let mut fault_efficiency = 1.0;
         if rng.random::<f64>() < self.fault_probability {
             let motor = rng.random_range(1..=4);
             let [elo, ehi] = self.fault_efficiency;
             fault_efficiency = elo + rng.random::<f64>() * (ehi - elo);
             let start_s = rng.random::<f64>() * 0.5 * self.duration_s;
-            scenario.faults.motors.push(MotorFault { motor, efficiency: fault_efficiency, bias_radps: 0.0, start_s, onset_jitter_s: 0.0 });
+            scenario.faults.motors.push(MotorFault {
+                motor,
+                efficiency: fault_efficiency,
+                bias_radps: 0.0,
+                start_s,
+                onset_jitter_s: self.fault_onset_jitter_s,
+            });
         }
         let base = scenario.perturbation;
         scenario.perturbation = Perturbation {
@@ -363,13 +467,35 @@ impl DistributionSpec {
         Ok(Episode { scenario_id, seed, perturbation, wind_scale, fault_efficiency, scenario })
     }
 
-    /// Nominal episode `index` (into [`EUROC`]): the scenario as shipped, cut to `duration_s`.
+    /// Nominal episode `index` (into `nominal`): the scenario as shipped, cut to `duration_s`
+    /// (whole with `euroc_whole_path`).
     ///
     /// # Errors
-    /// [`EnvError::EpisodeIndex`] for `index >= 5`.
+    /// [`EnvError::EpisodeIndex`] for `index >= nominal.len()`.
     pub fn nominal_episode(&self, index: u64) -> Result<Episode, EnvError> {
-        let name = EUROC.get(index as usize).ok_or(EnvError::EpisodeIndex { index, available: EUROC.len() as u64 })?;
-        let scenario = PathEntry::Euroc { name: (*name).into() }.scenario(self.duration_s, "calm")?;
+        let name = self.nominal.get(index as usize).ok_or(EnvError::EpisodeIndex { index, available: self.nominal.len() as u64 })?;
+        self.nominal_flight(name, index)
+    }
+
+    /// The test split's `EuRoC` paths, in order: the nominal flights of the test report.
+    #[must_use]
+    pub fn nominal_test_names(&self) -> Vec<String> {
+        self.test.paths.iter().filter_map(|p| if let PathEntry::Euroc { name } = p { Some(name.clone()) } else { None }).collect()
+    }
+
+    /// Nominal flight `index` of the test split's `EuRoC` paths ([`Self::nominal_test_names`]),
+    /// as [`Self::nominal_episode`] flies the nominal set's: for the test report only.
+    ///
+    /// # Errors
+    /// [`EnvError::EpisodeIndex`] past the test split's `EuRoC` paths.
+    pub fn nominal_test_episode(&self, index: u64) -> Result<Episode, EnvError> {
+        let names = self.nominal_test_names();
+        let name = names.get(index as usize).ok_or(EnvError::EpisodeIndex { index, available: names.len() as u64 })?;
+        self.nominal_flight(name, index)
+    }
+
+    fn nominal_flight(&self, name: &str, index: u64) -> Result<Episode, EnvError> {
+        let scenario = self.path_scenario(&PathEntry::Euroc { name: name.into() }, "calm")?;
         Ok(Episode {
             scenario_id: index as usize,
             seed: scenario.seed,
@@ -418,5 +544,75 @@ mod tests {
         let mut spec = DistributionSpec::default();
         spec.test.paths.push(PathEntry::Euroc { name: "MH_01_easy".into() });
         assert!(matches!(spec.validate(), Err(EnvError::Distribution(m)) if m.contains("training path")));
+        let mut spec = DistributionSpec::default();
+        spec.test.paths.push(spec.validation.paths[1].clone());
+        assert!(matches!(spec.validate(), Err(EnvError::Distribution(m)) if m.contains("validation path")));
+    }
+
+    #[test]
+    fn the_nominal_set_holds_no_test_path() {
+        let spec = DistributionSpec::default();
+        assert!(!spec.nominal.iter().any(|n| n == "V2_03_difficult"), "{:?}", spec.nominal);
+        assert_eq!(spec.nominal_test_names(), vec!["V2_03_difficult".to_string()]);
+        assert_eq!(spec.nominal_test_episode(0).unwrap().scenario.name, "V2_03_difficult");
+        assert!(matches!(spec.nominal_episode(4), Err(EnvError::EpisodeIndex { available: 4, .. })));
+        let mut bad = spec.clone();
+        bad.nominal.push("V2_03_difficult".into());
+        let e = bad.validate().unwrap_err();
+        assert!(matches!(&e, EnvError::Distribution(m) if m.contains("nominal[4]") && m.contains("test path")), "{e}");
+        let mut bad = spec.clone();
+        bad.nominal.push("MH_01_easy".into());
+        assert!(matches!(bad.validate(), Err(EnvError::Distribution(m)) if m.contains("twice")));
+        let mut bad = spec;
+        bad.nominal[0] = "MH_09".into();
+        assert!(matches!(bad.validate(), Err(EnvError::Distribution(m)) if m.contains("nominal[0]")));
+        // a spec without the new keys (version 1's JSON) takes their defaults
+        let mut old: serde_json::Value = serde_json::to_value(DistributionSpec::default()).unwrap();
+        for k in ["nominal", "fault_onset_jitter_s", "euroc_whole_path"] {
+            old.as_object_mut().unwrap().remove(k);
+        }
+        assert_eq!(DistributionSpec::from_json(&old.to_string()).unwrap(), DistributionSpec::default());
+    }
+
+    #[test]
+    fn full_length_keeps_the_draws() {
+        let short = DistributionSpec::default();
+        let full = short.at_length(Length::Full);
+        full.validate().unwrap();
+        let (mut euroc, mut synthetic) = (0, 0);
+        for i in 0..24 {
+            let (a, b) = (short.episode(Split::Validation, i).unwrap(), full.episode(Split::Validation, i).unwrap());
+            assert_eq!((a.scenario_id, a.perturbation, a.wind_scale, a.fault_efficiency), (b.scenario_id, b.perturbation, b.wind_scale, b.fault_efficiency));
+            if matches!(short.validation.paths[a.scenario_id], PathEntry::Euroc { .. }) {
+                euroc += 1;
+                assert_eq!(b.scenario.duration_s, None, "an EuRoC path flies whole");
+            } else {
+                synthetic += 1;
+                assert_eq!(b.scenario.duration_s, Some(FULL_LENGTH_S));
+            }
+            assert_eq!(a.scenario.duration_s, Some(12.0));
+        }
+        assert!(euroc > 0 && synthetic > 0, "both kinds drawn ({euroc}, {synthetic})");
+        assert_eq!(full.at_length(Length::Seconds(12.0)), short);
+    }
+
+    #[test]
+    fn fault_onsets_are_jittered_by_the_world() {
+        let spec = DistributionSpec::default();
+        let mut seen = 0;
+        for i in 0..60 {
+            let e = spec.episode(Split::Train, i).unwrap();
+            let Some(f) = e.scenario.faults.motors.first() else { continue };
+            seen += 1;
+            assert_eq!(f.onset_jitter_s, FAULT_ONSET_JITTER_S);
+            assert!((0.0..=0.5 * spec.duration_s).contains(&f.start_s), "window start {}", f.start_s);
+            // the realised onset comes from the scenario seed's fault stream, inside the window,
+            // and another seed draws another instant for the same scenario
+            let onset = |seed| quadgain_sim::faults::Faults::new(e.scenario.faults.clone(), seed).unwrap().onsets()[0];
+            let (a, b) = (onset(e.seed), onset(e.seed + 1));
+            assert!((f.start_s..=f.start_s + f.onset_jitter_s).contains(&a), "onset {a}, window start {}", f.start_s);
+            assert_ne!(a, b, "the onset is drawn, not fixed by the scenario");
+        }
+        assert!(seen >= 10, "faults drawn in {seen} of 60 episodes");
     }
 }

@@ -21,7 +21,7 @@ pub mod tune;
 
 pub use batch::{AutoReset, BatchEnv, BatchOutput, MAX_BATCH_OBS_FLOATS, MAX_NUM_ENVS, MAX_NUM_THREADS};
 pub use env::{Env, EnvConfig, EnvDistribution, EnvSnapshot, ResetOptions, RewardConfig, Transition};
-pub use distribution::{DistributionSpec, Episode, Split};
+pub use distribution::{DistributionSpec, Episode, Length, Split};
 pub use error::{EnvError, SnapshotError};
 pub use eval::{EvalRow, RegulatorFactory};
 pub use oracle::{Behaviour, OracleSettings};

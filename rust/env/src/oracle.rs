@@ -10,12 +10,29 @@
 //!                crash_cost_m2 for each period left in the horizon
 //! ```
 //!
-//! * **Non-clairvoyant**: the snapshot carries the world's random generators, so a plain
-//!   rollout would see the very noise and gusts the flight will meet. Each of the M futures is
-//!   the snapshot restored and then reseeded ([`FlightLoop::reseed_streams`]) from its own
-//!   seed, so the score is an average over noise futures the regulator could not know. The
-//!   future seeds depend on the episode and the decision only (not on the search seed), and
-//!   every candidate of a decision (and `alpha = 0`) is scored on the same M futures.
+//! * **Non-clairvoyant**: the snapshot carries the world's random generators and its schedule
+//!   of events, so a plain rollout would see the very noise and gusts the flight will meet and
+//!   a motor fault before it strikes. Each of the M futures is the snapshot restored, reseeded
+//!   ([`FlightLoop::reseed_streams`]) from its own seed, and stripped of every scheduled event
+//!   that has not begun ([`FlightLoop::forget_scheduled_events`]): a motor fault whose onset is
+//!   later than the snapshot is absent from the lookahead, and so are scheduled 1-cosine gusts
+//!   and door/window openings that begin later; random gust onsets, gust shapes, the fan's
+//!   switching and the turbulence are drawn afresh from the snapshot on (the Poisson and
+//!   exponential clocks are memoryless, so the futures keep the distribution's law). The score
+//!   is an average over futures the regulator could not know. The future seeds depend on the
+//!   episode and the decision only (not on the search seed), and every candidate of a decision
+//!   (and `alpha = 0`) is scored on the same M futures. Invariants (tested below): a label
+//!   taken before a scheduled fault or gust equals that of the same episode without it, and a
+//!   label does not depend on the real flight's random draws after the snapshot.
+//! * **Privileged teacher** (teacher-student, as in RMA, Kumar et al., RSS 2021): the futures
+//!   start from the *true* present -- true state, the true perturbed mass, inertia and rotor
+//!   constants, faults already in effect, the wind field's present state (active gusts with
+//!   their remaining course, the fan's switch, the Dryden filters, the thermals' pulsation
+//!   phase, the vortex's position) and the controller's internal state. The student (the
+//!   learned regulator) sees none of it: only its window of the last `W` feature steps
+//!   (`quadgain_control::features`: per channel the error, its integral and rate, the SMDOB's
+//!   `d_hat` and the PID output), from which it must infer how effective the plant is and what
+//!   disturbs it. `training/README.md` says what that window can and cannot tell.
 //! * **Regularised**: directions along which the cost is flat (yaw, integral gains over half
 //!   a second) are pulled to 0 by `lambda_a`, and `lambda_du` keeps successive labels close.
 //!   `alpha = 0` is always scored (it is `cost_zero`) and competes, so a label differs from 0
@@ -291,6 +308,7 @@ fn lookahead_mse(
     for &seed in futures {
         work.restore(snap)?;
         work.reseed_streams(seed);
+        work.forget_scheduled_events();
         let (mut total, mut k) = (0.0, 0_u64);
         while k < h && work.status() == FlightStatus::Running {
             let info = work.step(alpha)?;
@@ -371,6 +389,8 @@ fn decide(
 mod tests {
     use super::*;
     use crate::distribution::{DistributionSpec, Split};
+    use quadgain_sim::wind::{DisturbanceComponent, GustConfig, ScheduledGust};
+    use quadgain_sim::MotorFault;
 
     fn tiny() -> (Vec<Episode>, OracleSettings) {
         let spec = DistributionSpec { duration_s: 1.0, ..DistributionSpec::default() };
@@ -432,6 +452,145 @@ mod tests {
         assert_eq!(a, fly(Some(11)), "same reseed, same future");
         assert_ne!(a, real, "a reseeded future differs from the real one");
         assert_ne!(a, fly(Some(12)), "different reseeds, different futures");
+    }
+
+    /// A training episode `duration_s` long with one fault (or none) of our choosing.
+    fn with_fault(duration_s: f64, fault: Option<(f64, f64)>) -> Episode {
+        let spec = DistributionSpec { duration_s, fault_probability: 0.0, ..DistributionSpec::default() };
+        let mut e = spec.episode(Split::Train, 4).unwrap();
+        e.scenario.faults.motors.clear();
+        if let Some((start_s, onset_jitter_s)) = fault {
+            e.scenario.faults.motors.push(MotorFault { motor: 2, efficiency: 0.6, bias_radps: 0.0, start_s, onset_jitter_s });
+        }
+        e
+    }
+
+    fn small() -> OracleSettings {
+        OracleSettings { population: 4, iterations: 2, elite: 2, futures: 2, ..OracleSettings::default() }
+    }
+
+    fn decision_time(l: &Label) -> f64 {
+        l.period as f64 / f64::from(quadgain_control::config_for(ControllerKind::Hybrid).outer_hz)
+    }
+
+    #[test]
+    fn a_label_before_a_scheduled_fault_is_the_label_without_it() {
+        // the fault strikes at 1.1 s; the 0.5 s lookahead of the decisions at 0.75 and 1.0 s
+        // reaches past it, so a clairvoyant oracle would label them differently
+        let settings = small();
+        let onset = 1.1;
+        let faulty = run_episode(&with_fault(2.0, Some((onset, 0.0))), &settings, &Behaviour::Oracle, true).unwrap();
+        let healthy = run_episode(&with_fault(2.0, None), &settings, &Behaviour::Oracle, true).unwrap();
+        let horizon_s = settings.horizon as f64 / 20.0;
+        let (mut before, mut within_horizon, mut after_differ) = (0, 0, 0);
+        for (f, h) in faulty.labels.iter().zip(&healthy.labels) {
+            let t = decision_time(f);
+            if t < onset {
+                assert_eq!(f, h, "decision at {t} s, before the fault's onset at {onset} s");
+                before += 1;
+                within_horizon += usize::from(t + horizon_s > onset);
+            } else if f.alpha_star != h.alpha_star || f.mse_zero != h.mse_zero {
+                after_differ += 1;
+            }
+        }
+        assert!(before >= 4 && within_horizon >= 2, "{before} decisions before, {within_horizon} within a horizon of the onset");
+        assert!(after_differ > 0, "the fault is seen once it is in effect");
+    }
+
+    #[test]
+    fn a_jittered_fault_onset_does_not_reach_the_labels_before_it() {
+        // the same window [0.9, 1.5] s, two realised onsets (from two flight seeds): the labels
+        // before the earlier onset are those of the healthy episode of the same seed
+        let settings = small();
+        for seed in [3_u64, 4] {
+            let mut faulty = with_fault(2.0, Some((0.9, 0.6)));
+            let mut healthy = with_fault(2.0, None);
+            faulty.seed = seed;
+            healthy.seed = seed;
+            let onset = quadgain_sim::Faults::new(faulty.scenario.faults.clone(), seed).unwrap().onsets()[0];
+            let a = run_episode(&faulty, &settings, &Behaviour::Oracle, true).unwrap();
+            let b = run_episode(&healthy, &settings, &Behaviour::Oracle, true).unwrap();
+            let n = a.labels.iter().take_while(|l| decision_time(l) < onset).count();
+            assert!(n >= 3, "seed {seed}: onset {onset}");
+            assert_eq!(a.labels[..n], b.labels[..n], "seed {seed}: labels before the onset at {onset} s");
+        }
+    }
+
+    #[test]
+    fn a_plain_reseed_foresees_the_fault_and_forgetting_does_not() {
+        // sign-pinning: the old lookahead (reseed only) saw the future fault; the oracle's
+        // futures (reseed + forget) fly exactly as the healthy world does
+        let kind = ControllerKind::Hybrid;
+        let config = quadgain_control::config_for(kind);
+        let (faulty, healthy) = (with_fault(2.0, Some((1.1, 0.0))), with_fault(2.0, None));
+        let snap_at = |e: &Episode| {
+            let mut f = FlightLoop::new(&e.scenario, kind, config.clone(), e.seed).unwrap();
+            for _ in 0..18 {
+                f.step(&[0.0; 12]).unwrap();
+            }
+            f
+        };
+        let (ff, fh) = (snap_at(&faulty), snap_at(&healthy));
+        let future = |f: &FlightLoop, forget: bool| {
+            let mut w = f.fork(kind, config.clone(), f.world().seed()).unwrap();
+            w.restore(&f.snapshot()).unwrap();
+            w.reseed_streams(77);
+            if forget {
+                w.forget_scheduled_events();
+            }
+            (0..10).map(|_| w.step(&[0.0; 12]).unwrap().p).collect::<Vec<_>>()
+        };
+        assert_ne!(future(&ff, false), future(&fh, false), "a reseeded rollout alone meets the fault at 1.1 s");
+        assert_eq!(future(&ff, true), future(&fh, true), "with the schedule forgotten it does not");
+        assert_eq!(future(&fh, true), future(&fh, false), "forgetting changes nothing where nothing is scheduled");
+    }
+
+    #[test]
+    fn a_scheduled_gust_after_the_decision_does_not_reach_its_label() {
+        let settings = small();
+        let gust = |onset_s: f64| {
+            let mut e = with_fault(2.0, None);
+            e.scenario.disturbance.components.push(DisturbanceComponent::Gusts(GustConfig {
+                schedule: vec![ScheduledGust { onset_s, duration_s: 0.6, amplitude_mps: [4.0, 0.0, 0.0] }],
+                random: None,
+            }));
+            e
+        };
+        let a = run_episode(&gust(1.1), &settings, &Behaviour::Oracle, true).unwrap();
+        let b = run_episode(&gust(100.0), &settings, &Behaviour::Oracle, true).unwrap();
+        let n = a.labels.iter().take_while(|l| decision_time(l) < 1.1).count();
+        assert!(n >= 4);
+        assert_eq!(a.labels[..n], b.labels[..n], "labels before the gust's onset");
+        assert_ne!(a.labels[n..], b.labels[n..], "the gust is seen once it blows");
+    }
+
+    #[test]
+    fn the_real_futures_draws_do_not_reach_the_label() {
+        // two flights with the same present and different random streams from now on (the
+        // real future's gusts, turbulence and noise differ): the same label
+        let (episodes, settings) = tiny();
+        let e = &episodes[0];
+        let kind = ControllerKind::Hybrid;
+        let config = quadgain_control::config_for(kind);
+        let mut flight = FlightLoop::new(&e.scenario, kind, config.clone(), e.seed).unwrap();
+        for _ in 0..10 {
+            flight.step(&[0.0; 12]).unwrap();
+        }
+        let mut other = flight.fork(kind, config.clone(), e.seed).unwrap();
+        other.restore(&flight.snapshot()).unwrap();
+        other.reseed_streams(0xdead_beef);
+        let label = |f: &FlightLoop| {
+            let mut work = f.fork(kind, config.clone(), e.seed).unwrap();
+            decide(f, &mut work, &[0.1; 12], &[5, 6], &settings, &mut stream(9, STREAM_SEARCH)).unwrap()
+        };
+        let (a, b) = (label(&flight), label(&other));
+        assert_eq!(a, b, "the label depends on the present only");
+        // while the real futures do differ
+        let mut fa = flight.fork(kind, config.clone(), e.seed).unwrap();
+        fa.restore(&flight.snapshot()).unwrap();
+        let pa: Vec<_> = (0..6).map(|_| fa.step(&[0.0; 12]).unwrap().p).collect();
+        let pb: Vec<_> = (0..6).map(|_| other.step(&[0.0; 12]).unwrap().p).collect();
+        assert_ne!(pa, pb);
     }
 
     #[test]

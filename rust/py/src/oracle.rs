@@ -33,11 +33,15 @@ fn episodes(spec: &DistributionSpec, split: &str, indices: &[u64]) -> Result<Vec
     if split == "nominal" {
         return indices.iter().map(|&i| spec.nominal_episode(i)).collect();
     }
+    if split == "nominal_test" {
+        return indices.iter().map(|&i| spec.nominal_test_episode(i)).collect();
+    }
     let split = Split::parse(split)?;
     indices.iter().map(|&i| spec.episode(split, i)).collect()
 }
 
-/// Fly episodes `indices` of `split` (`train`, `validation`, `test` or `nominal`) of the
+/// Fly episodes `indices` of `split` (`train`, `validation`, `test`, `nominal` or
+/// `nominal_test`, the test split's `EuRoC` paths flown nominally, for the test report) of the
 /// distribution `distribution_json`, flown by `behaviour` (`oracle`, `zero` or `learner` with
 /// the export `regulator`), labelled by the oracle `settings_json` when `label`.
 #[pyfunction]

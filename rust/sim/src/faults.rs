@@ -98,6 +98,27 @@ impl Faults {
         }
     }
 
+    /// Forget every fault that has not begun before time `t` (s): a fault whose realised onset
+    /// is at or after `t` is removed (with its onset); a fault already in effect stays. What
+    /// remains at `t` is what has acted on the plant, so a run continued from here meets no
+    /// fault a deployed controller could not yet have seen (the oracle's futures,
+    /// `World::forget_scheduled_events`).
+    pub fn forget_after(&mut self, t: f64) {
+        let mut k = 0;
+        self.config.motors.retain(|_| {
+            let keep = self.onsets[k] < t;
+            k += 1;
+            keep
+        });
+        self.onsets.retain(|&onset| onset < t);
+    }
+
+    /// The realised onset times, s (in the order of the configuration's faults).
+    #[must_use]
+    pub fn onsets(&self) -> &[f64] {
+        &self.onsets
+    }
+
     /// The configuration.
     #[must_use]
     pub fn config(&self) -> &FaultConfig {

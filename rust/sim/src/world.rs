@@ -86,11 +86,25 @@ impl World {
     /// Replace the sensor-noise and disturbance random streams by those of master `seed`,
     /// keeping every state (plant, time, filters, active gusts, fault onsets): a fork of a
     /// snapshot reseeded this way flies the same present into a different noise future. Used by
-    /// the non-clairvoyant oracle (`quadgain-env`'s `oracle`); deterministic in `seed`.
+    /// the non-clairvoyant oracle (`quadgain-env`'s `oracle`) together with
+    /// [`World::forget_scheduled_events`]; deterministic in `seed`.
     pub fn reseed_streams(&mut self, seed: u64) {
         let t = self.plant.time();
         self.disturbances.reseed(seed, t);
         self.sensors.reset(seed);
+    }
+
+    /// Forget every scheduled event that has not begun by the current time `t`: motor faults
+    /// whose realised onset is at or after `t` ([`Faults::forget_after`]), scheduled gusts and
+    /// door/window openings that begin at or after `t`
+    /// ([`Disturbances::forget_scheduled_after`]). Faults in effect and disturbances under way
+    /// stay. With [`World::reseed_streams`] this makes a fork of a snapshot a future that knows
+    /// the present (plant, parameters, active faults and gusts) but neither the real noise nor
+    /// when a scheduled event will strike: the non-clairvoyant oracle's futures.
+    pub fn forget_scheduled_events(&mut self) {
+        let t = self.plant.time();
+        self.faults.forget_after(t);
+        self.disturbances.forget_scheduled_after(t);
     }
 
     /// One physics step with rotor speed commands `rotor_cmd` (rad/s, saturated to

@@ -173,6 +173,61 @@ fn draft_front_propagates_from_the_door() {
 }
 
 #[test]
+fn forgetting_the_openings_keeps_the_draft_under_way_and_drops_later_ones() {
+    let front = |open_s: f64| DraftFront {
+        origin_m: [0.0, 0.0, 1.0],
+        direction: [1.0, 0.0],
+        peak_speed_mps: 2.0,
+        front_speed_mps: 1.0,
+        rise_m: 0.5,
+        decay_length_m: 1e6,
+        half_width_m: 1.0,
+        open_s,
+        open_duration_s: 2.0,
+        repeat_period_s: Some(5.0),
+    };
+    let real = DraftConfig { fronts: vec![front(1.0), front(20.0)] };
+    let mut known = real.clone();
+    known.forget_openings_after(6.5);
+    assert_eq!(known.fronts.len(), 1, "the front first opening at 20 s is forgotten");
+    assert_eq!((known.fronts[0].open_s, known.fronts[0].repeat_period_s), (6.0, None), "the opening at 6 s stays, alone");
+    let near = Vector3::new(0.3, 0.0, 1.0);
+    let far = Vector3::new(2.5, 0.0, 1.0);
+    for (t, p) in [(6.5, near), (7.5, near), (8.9, far), (9.2, far)] {
+        let (a, b) = (real.sample(t, &p), known.sample(t, &p));
+        assert!((a - b).norm() < 1e-12, "the draft under way at t = {t}: {a:?} vs {b:?}");
+    }
+    assert!(real.sample(8.9, &far).norm() > 0.1, "a draft is under way there");
+    assert!(real.sample(11.8, &near).norm() > 0.1 && known.sample(11.8, &near).norm() == 0.0, "the opening at 11 s is not foreseen");
+    assert!(real.sample(20.8, &near).norm() > 0.1 && known.sample(20.8, &near).norm() == 0.0);
+}
+
+#[test]
+fn forgetting_scheduled_gusts_keeps_the_one_under_way() {
+    let g = |onset_s| ScheduledGust { onset_s, duration_s: 1.0, amplitude_mps: [2.0, 0.0, 0.0] };
+    let config = DisturbanceConfig {
+        components: vec![C::Gusts(GustConfig { schedule: vec![g(0.5), g(2.0)], random: None })],
+        scale: 1.0,
+    };
+    let mut real = Disturbances::new(config, 0.01, 3).expect("valid");
+    let (p, v) = (Vector3::new(0.0, 0.0, 1.0), Vector3::zeros());
+    for k in 0..100 {
+        real.sample(f64::from(k) * 0.01, &p, &v);
+    }
+    let mut known = real.clone();
+    known.forget_scheduled_after(1.0);
+    for k in 100..300 {
+        let t = f64::from(k) * 0.01;
+        let (a, b) = (real.sample(t, &p, &v), known.sample(t, &p, &v));
+        if t < 1.5 {
+            assert_eq!(a, b, "the gust under way at t = {t}");
+        } else if (2.1..2.9).contains(&t) {
+            assert!(a.velocity.x > 0.1 && b.velocity.x == 0.0, "the gust at 2 s is forgotten (t = {t})");
+        }
+    }
+}
+
+#[test]
 fn fan_switches_and_jet_decays_with_distance() {
     let fan = FanConfig {
         position_m: [0.0, 0.0, 1.0],

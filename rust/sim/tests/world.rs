@@ -126,6 +126,29 @@ fn motor_fault_reduces_thrust_after_onset() {
 }
 
 #[test]
+fn forgetting_scheduled_events_drops_a_fault_not_yet_begun_and_keeps_one_in_effect() {
+    let p = QuadParams::default();
+    let fault = |start_s| FaultConfig { motors: vec![MotorFault { motor: 1, efficiency: 0.5, bias_radps: 0.0, start_s, onset_jitter_s: 0.1 }] };
+    let with = |faults| World::new(p, WorldConfig { faults, ..world_config_data() }, 7).expect("world");
+    let cmd = Vector4::repeat(p.hover_rotor_speed());
+    let steps = |w: &mut World, n: usize| (0..n).map(|_| { w.step(&cmd); *w.true_state() }).collect::<Vec<_>>();
+    // a fault due at 0.5-0.6 s, forgotten at 0.3 s: the world flies on as the healthy one does
+    let (mut faulty, mut healthy) = (with(fault(0.5)), with(FaultConfig::default()));
+    assert_eq!(steps(&mut faulty, 300), steps(&mut healthy, 300), "identical before the onset");
+    let mut forgot = faulty.clone();
+    forgot.forget_scheduled_events();
+    let (f, h, real) = (steps(&mut forgot, 500), steps(&mut healthy, 500), steps(&mut faulty, 500));
+    assert_eq!(f, h, "a forgotten fault never strikes");
+    assert_ne!(real, h, "the real fault does");
+    // a fault in effect (onset 0.1-0.2 s, forgotten at 0.3 s) stays
+    let mut early = with(fault(0.1));
+    steps(&mut early, 300);
+    let mut kept = early.clone();
+    kept.forget_scheduled_events();
+    assert_eq!(steps(&mut kept, 200), steps(&mut early, 200), "a fault in effect is kept");
+}
+
+#[test]
 fn bad_world_configs_name_the_field() {
     let p = QuadParams::default();
     let bad_motor = WorldConfig {

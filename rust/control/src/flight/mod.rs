@@ -593,6 +593,14 @@ impl FlightLoop {
         self.s.world.reseed_streams(seed);
     }
 
+    /// Forget every scheduled event of the world that has not begun by now (motor faults,
+    /// scheduled gusts, door/window openings; [`World::forget_scheduled_events`]): with
+    /// [`FlightLoop::reseed_streams`] a restored loop then flies a future that knows the present
+    /// but not when a scheduled event will strike. Only the oracle's futures call it.
+    pub fn forget_scheduled_events(&mut self) {
+        self.s.world.forget_scheduled_events();
+    }
+
     /// One log record of the current instant (true state, references, commands).
     #[must_use]
     pub fn record(&self, info: &StepInfo) -> FlightRecord {

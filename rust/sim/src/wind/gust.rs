@@ -155,6 +155,13 @@ impl Gusts {
         self.rng = rng;
     }
 
+    /// Forget the scheduled gusts that have not begun before time `t` (s): a scheduled gust
+    /// with `onset_s >= t` is removed; one under way and every realised random gust stay (the
+    /// next random onset is the stream's, see [`Gusts::reseed`]).
+    pub fn forget_scheduled_after(&mut self, t: f64) {
+        self.config.schedule.retain(|g| g.onset_s < t);
+    }
+
     /// Gusts for `config`, random onsets from `rng`.
     ///
     /// # Errors
@@ -280,6 +287,23 @@ impl DraftConfig {
             }
         }
         Ok(())
+    }
+
+    /// Forget the openings that have not begun before time `t` (s): a front whose first
+    /// opening is at or after `t` is removed; a repeating front keeps only its latest opening
+    /// that began before `t` (as a single opening, so its front and tail run on and no later
+    /// opening follows). The draft now under way stays exactly as it is.
+    pub fn forget_openings_after(&mut self, t: f64) {
+        self.fronts.retain(|f| f.open_s < t);
+        for f in &mut self.fronts {
+            if let Some(period) = f.repeat_period_s.take() {
+                let mut start = f.open_s + ((t - f.open_s) / period).floor() * period;
+                if start >= t {
+                    start -= period;
+                }
+                f.open_s = start.max(f.open_s);
+            }
+        }
     }
 
     /// Draft velocity (world frame) at time `t` (s) and position `p` (m), m/s.

@@ -261,6 +261,29 @@ impl Disturbances {
         }
     }
 
+    /// Forget every scheduled disturbance event that has not begun before time `t` (s):
+    /// scheduled 1-cosine gusts ([`Gusts::forget_scheduled_after`]) and door/window openings
+    /// ([`DraftConfig::forget_openings_after`]). What is under way stays, and so do the
+    /// stochastic processes (their futures are redrawn by [`Disturbances::reseed`]) and the
+    /// deterministic fields (shear, vortex, thermal pulsation, canyon wakes: smooth functions of
+    /// time and place whose present state determines their continuation).
+    pub fn forget_scheduled_after(&mut self, t: f64) {
+        for c in &mut self.components {
+            match c {
+                Component::Gusts(g) => g.forget_scheduled_after(t),
+                Component::DraftFronts(d) => d.forget_openings_after(t),
+                Component::Constant(_)
+                | Component::Shear(_)
+                | Component::Dryden(_)
+                | Component::Vortex(_)
+                | Component::Thermals(_)
+                | Component::Fan(_)
+                | Component::Canyon(_)
+                | Component::TorqueNoise(_) => {}
+            }
+        }
+    }
+
     /// The configuration.
     #[must_use]
     pub fn config(&self) -> &DisturbanceConfig {
