@@ -128,18 +128,26 @@ def test_make_regulator_pipeline_quick(tmp_path) -> None:
         [sys.executable, "-m", "training.cli.make_regulator", "--quick", "--out", str(root), "--install",
          str(tmp_path / "inst"), "--no-progress"], check=True, capture_output=True, text=True, cwd=ROOT)
     stages = json.loads((root / "stages.json").read_text())
-    assert list(stages) == ["labels_train", "labels_val", "imitation", "evaluate_test", "evaluate_nominal"]
+    # selection (validation, nominal) before the test split, which is flown once, last
+    assert list(stages) == ["labels_train", "labels_val", "imitation", "evaluate_validation", "evaluate_nominal",
+                            "evaluate_test", "evaluate_nominal_test"]
     reg = quadgain.load_regulator(tmp_path / "inst" / "regulator.json")
     prov = reg.provenance
     assert prov["command"].startswith("quadgain-make-regulator --quick")
     assert stages["imitation"]["command"].startswith("python -m training.cli.imitate --train ")
-    assert set(prov["evaluation"]) == {"test", "nominal"}
+    assert set(prov["evaluation"]) == {"validation", "nominal", "test", "nominal_test"}
     assert {"oracle", "shipped"} <= set(prov["evaluation"]["test"]["behaviours"])
+    # the test flights: recorded with their commands and count, from the retired indices on
+    assert prov["test"]["flights"] == 2 * 3 + 1 * 3, prov["test"]
+    assert prov["test"]["episodes"]["test"] == [1000, 1001]
+    assert all("--final-test" in c for c in prov["test"]["commands"])
+    assert set(prov["labels"]["content_sha256"]) == {"train_1x.npz", "val.npz"}
+    assert "within_1pct" in prov["evaluation"]["nominal"]["behaviours"]["shipped"]
     assert prov["wall_s"] == pytest.approx(sum(s["wall_s"] for s in stages.values()), abs=0.2)
     # a rerun skips every stage and installs the same weights
     before = (tmp_path / "inst" / "regulator.safetensors").read_bytes()
     out = subprocess.run(
         [sys.executable, "-m", "training.cli.make_regulator", "--quick", "--out", str(root), "--install",
          str(tmp_path / "inst"), "--no-progress"], check=True, capture_output=True, text=True, cwd=ROOT).stdout
-    assert out.count("skipped") == 5
+    assert out.count("skipped") == 7
     assert (tmp_path / "inst" / "regulator.safetensors").read_bytes() == before

@@ -4,25 +4,36 @@ Stages (each a command of this package, run as ``python -m training.cli.<command
 subprocess and logged; a stage whose output exists and is complete is skipped, so an
 interrupted run continues where it stopped)::
 
-    1. labels      quadgain-label --split train --episodes 0:T   and   --split validation --episodes 0:V
+    1. labels      quadgain-label --split train, in nested parts (1x = episodes 0:48, 3x = 0:144,
+                   10x = 0:480: each part labels only the episodes the smaller sets lack, then
+                   the parts are joined), and --split validation --episodes 0:V; or the files of
+                   --labels DIR (``--labels-only`` writes such a folder, with content digests)
     2. imitation   quadgain-imitate (Eq. 16, weight decay, the epoch with the lowest validation
                    loss): the shipped regulator
     3. ppo         (only with --ppo-from-imitation) quadgain-train-sb3: PPO on the training split,
                    the actor initialised from the imitation export; evaluated beside it, not
                    shipped (benchmarks/RESULTS.md: it drifted 2x worse on nominal flight)
-    4. evaluate    quadgain-eval-regulators on the test split (unseen paths and seeds; the oracle
-                   flies the same episodes) and on the nominal EuRoC episodes
-    5. install     the imitation export rewritten as tuned/regulator.{json,safetensors}, its
+    4. selection   quadgain-eval-regulators on the validation split and on the nominal set, at
+                   full length, paired against alpha = 0, the oracle beside: every choice is
+                   made on these (and on the validation loss), never on the test split
+    5. test        the test split (episodes 1000:1032, never flown before) and the test path's
+                   nominal flight (``nominal_test``), at full length, flown ONCE, last; the
+                   provenance records the commands and the number of test flights
+    6. install     the imitation export rewritten as tuned/regulator.{json,safetensors}, its
                    manifest's ``provenance`` recording the commands, seeds, budgets, wall
-                   times, the git revision and the evaluation
+                   times, the git revision, the label digests and the evaluation
 
 then ``cargo build --release`` embeds it (``quadgain fly --controller hybrid`` and
 ``quadgain.load_regulator()`` fly it). ``--quick`` shrinks every budget (a smoke run: its
 regulator is not worth shipping, and it is not installed unless ``--install`` is given).
-Run it in a checkout (the stages run there, and the provenance records its git revision)::
+``--data-scale K`` trains on the K x set (1, 3 or 10; the learning curve), ``--labels DIR``
+takes the label files from DIR instead of labelling. Run it in a checkout (the stages run there,
+and the provenance records its git revision)::
 
     quadgain-make-regulator --out runs/regulator --install tuned
     quadgain-make-regulator --out runs/regulator --ppo-from-imitation   # + the PPO comparison
+    quadgain-make-regulator --labels-only --out /work/data19            # the 1x/3x/10x + validation labels
+    quadgain-make-regulator --out runs/r3 --labels /work/data19/labels --data-scale 3
 """
 
 from __future__ import annotations
@@ -44,12 +55,21 @@ ROOT = pathlib.Path(__file__).resolve().parents[2]
 #: The commands whose progress bars ``--no-progress`` turns off.
 _WITH_PROGRESS = ("label", "imitate", "train_sb3")
 
-#: the budget of the shipped regulator (``--quick``: the smoke budget of the tests)
+#: the labels of the shipped regulator before issue 19: training episodes of the "1x" set
+BASE_TRAIN_EPISODES = 48
+#: the data sizes of the learning curve (multiples of the 1x set; each set holds the smaller ones)
+DATA_SCALES = (1, 3, 10)
+#: the budget of the shipped regulator (``--quick``: the smoke budget of the tests). Episode
+#: counts: ``base_train`` x ``data_scale`` training episodes (12 s), ``val_episodes`` validation
+#: label episodes (the validation loss), ``val_eval_episodes`` validation flights and the nominal
+#: set (selection), ``test_episodes`` test flights from index ``test_first`` (the test report)
 BUDGETS = {
-    "full": {"train_episodes": 48, "val_episodes": 12, "epochs": 30, "ppo_steps": 122_880, "ppo_envs": 8,
-             "test_episodes": 32, "nominal_episodes": 5},
-    "quick": {"train_episodes": 2, "val_episodes": 1, "epochs": 1, "ppo_steps": 256, "ppo_envs": 2,
-              "test_episodes": 2, "nominal_episodes": 1},
+    "full": {"base_train": BASE_TRAIN_EPISODES, "data_scale": 10, "val_episodes": 48, "epochs": 30,
+             "ppo_steps": 122_880, "ppo_envs": 8, "val_eval_episodes": 16, "nominal_episodes": 4,
+             "test_first": 1000, "test_episodes": 32, "nominal_test_episodes": 1, "length": "full"},
+    "quick": {"base_train": 2, "data_scale": 1, "val_episodes": 1, "epochs": 1, "ppo_steps": 256, "ppo_envs": 2,
+              "val_eval_episodes": 2, "nominal_episodes": 1, "test_first": 1000, "test_episodes": 2,
+              "nominal_test_episodes": 1, "length": "2"},
 }
 #: imitation settings (weight decay and validation-loss model selection against the overfit
 #: measured in benchmarks/RESULTS.md)
@@ -99,6 +119,73 @@ class Pipeline:
         write_text_atomic(self.log_path, json.dumps(self.log, indent=2) + "\n")
 
 
+def train_parts(base: int, scales: tuple[int, ...]) -> list[tuple[int, int]]:
+    """The episode ranges labelled once each: ``[0, base s_1), [base s_1, base s_2), ...``."""
+    bounds = [0, *(base * k for k in sorted(set(scales)))]
+    return [(lo, hi) for lo, hi in zip(bounds, bounds[1:])]
+
+
+def label_stages(pipe: Pipeline, labels: pathlib.Path, budget: dict, scales: tuple[int, ...], threads: int) -> dict:
+    """Label the nested training sets ``train_{k}x.npz`` and ``val.npz`` into ``labels``.
+
+    Each part of :func:`train_parts` is one ``quadgain-label`` stage; the K x set is the join of
+    the parts below ``base * K`` (so the 1x set is the first 48 episodes of the 3x set, and so
+    on, with the very labels a single run over 0:base K would give).
+
+    Returns:
+        ``{file name: content digest}`` (:func:`training.data.dataset.content_digest`).
+    """
+    from training.data import dataset
+
+    labels.mkdir(parents=True, exist_ok=True)
+    parts = []
+    for lo, hi in train_parts(budget["base_train"], scales):
+        part = labels / f"train_part_{lo}_{hi}.npz"
+        pipe.run(f"labels_train_{lo}_{hi}" if len(scales) > 1 else "labels_train", "label", [
+            "--split", "train", "--episodes", f"{lo}:{hi}", "--out", str(part), "--threads", str(threads),
+            "--overwrite"], part)
+        parts.append(part)
+    digests = {}
+    for k in sorted(set(scales)):
+        target = labels / f"train_{k}x.npz"
+        n = budget["base_train"] * k
+        chosen = [p for p, (_, hi) in zip(parts, train_parts(budget["base_train"], scales)) if hi <= n]
+        if not target.exists():
+            loaded = [dataset.load(p) for p in chosen]
+            dataset.save(target, loaded[0] if len(loaded) == 1 else dataset.merge(loaded))
+        digests[target.name] = dataset.content_digest(dataset.load(target))
+    val = labels / "val.npz"
+    pipe.run("labels_val", "label", ["--split", "validation", "--episodes", f"0:{budget['val_episodes']}",
+                                     "--out", str(val), "--threads", str(threads), "--overwrite"], val)
+    digests[val.name] = dataset.content_digest(dataset.load(val))
+    return digests
+
+
+def write_label_record(labels: pathlib.Path, digests: dict, pipe: Pipeline, budget: dict) -> None:
+    """``labels/labels.json``: each file's content digest, file SHA-256, labels and episodes, the commands."""
+    from quadgain import _core
+
+    from training.data import dataset
+
+    files = {}
+    for name, digest in digests.items():
+        d = dataset.load(labels / name)
+        files[name] = {"content_sha256": digest, "file_sha256": dataset.fingerprint(labels / name),
+                       "labels": int(len(d["alpha_star"])), "episodes": int(len(d["ep_seed"])),
+                       "split": dataset.metadata(d)["split"]}
+    record = {
+        "files": files,
+        "stages": {k: v for k, v in pipe.log.items() if k.startswith("labels")},
+        "base_train_episodes": budget["base_train"],
+        "distribution": json.loads(_core.default_distribution()),
+        "oracle": json.loads(_core.default_oracle_settings()),
+        "git_rev": git_rev(),
+        "note": "content_sha256 covers the label and episode arrays (bit-identical across machines); "
+                "file_sha256 the .npz bytes (its zip entries carry the write time)",
+    }
+    write_text_atomic(labels / "labels.json", json.dumps(record, indent=2) + "\n")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry point."""
     p = argparse.ArgumentParser(prog="quadgain-make-regulator", description=__doc__,
@@ -108,20 +195,41 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--quick", action="store_true", help="smoke budget (tests); never installed without --install")
     p.add_argument("--ppo-from-imitation", action="store_true",
                    help="also fine-tune the imitation export with PPO and evaluate it beside (not shipped)")
+    p.add_argument("--data-scale", type=int, choices=DATA_SCALES,
+                   help=f"train on the K x label set (K x {BASE_TRAIN_EPISODES} episodes; default: the budget's)")
+    p.add_argument("--labels", metavar="DIR", help="take train_{K}x.npz and val.npz from DIR instead of labelling")
+    p.add_argument("--labels-only", action="store_true",
+                   help=f"only label the {'/'.join(f'{k}x' for k in DATA_SCALES)} training sets and the "
+                   "validation set into OUT/labels (with labels.json: digests, commands)")
     p.add_argument("--threads", type=int, default=2, help="Rust threads for labels and evaluation")
     p.add_argument("--no-progress", dest="progress", action="store_false")
     args = p.parse_args(argv)
-    budget = BUDGETS["quick" if args.quick else "full"]
+    budget = dict(BUDGETS["quick" if args.quick else "full"])
+    if args.data_scale is not None:
+        budget["data_scale"] = args.data_scale
     out = pathlib.Path(args.out).resolve()
     pipe = Pipeline(out, args.progress)
 
-    labels = out / "labels"
-    labels.mkdir(parents=True, exist_ok=True)
-    train, val = labels / "train.npz", labels / "val.npz"
-    pipe.run("labels_train", "label", ["--split", "train", "--episodes", f"0:{budget['train_episodes']}",
-                                       "--out", str(train), "--threads", str(args.threads)], train)
-    pipe.run("labels_val", "label", ["--split", "validation", "--episodes", f"0:{budget['val_episodes']}",
-                                     "--out", str(val), "--threads", str(args.threads)], val)
+    if args.labels_only:
+        labels = out / "labels"
+        digests = label_stages(pipe, labels, budget, DATA_SCALES, args.threads)
+        write_label_record(labels, digests, pipe, budget)
+        print(json.dumps(json.loads((labels / "labels.json").read_text())["files"], indent=2))
+        return 0
+
+    if args.labels:
+        from training.data import dataset
+
+        labels = pathlib.Path(args.labels).resolve()
+        train, val = labels / f"train_{budget['data_scale']}x.npz", labels / "val.npz"
+        for f in (train, val):
+            if not f.exists():
+                p.error(f"--labels: {f} does not exist (quadgain-make-regulator --labels-only writes it)")
+        digests = {f.name: dataset.content_digest(dataset.load(f)) for f in (train, val)}
+    else:
+        labels = out / "labels"
+        digests = label_stages(pipe, labels, budget, (budget["data_scale"],), args.threads)
+        train, val = labels / f"train_{budget['data_scale']}x.npz", labels / "val.npz"
 
     imit = out / "imitation"
     pipe.run("imitation", "imitate", [
@@ -139,26 +247,41 @@ def main(argv: list[str] | None = None) -> int:
                          "n_heldout_episodes:2", "checkpoint_freq:1000000"]
         pipe.run("ppo", "train_sb3", [*ppo_args, "--init", str(imit)], ppo / "heldout.json")
 
-    evals = {}
-    for split, n in (("test", budget["test_episodes"]), ("nominal", budget["nominal_episodes"])):
+    regs = ["--regulator", f"shipped={imit}"]
+    if args.ppo_from_imitation:
+        regs += ["--regulator", f"ppo_from_imitation={ppo / 'regulator'}"]
+    evals, runs = {}, {}
+    first = budget["test_first"]
+    # selection: validation and the nominal set; then the test split, once, last
+    plan = [("validation", f"0:{budget['val_eval_episodes']}", []),
+            ("nominal", f"0:{budget['nominal_episodes']}", []),
+            ("test", f"{first}:{first + budget['test_episodes']}", ["--final-test"]),
+            ("nominal_test", f"0:{budget['nominal_test_episodes']}", ["--final-test"])]
+    for split, episodes, extra in plan:
         path = out / f"evaluate_{split}.json"
-        regs = ["--regulator", f"shipped={imit}"]
-        if args.ppo_from_imitation:
-            regs += ["--regulator", f"ppo_from_imitation={ppo / 'regulator'}"]
         pipe.run(f"evaluate_{split}", "evaluate", [
-            "--split", split, "--episodes", f"0:{n}", *regs, "--threads", str(args.threads), "--out", str(path)], path)
-        evals[split] = summarise(json.loads(path.read_text()))
+            "--split", split, "--episodes", episodes, *regs, "--length", str(budget["length"]), *extra,
+            "--threads", str(args.threads), "--out", str(path)], path)
+        runs[split] = json.loads(path.read_text())
+        evals[split] = summarise(runs[split])
 
     provenance = {
         "command": "quadgain-make-regulator " + shlex.join(sys.argv[1:] if argv is None else argv),
         "pipeline": "training/cli/make_regulator.py",
         "git_rev": git_rev(),
         "shipped": "imitation (quadgain-imitate, the epoch with the lowest validation loss)",
+        "selection": "validation loss (imitation epochs) and the validation / nominal flights "
+                     "(evaluate_validation, evaluate_nominal); the test split was flown once, after them",
+        "test": {"commands": [pipe.log[f"evaluate_{s}"]["command"] for s in ("test", "nominal_test")],
+                 "episodes": {s: runs[s]["episodes"] for s in ("test", "nominal_test")},
+                 "flights": sum(runs[s]["flights"] for s in ("test", "nominal_test")),
+                 "length": budget["length"]},
         "seeds": {"imitation_init": IMITATION["seed"],
                   **({"ppo": [PPO_SEED, PPO_SEED + budget["ppo_envs"]], "ppo_eval": PPO_EVAL_SEED}
                      if args.ppo_from_imitation else {}),
                   "labels": "training split episodes 0:{} and validation 0:{} of the default distribution".format(
-                      budget["train_episodes"], budget["val_episodes"])},
+                      budget["base_train"] * budget["data_scale"], budget["val_episodes"])},
+        "labels": {"folder": str(labels), "content_sha256": digests},
         "budget": {**{k: v for k, v in budget.items() if args.ppo_from_imitation or not k.startswith("ppo")},
                    "imitation": IMITATION},
         "stages": pipe.log,
@@ -179,10 +302,14 @@ def summarise(result: dict) -> dict:
     """The evaluation's headline figures per behaviour (the per-episode ratios stay in the JSON)."""
     return {
         "episodes": len(result["episodes"]),
+        "length": result.get("length"),
+        "flights": result.get("flights"),
         "alpha0_rmse_m": round(result["zero_rmse_m"], 5),
+        "alpha0_median_rmse_m": round(result.get("zero_median_rmse_m", float("nan")), 5),
         "alpha0_crashes": result["zero_crashes"],
         "behaviours": {
-            name: {k: (round(v, 4) if isinstance(v, float) else v) for k, v in b.items() if k != "per_episode"}
+            name: {k: (round(v, 4) if isinstance(v, float) else v) for k, v in b.items()
+                   if k not in ("per_episode", "crashed_episodes")}
             for name, b in result["behaviours"].items()
         },
     }

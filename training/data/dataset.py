@@ -188,6 +188,24 @@ def merge(datasets: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
     return out
 
 
+def content_digest(arrays: dict[str, np.ndarray]) -> str:
+    """SHA-256 of a dataset's label and episode arrays (name, dtype, shape, bytes; sorted by name).
+
+    The ``.npz`` file itself is not reproducible byte for byte (its zip entries carry the write
+    time), and ``metadata`` records the command line; this digest covers what the labels are,
+    so two machines that label the same episodes with the same settings give the same digest
+    (the labels are bit-identical across machines and thread counts).
+    """
+    h = hashlib.sha256()
+    for k in sorted(list(LABEL_ARRAYS) + list(EPISODE_ARRAYS)):
+        a = np.ascontiguousarray(arrays[k])
+        if a.dtype.kind == "U":
+            a = np.char.encode(a, "utf-8")
+        h.update(f"{k}:{a.dtype.str}:{a.shape};".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
 def fingerprint(path: str | os.PathLike[str]) -> str:
     """SHA-256 of a file (datasets are recorded by it in checkpoints)."""
     h = hashlib.sha256()

@@ -1,0 +1,89 @@
+"""The honest evaluation (issue 19): paired figures against alpha = 0, full length, the test split
+flown only by the final stage, nested label sets with content digests.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from quadgain import _core
+
+from training import evaluate as ev
+from training.cli import evaluate as eval_cli
+from training.cli import make_regulator
+from training.data import dataset, labels
+
+TINY_SETTINGS = {"population": 4, "iterations": 2, "elite": 2, "futures": 2, "horizon": 4}
+
+
+def run(rmse, crashed, scenario=None):
+    n = len(rmse)
+    return {"rmse": np.asarray(rmse, float), "crashed": np.asarray(crashed, bool), "periods": np.full(n, 10),
+            "scenario": scenario or [f"s{i}" for i in range(n)]}
+
+
+def test_paired_figures_and_shares():
+    zero = run([1.0, 2.0, 4.0, 1.0], [False, False, True, False])
+    oracle = run([0.8, 1.6, 2.0, 0.9], [False] * 4)
+    reg = run([0.9, 2.2, 2.0, 0.3], [False, True, False, True])
+    out = ev.compare(zero, {"oracle": oracle, "reg": reg}, [0, 1, 2, 3], "validation")
+    o, r = out["oracle"], out["reg"]
+    np.testing.assert_allclose(o["mean_ratio"], np.mean([0.8, 0.8, 0.5, 0.9]))
+    np.testing.assert_allclose(o["median_ratio"], 0.8)
+    np.testing.assert_allclose(r["median_ratio"], np.median([0.9, 1.1, 0.5, 0.3]))
+    np.testing.assert_allclose(r["share_of_oracle_reduction"], (1 - r["mean_ratio"]) / (1 - o["mean_ratio"]))
+    np.testing.assert_allclose(r["share_of_oracle_reduction_median"], (1 - r["median_ratio"]) / (1 - o["median_ratio"]))
+    # crashed twice, both where alpha = 0 flew
+    assert (r["crashes"], r["crashes_where_zero_flies"]) == (2, 2)
+    assert r["crashed_episodes"] == ["s1#1", "s3#3"]
+    assert (o["crashes"], o["crashes_where_zero_flies"]) == (0, 0)
+    assert "within_1pct" not in r
+    nominal = ev.compare(run([1.0, 2.0], [False] * 2), {"reg": run([1.009, 1.9], [False] * 2)}, [0, 1], "nominal")
+    assert nominal["reg"]["within_1pct"] is True
+    nominal = ev.compare(run([1.0, 2.0], [False] * 2), {"reg": run([1.011, 1.9], [False] * 2)}, [0, 1], "nominal")
+    assert nominal["reg"]["within_1pct"] is False
+
+
+def test_full_length_flies_synthetic_60_s_and_euroc_whole():
+    spec = json.loads(_core.default_distribution())
+    full = ev.at_length(spec, "full")
+    assert (full["duration_s"], full["euroc_whole_path"]) == (60.0, True)
+    assert ev.at_length(full, 12) == {**spec, "duration_s": 12.0}
+    with pytest.raises(ValueError, match="length"):
+        ev.at_length(spec, -1)
+    # the Rust side: the nominal EuRoC sequence whole, at 20 Hz
+    settings = json.dumps({**json.loads(_core.default_oracle_settings()), **TINY_SETTINGS})
+    r = _core.oracle_episodes(json.dumps(ev.at_length(spec, "full")), "nominal", [2], settings, 2, "zero", None, False)
+    assert r["ep_scenario"][0] == "V1_02_medium" and r["ep_periods"][0] == 1671, r["ep_periods"]  # 83.5 s
+    r = _core.oracle_episodes(json.dumps(ev.at_length(spec, 3)), "nominal", [2], settings, 2, "zero", None, False)
+    assert r["ep_periods"][0] == 60
+    # the nominal set holds no test path; nominal_test is the test path
+    r = _core.oracle_episodes(json.dumps(ev.at_length(spec, 1)), "nominal_test", [0], settings, 1, "zero", None, False)
+    assert list(r["ep_scenario"]) == ["V2_03_difficult"]
+    assert "V2_03_difficult" not in spec["nominal"]
+
+
+def test_the_test_split_is_refused_outside_the_final_stage(capsys):
+    for argv in (["--split", "test", "--episodes", "1000:1002"], ["--split", "nominal_test", "--episodes", "0:1"]):
+        with pytest.raises(SystemExit):
+            eval_cli.main([*argv, "--no-oracle"])
+        assert "--final-test" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        eval_cli.main(["--split", "test", "--episodes", "0:2", "--final-test", "--no-oracle"])
+    assert "retired" in capsys.readouterr().err
+
+
+def test_nested_label_sets_equal_one_run():
+    assert make_regulator.train_parts(48, (1, 3, 10)) == [(0, 48), (48, 144), (144, 480)]
+    assert make_regulator.train_parts(48, (3,)) == [(0, 144)]
+    spec = json.loads(_core.default_distribution())
+    spec["duration_s"] = 1.0
+    whole = labels.generate("train", list(range(5)), distribution=spec, settings=TINY_SETTINGS, progress=False)
+    a = labels.generate("train", [0, 1, 2], distribution=spec, settings=TINY_SETTINGS, progress=False, threads=1)
+    b = labels.generate("train", [3, 4], distribution=spec, settings=TINY_SETTINGS, progress=False)
+    joined = dataset.merge([a, b])
+    assert dataset.content_digest(joined) == dataset.content_digest(whole)
+    assert dataset.content_digest(a) != dataset.content_digest(whole)
