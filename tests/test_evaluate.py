@@ -57,7 +57,11 @@ def test_full_length_flies_synthetic_60_s_and_euroc_whole():
     # the Rust side: the nominal EuRoC sequence whole, at 20 Hz
     settings = json.dumps({**json.loads(_core.default_oracle_settings()), **TINY_SETTINGS})
     r = _core.oracle_episodes(json.dumps(ev.at_length(spec, "full")), "nominal", [2], settings, 2, "zero", None, False)
-    assert r["ep_scenario"][0] == "V1_02_medium" and r["ep_periods"][0] == 1671, r["ep_periods"]  # 83.5 s
+    assert r["ep_scenario"][0] == "V1_02_medium" and r["ep_periods"][0] > 60 * 20, r["ep_periods"]
+    # whole = the path as flown (the trimmed recording, 80.6 s): it ends with the path, where a
+    # fixed length flies on (hovering at the path's end)
+    longer = _core.oracle_episodes(json.dumps(ev.at_length(spec, 100)), "nominal", [2], settings, 2, "zero", None, False)
+    assert longer["ep_periods"][0] == 2000 > r["ep_periods"][0]
     r = _core.oracle_episodes(json.dumps(ev.at_length(spec, 3)), "nominal", [2], settings, 2, "zero", None, False)
     assert r["ep_periods"][0] == 60
     # the nominal set holds no test path; nominal_test is the test path
@@ -77,8 +81,9 @@ def test_the_test_split_is_refused_outside_the_final_stage(capsys):
 
 
 def test_nested_label_sets_equal_one_run():
-    assert make_regulator.train_parts(48, (1, 3, 10)) == [(0, 48), (48, 144), (144, 480)]
-    assert make_regulator.train_parts(48, (3,)) == [(0, 144)]
+    assert make_regulator.train_parts(48, (1, 3, 10)) == [(0, 48), (48, 96), (96, 144), *((a, a + 48) for a in range(144, 480, 48))]
+    assert make_regulator.train_parts(48, (3,), chunk=144) == [(0, 144)]
+    assert make_regulator.train_parts(2, (1, 3), chunk=3) == [(0, 2), (2, 5), (5, 6)]
     spec = json.loads(_core.default_distribution())
     spec["duration_s"] = 1.0
     whole = labels.generate("train", list(range(5)), distribution=spec, settings=TINY_SETTINGS, progress=False)

@@ -64,7 +64,7 @@ DATA_SCALES = (1, 3, 10)
 #: label episodes (the validation loss), ``val_eval_episodes`` validation flights and the nominal
 #: set (selection), ``test_episodes`` test flights from index ``test_first`` (the test report)
 BUDGETS = {
-    "full": {"base_train": BASE_TRAIN_EPISODES, "data_scale": 10, "val_episodes": 48, "epochs": 30,
+    "full": {"base_train": BASE_TRAIN_EPISODES, "data_scale": 10, "val_episodes": 32, "epochs": 30,
              "ppo_steps": 122_880, "ppo_envs": 8, "val_eval_episodes": 16, "nominal_episodes": 4,
              "test_first": 1000, "test_episodes": 32, "nominal_test_episodes": 1, "length": "full"},
     "quick": {"base_train": 2, "data_scale": 1, "val_episodes": 1, "epochs": 1, "ppo_steps": 256, "ppo_envs": 2,
@@ -119,18 +119,24 @@ class Pipeline:
         write_text_atomic(self.log_path, json.dumps(self.log, indent=2) + "\n")
 
 
-def train_parts(base: int, scales: tuple[int, ...]) -> list[tuple[int, int]]:
-    """The episode ranges labelled once each: ``[0, base s_1), [base s_1, base s_2), ...``."""
+def train_parts(base: int, scales: tuple[int, ...], chunk: int | None = None) -> list[tuple[int, int]]:
+    """The episode ranges labelled once each, in order: the nested sets' boundaries
+    ``0, base s_1, base s_2, ...``, each gap cut into pieces of at most ``chunk`` episodes (default:
+    ``base``), so an interrupted run keeps every finished piece."""
+    chunk = chunk or base
     bounds = [0, *(base * k for k in sorted(set(scales)))]
-    return [(lo, hi) for lo, hi in zip(bounds, bounds[1:])]
+    return [(a, min(a + chunk, hi)) for lo, hi in zip(bounds, bounds[1:]) for a in range(lo, hi, chunk)]
 
 
-def label_stages(pipe: Pipeline, labels: pathlib.Path, budget: dict, scales: tuple[int, ...], threads: int) -> dict:
+def label_stages(pipe: Pipeline, labels: pathlib.Path, budget: dict, scales: tuple[int, ...], threads: int,
+                 on_file=None) -> dict:
     """Label the nested training sets ``train_{k}x.npz`` and ``val.npz`` into ``labels``.
 
-    Each part of :func:`train_parts` is one ``quadgain-label`` stage; the K x set is the join of
-    the parts below ``base * K`` (so the 1x set is the first 48 episodes of the 3x set, and so
-    on, with the very labels a single run over 0:base K would give).
+    Each piece of :func:`train_parts` is one ``quadgain-label`` stage; the K x set is the join of
+    the pieces below ``base * K`` (so the 1x set is the first 48 episodes of the 3x set, and so
+    on, with the very labels a single run over 0:base K would give: the content digests are
+    equal). Order: the smallest set, the validation set, then the larger sets; each joined file
+    is written (and ``on_file(digests)`` called) as soon as its pieces exist.
 
     Returns:
         ``{file name: content digest}`` (:func:`training.data.dataset.content_digest`).
@@ -138,26 +144,33 @@ def label_stages(pipe: Pipeline, labels: pathlib.Path, budget: dict, scales: tup
     from training.data import dataset
 
     labels.mkdir(parents=True, exist_ok=True)
-    parts = []
-    for lo, hi in train_parts(budget["base_train"], scales):
+    digests: dict = {}
+    pieces = train_parts(budget["base_train"], scales)
+    done: list[pathlib.Path] = []
+
+    def val_stage() -> None:
+        val = labels / "val.npz"
+        pipe.run("labels_val", "label", ["--split", "validation", "--episodes", f"0:{budget['val_episodes']}",
+                                         "--out", str(val), "--threads", str(threads), "--overwrite"], val)
+        digests[val.name] = dataset.content_digest(dataset.load(val))
+
+    targets = {budget["base_train"] * k: k for k in sorted(set(scales))}
+    for lo, hi in pieces:
         part = labels / f"train_part_{lo}_{hi}.npz"
-        pipe.run(f"labels_train_{lo}_{hi}" if len(scales) > 1 else "labels_train", "label", [
-            "--split", "train", "--episodes", f"{lo}:{hi}", "--out", str(part), "--threads", str(threads),
-            "--overwrite"], part)
-        parts.append(part)
-    digests = {}
-    for k in sorted(set(scales)):
-        target = labels / f"train_{k}x.npz"
-        n = budget["base_train"] * k
-        chosen = [p for p, (_, hi) in zip(parts, train_parts(budget["base_train"], scales)) if hi <= n]
-        if not target.exists():
-            loaded = [dataset.load(p) for p in chosen]
-            dataset.save(target, loaded[0] if len(loaded) == 1 else dataset.merge(loaded))
-        digests[target.name] = dataset.content_digest(dataset.load(target))
-    val = labels / "val.npz"
-    pipe.run("labels_val", "label", ["--split", "validation", "--episodes", f"0:{budget['val_episodes']}",
-                                     "--out", str(val), "--threads", str(threads), "--overwrite"], val)
-    digests[val.name] = dataset.content_digest(dataset.load(val))
+        name = "labels_train" if len(pieces) == 1 else f"labels_train_{lo}_{hi}"
+        pipe.run(name, "label", ["--split", "train", "--episodes", f"{lo}:{hi}", "--out", str(part),
+                                 "--threads", str(threads), "--overwrite"], part)
+        done.append(part)
+        if hi in targets:
+            target = labels / f"train_{targets[hi]}x.npz"
+            if not target.exists():
+                loaded = [dataset.load(p) for p in done]
+                dataset.save(target, loaded[0] if len(loaded) == 1 else dataset.merge(loaded))
+            digests[target.name] = dataset.content_digest(dataset.load(target))
+            if "val.npz" not in digests:
+                val_stage()
+            if on_file is not None:
+                on_file(digests)
     return digests
 
 
@@ -212,8 +225,8 @@ def main(argv: list[str] | None = None) -> int:
 
     if args.labels_only:
         labels = out / "labels"
-        digests = label_stages(pipe, labels, budget, DATA_SCALES, args.threads)
-        write_label_record(labels, digests, pipe, budget)
+        digests = label_stages(pipe, labels, budget, DATA_SCALES, args.threads,
+                               on_file=lambda d: write_label_record(labels, d, pipe, budget))
         print(json.dumps(json.loads((labels / "labels.json").read_text())["files"], indent=2))
         return 0
 

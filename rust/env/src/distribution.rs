@@ -21,7 +21,7 @@
 //!
 //! `EuRoC` paths keep their own disturbance preset and sensor noise; synthetic paths (circle,
 //! lemniscate, helix at several speeds) fly the drawn preset with the `EuRoC` sensor noise.
-//! Every episode is `duration_s` long (or the path's duration, if shorter); with
+//! Every episode is `duration_s` long (or a scenario's own `duration_s`, if shorter); with
 //! `euroc_whole_path` an `EuRoC` path flies its whole sequence (84-182 s) instead, which is
 //! how evaluation flies "full length" ([`DistributionSpec::at_length`]: synthetic paths
 //! `duration_s`, at least 60 s, `EuRoC` paths whole). The default spec
