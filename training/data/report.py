@@ -39,6 +39,53 @@ def ridge_r2(train: dict, heldout: dict, lam: float = 1.0) -> dict:
     return {"r2": float(1 - sse.sum() / max(sst.sum(), 1e-300)), "r2_per_output": [round(float(v), 3) for v in per]}
 
 
+#: the plant effectiveness ratios :func:`effectiveness_probe` asks the window for, as functions of
+#: the ``perturbation`` columns (mass, inertia, k_f, k_m factors): the attitude channels' control
+#: effectiveness k_f / J, the thrust channel's k_f / m, the yaw channel's k_m / J
+EFFECTIVENESS = {
+    "log_kf_over_inertia": lambda q: np.log(q[:, 2] / q[:, 1]),
+    "log_kf_over_mass": lambda q: np.log(q[:, 2] / q[:, 0]),
+    "log_km_over_inertia": lambda q: np.log(q[:, 3] / q[:, 1]),
+}
+
+
+def effectiveness_inputs(windows: np.ndarray) -> np.ndarray:
+    """Probe inputs for the plant's effectiveness: :func:`probe_inputs` plus, per channel, the
+    window covariance of the output ``u`` (features 16-19) with ``d_hat`` (12-15) and with the
+    error rate (8-11), and the variance of ``u``: where ``u`` varies, the part of ``d_hat`` and of
+    the rate that moves with it carries the effectiveness mismatch (training/README.md)."""
+    u, d, r = windows[:, :, 16:20], windows[:, :, 12:16], windows[:, :, 8:12]
+    uc = u - u.mean(1, keepdims=True)
+    cov = lambda x: (uc * (x - x.mean(1, keepdims=True))).mean(1)  # noqa: E731
+    return np.concatenate([probe_inputs(windows), cov(d), cov(r), (uc * uc).mean(1)], axis=1).astype(np.float64)
+
+
+def effectiveness_probe(train: dict, heldout: dict, lam: float = 1.0) -> dict:
+    """Ridge probes window -> plant effectiveness (:data:`EFFECTIVENESS`), fit on ``train``, R^2 on ``heldout``.
+
+    Says how much of what the teacher knows (the true perturbed parameters) a student could read
+    from its window, linearly; the labels' windows are taken at every K-th period of flights of
+    the oracle itself. R^2 per target (1 - SSE / SST around the held-out mean); ``r2_static``
+    uses :func:`probe_inputs` alone (no covariances).
+    """
+    out = {}
+    for name, f in EFFECTIVENESS.items():
+        row = {}
+        for key, inputs in (("r2", effectiveness_inputs), ("r2_static", probe_inputs)):
+            x, y = inputs(train["windows"]), f(train["perturbation"])
+            mu, sd = x.mean(0), x.std(0) + 1e-6
+            xs = np.hstack([(x - mu) / sd, np.ones((len(x), 1))])
+            reg = lam * np.eye(xs.shape[1])
+            reg[-1, -1] = 0.0
+            w = np.linalg.solve(xs.T @ xs + reg, xs.T @ y)
+            xh = np.hstack([(inputs(heldout["windows"]) - mu) / sd, np.ones((len(heldout["windows"]), 1))])
+            yh = f(heldout["perturbation"])
+            sst = float(((yh - yh.mean()) ** 2).sum())
+            row[key] = round(1 - float(((xh @ w - yh) ** 2).sum()) / max(sst, 1e-300), 3)
+        out[name] = row
+    return out
+
+
 def consistency(a: dict, b: dict) -> dict:
     """Correlation of ``alpha*`` between two labellings of the same episodes (search seeds).
 
@@ -88,6 +135,7 @@ def report(train: dict, heldout: dict | None = None, other: dict | None = None) 
         out["ridge_probe_heldout_episodes"] = ridge_r2(pick(first), pick(~first))
     if heldout is not None:
         out["ridge_probe"] = ridge_r2(train, heldout)
+        out["effectiveness_probe"] = effectiveness_probe(train, heldout)
     if other is not None:
         out["consistency"] = consistency(train, other)
     return out
