@@ -92,3 +92,21 @@ def test_nested_label_sets_equal_one_run():
     joined = dataset.merge([a, b])
     assert dataset.content_digest(joined) == dataset.content_digest(whole)
     assert dataset.content_digest(a) != dataset.content_digest(whole)
+
+
+def test_labels_of_another_loop_are_not_resumed(tmp_path):
+    pipe = make_regulator.Pipeline(tmp_path, progress=False)
+    labels = tmp_path / "labels"
+    now = make_regulator.check_label_inputs(pipe, labels, fresh=False)
+    assert json.loads((labels / "inputs.json").read_text()) == now
+    assert make_regulator.check_label_inputs(pipe, labels, fresh=False) == now  # same loop: resumes
+    # labels made with other gains (another loop fingerprint) are refused, or removed with --fresh-labels
+    (labels / "inputs.json").write_text(json.dumps({**now, "loop_sha256": "0" * 64}))
+    (labels / "train_part_0_48.npz").write_bytes(b"old")
+    pipe.log["labels_train_0_48"] = {"command": "x", "wall_s": 1.0}
+    with pytest.raises(SystemExit, match="loop_sha256"):
+        make_regulator.check_label_inputs(pipe, labels, fresh=False)
+    assert (labels / "train_part_0_48.npz").exists()
+    make_regulator.check_label_inputs(pipe, labels, fresh=True)
+    assert not (labels / "train_part_0_48.npz").exists() and "labels_train_0_48" not in pipe.log
+    assert json.loads((labels / "inputs.json").read_text()) == now

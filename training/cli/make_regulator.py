@@ -128,6 +128,52 @@ def train_parts(base: int, scales: tuple[int, ...], chunk: int | None = None) ->
     return [(a, min(a + chunk, hi)) for lo, hi in zip(bounds, bounds[1:]) for a in range(lo, hi, chunk)]
 
 
+def loop_fingerprint() -> dict:
+    """What the labels depend on besides their episodes: the distribution spec, the oracle
+    settings, and the loop itself, as the position RMSEs (exact floats, hex) of fixed-gain
+    (alpha = 0) flights of training episodes 0:4 and the first nominal sequence, 3 s each. Another
+    set of tuned gains, controller or simulator change gives another fingerprint, so labels of an
+    older loop are never resumed into a newer set."""
+    import hashlib
+
+    from quadgain import _core
+
+    spec = json.loads(_core.default_distribution())
+    settings = _core.default_oracle_settings()
+    short = json.dumps({**spec, "duration_s": 3.0})
+    flights = [_core.oracle_episodes(short, split, idx, settings, 1, "zero", None, False)["ep_rmse_m"]
+               for split, idx in (("train", [0, 1, 2, 3]), ("nominal", [0]))]
+    loop = hashlib.sha256(" ".join(float(x).hex() for f in flights for x in f).encode()).hexdigest()
+    return {"distribution": spec, "oracle": json.loads(settings), "loop_sha256": loop}
+
+
+def check_label_inputs(pipe: Pipeline, labels: pathlib.Path, fresh: bool) -> dict:
+    """Refuse (or with ``fresh`` delete) label files in ``labels`` made from other inputs.
+
+    ``labels/inputs.json`` holds :func:`loop_fingerprint` of the run that made them. A mismatch
+    (the tuned gains changed, say) raises ``SystemExit`` naming the fields, unless ``fresh``:
+    then the label files and their stage records are removed and labelled again.
+    """
+    labels.mkdir(parents=True, exist_ok=True)
+    now = loop_fingerprint()
+    record = labels / "inputs.json"
+    if record.exists():
+        before = json.loads(record.read_text())
+        diff = sorted(k for k in now if before.get(k) != now[k])
+        if diff and not fresh:
+            raise SystemExit(f"{labels}: labels made from other inputs ({', '.join(diff)}); "
+                             "pass --fresh-labels to label them again")
+        if diff:
+            for f in labels.glob("*.npz"):
+                f.unlink()
+            (labels / "labels.json").unlink(missing_ok=True)
+            for k in [k for k in pipe.log if k.startswith("labels")]:
+                del pipe.log[k]
+            write_text_atomic(pipe.log_path, json.dumps(pipe.log, indent=2) + "\n")
+    write_text_atomic(record, json.dumps(now, indent=2) + "\n")
+    return now
+
+
 def label_stages(pipe: Pipeline, labels: pathlib.Path, budget: dict, scales: tuple[int, ...], threads: int,
                  on_file=None) -> dict:
     """Label the nested training sets ``train_{k}x.npz`` and ``val.npz`` into ``labels``.
@@ -188,6 +234,7 @@ def write_label_record(labels: pathlib.Path, digests: dict, pipe: Pipeline, budg
                        "split": dataset.metadata(d)["split"]}
     record = {
         "files": files,
+        "loop_sha256": json.loads((labels / "inputs.json").read_text())["loop_sha256"],
         "stages": {k: v for k, v in pipe.log.items() if k.startswith("labels")},
         "base_train_episodes": budget["base_train"],
         "distribution": json.loads(_core.default_distribution()),
@@ -214,6 +261,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--labels-only", action="store_true",
                    help=f"only label the {'/'.join(f'{k}x' for k in DATA_SCALES)} training sets and the "
                    "validation set into OUT/labels (with labels.json: digests, commands)")
+    p.add_argument("--fresh-labels", action="store_true",
+                   help="label again when OUT/labels was made from other inputs (gains, spec, oracle)")
     p.add_argument("--threads", type=int, default=2, help="Rust threads for labels and evaluation")
     p.add_argument("--no-progress", dest="progress", action="store_false")
     args = p.parse_args(argv)
@@ -225,6 +274,7 @@ def main(argv: list[str] | None = None) -> int:
 
     if args.labels_only:
         labels = out / "labels"
+        check_label_inputs(pipe, labels, args.fresh_labels)
         digests = label_stages(pipe, labels, budget, DATA_SCALES, args.threads,
                                on_file=lambda d: write_label_record(labels, d, pipe, budget))
         print(json.dumps(json.loads((labels / "labels.json").read_text())["files"], indent=2))
@@ -241,6 +291,7 @@ def main(argv: list[str] | None = None) -> int:
         digests = {f.name: dataset.content_digest(dataset.load(f)) for f in (train, val)}
     else:
         labels = out / "labels"
+        check_label_inputs(pipe, labels, args.fresh_labels)
         digests = label_stages(pipe, labels, budget, (budget["data_scale"],), args.threads)
         train, val = labels / f"train_{budget['data_scale']}x.npz", labels / "val.npz"
 
