@@ -96,7 +96,7 @@ def test_compare_command_on_a_tiny_dataset(tiny, tmp_path) -> None:
     a summary per (model, size), the transformer also flown in Rust; a rerun keeps the runs."""
     out = tmp_path / "grid"
     argv = ["--train", str(tiny["train"]), "--val", str(tiny["val"]), "--out", str(out), "--models", "transformer,mlp",
-            "--sizes", "3,6", "--seeds", "0", "--epochs", "2", "--val-episodes", "0:2", "--threads", "1"]
+            "--sizes", "3,6", "--seeds", "0", "--epochs", "2", "--val-episodes", "0:2", "--threads", "1", "--length", "3"]
     assert compare_cli.main(argv) == 0
     doc = json.loads((out / "results.json").read_text())
     rows = {(r["model"], r["train_episodes"]): r for r in doc["rows"]}
@@ -105,6 +105,9 @@ def test_compare_command_on_a_tiny_dataset(tiny, tmp_path) -> None:
     for r in rows.values():
         assert np.isfinite(r["mean_ratio"]) and np.isfinite(r["val_loss"]) and r["crashes"] >= 0
     assert "rust_mean_ratio" in rows[("transformer", 6)] and "rust_mean_ratio" not in rows[("mlp", 6)]
+    # the Python loop and the Rust evaluation fly the same episodes at the same length
+    t = rows[("transformer", 6)]
+    assert abs(t["rust_mean_ratio"] - t["mean_ratio"]) < 1e-6, t
     assert len(doc["summary"]) == 4 and (out / "results.csv").is_file()
     mtime = (out / "mlp_n3_s0" / "model.safetensors").stat().st_mtime_ns
     assert compare_cli.main(argv) == 0

@@ -54,6 +54,9 @@ class CompareConfig:
     box_targets: bool = False
     threads: int = 2
     progress: bool = False
+    #: validation flights' length: ``"full"`` (60 s synthetic, EuRoC whole) or seconds
+    #: (``training.evaluate.at_length``); the labels keep their own 12 s
+    length: str | float = "full"
 
 
 def summarise(rows: list[dict]) -> list[dict]:
@@ -103,7 +106,9 @@ def run(cfg: CompareConfig) -> dict:
     train = dataset.load(cfg.train)
     total = len(train["ep_seed"])
     # fly the episodes of the labels' own distribution spec (duration, paths, seeds)
-    spec = dataset.metadata(train)["distribution"]
+    from training.evaluate import at_length
+
+    spec = at_length(dataset.metadata(train)["distribution"], cfg.length)
     settings = dataset.metadata(train)["oracle"]
     del train
     sizes = cfg.sizes or (total,)
@@ -136,7 +141,7 @@ def run(cfg: CompareConfig) -> dict:
                     from training.evaluate import evaluate
 
                     e = evaluate(cfg.val_split, episodes, {"learner": str(run_dir)}, threads=cfg.threads, spec=spec,
-                                 settings=settings, oracle=False)
+                                 settings=settings, oracle=False, length=cfg.length)
                     b = e["behaviours"]["learner"]
                     row.update(rust_mean_ratio=b["mean_ratio"], rust_median_ratio=b["median_ratio"],
                                rust_crashes=b["crashes"], rust_zero_rmse_m=e["zero_rmse_m"])

@@ -19,6 +19,7 @@ import json
 
 from training.cli.args import parse_range
 from training.compare import CompareConfig, run
+from training.evaluate import parse_length
 from training.model import ARCHITECTURES
 
 
@@ -54,6 +55,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--box-targets", action="store_true",
                    help="fit the labels projected into the certified box (quadgain-imitate --box-targets)")
     p.add_argument("--threads", type=int, default=D.threads)
+    p.add_argument("--length", type=parse_length, default=D.length,
+                   help="validation flights: full (60 s synthetic, EuRoC whole; default) or seconds (12: the labels' length)")
     p.add_argument("--progress", action="store_true")
     args = p.parse_args(argv)
     cfg = CompareConfig(**{**vars(args), "val_episodes": tuple(args.val_episodes)})
