@@ -77,6 +77,6 @@ pub use manifest::{
     Activation, Architecture, Manifest, FORMAT_NAME, FORMAT_VERSION, MAX_MANIFEST_BYTES, MAX_PARAMETERS,
     MAX_WEIGHTS_BYTES, MAX_WORKSPACE_VALUES, MIN_NORMALIZATION_STD, OUTPUTS, OUTPUT_NAMES,
 };
-pub use model::{BatchWorkspace, Transformer, Workspace};
+pub use model::{BatchWorkspace, SimdLevel, Transformer, Workspace};
 pub use checksum::sha256_hex;
 pub use paths::export_paths;

@@ -81,6 +81,17 @@ struct Layer {
     fc2: Linear,
 }
 
+/// The instruction set of the forward pass, as [`pulp`] detected it at load.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SimdLevel {
+    /// x86-64 with AVX2 and FMA (pulp's `V3`): 8 f32 lanes, fused multiply-adds.
+    Avx2Fma,
+    /// The portable fallback: one lane, multiply then add.
+    Scalar,
+    /// Another SIMD level of pulp (e.g. NEON on aarch64).
+    Other,
+}
+
 /// The gain-scheduling Transformer, loaded from an export of `training/export.py`.
 ///
 /// Immutable after loading; share it freely (`&Transformer` is `Sync`). Each caller
@@ -347,6 +358,25 @@ impl Transformer {
             inv_scale: (1.0 / (a.d_k as f64).sqrt()) as f32,
             manifest,
         })
+    }
+
+    /// The instruction set the forward passes run on (detected once, at load).
+    #[must_use]
+    pub fn simd_level(&self) -> SimdLevel {
+        match self.simd {
+            pulp::Arch::Scalar => SimdLevel::Scalar,
+            #[cfg(target_arch = "x86_64")]
+            pulp::Arch::V3(_) => SimdLevel::Avx2Fma,
+            #[allow(unreachable_patterns)] // pulp's other levels (NEON, wasm) where compiled in
+            _ => SimdLevel::Other,
+        }
+    }
+
+    /// Run the portable scalar kernels from now on, even where the CPU has AVX2+FMA: for
+    /// tests and comparisons of the fallback (its multiply-adds round twice, so its alpha
+    /// differs from the SIMD path's in the last bits, within the parity bound).
+    pub fn force_scalar(&mut self) {
+        self.simd = pulp::Arch::Scalar;
     }
 
     /// The network's hyper-parameters.
