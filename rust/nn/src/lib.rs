@@ -67,6 +67,7 @@
 
 mod checksum;
 mod error;
+mod forward;
 mod kernels;
 mod manifest;
 mod model;
@@ -77,6 +78,7 @@ pub use manifest::{
     Activation, Architecture, Manifest, FORMAT_NAME, FORMAT_VERSION, MAX_MANIFEST_BYTES, MAX_PARAMETERS,
     MAX_WEIGHTS_BYTES, MAX_WORKSPACE_VALUES, MIN_NORMALIZATION_STD, OUTPUTS, OUTPUT_NAMES,
 };
-pub use model::{BatchWorkspace, SimdLevel, Transformer, Workspace};
+pub use forward::{BatchWorkspace, Workspace};
+pub use model::{SimdLevel, Transformer};
 pub use checksum::sha256_hex;
 pub use paths::export_paths;

@@ -154,16 +154,26 @@ impl Architecture {
             .try_fold(0usize, |a, b| a.checked_add(*b))
     }
 
-    /// `f32` values of one forward-pass workspace (batch 1), or `None` on overflow.
+    /// `f32` (and `u32` index) values of one forward-pass workspace (batch 1), or `None`
+    /// on overflow.
     #[must_use]
     pub fn workspace_values(&self) -> Option<usize> {
         let (d, w) = (self.d_model, self.window);
         let per_token = self.features.checked_add(d.checked_mul(7)?)?.checked_add(self.ffn)?;
-        w.checked_mul(per_token)?
+        let buffers = w
+            .checked_mul(per_token)?
             .checked_add(w.checked_mul(w)?)?
             .checked_add(d.checked_mul(4)?)?
             .checked_add(self.ffn)?
-            .checked_add(OUTPUTS)
+            .checked_add(OUTPUTS)?;
+        // the matrix product's packed left operand: W rows of the largest inner dimension,
+        // an index per entry of each row block (at most min(W, W / 4 + 3) blocks)
+        let k = self.features.max(d).max(self.ffn).max(w);
+        let blocks = w.min(w / 4 + 3);
+        let pack = w.checked_add(blocks)?.checked_mul(k)?.checked_add(blocks)?;
+        // the embedding cache: the last window and its rows' embeddings
+        let cache = w.checked_mul(self.features.checked_add(d)?)?;
+        buffers.checked_add(pack)?.checked_add(cache)
     }
 }
 

@@ -1,22 +1,20 @@
-//! The network, its workspaces and the forward passes.
-
-// The forward pass is inlined into pulp's dispatch so it is compiled per SIMD level.
-#![allow(clippy::inline_always)]
+//! The network: loading, validation and the forward-pass entry points.
 
 use std::path::Path;
+use std::sync::atomic::{AtomicU64, Ordering};
 
-use pulp::{Simd, WithSimd};
 use safetensors::{Dtype, SafeTensors};
 
-use crate::kernels::{gelu, gemm, layer_norm, layer_norm_inplace, relu, softmax_scaled, Gemm};
-use crate::manifest::{Activation, Architecture, Manifest, MAX_MANIFEST_BYTES, MAX_WEIGHTS_BYTES, OUTPUTS};
+use crate::forward::{BatchWorkspace, Forward, Workspace};
+use crate::kernels::Gemm;
+use crate::manifest::{Architecture, Manifest, MAX_MANIFEST_BYTES, MAX_WEIGHTS_BYTES, OUTPUTS};
 use crate::paths::manifest_in_dir;
 use crate::{sha256_hex, NnError};
 
 /// A linear layer stored transposed: `wt` is `(in, out)` row-major so that the inner
 /// loop runs over contiguous output columns.
 #[derive(Debug, Clone)]
-struct Linear {
+pub(crate) struct Linear {
     wt: Vec<f32>,
     b: Vec<f32>,
     n_in: usize,
@@ -37,7 +35,7 @@ impl Linear {
 
     /// Gemm descriptor for `m` rows of `a` (row stride `lda`) through output columns
     /// `cols.0 .. cols.0 + cols.1`.
-    fn gemm<'a>(
+    pub(crate) fn gemm<'a>(
         &'a self,
         a: &'a [f32],
         lda: usize,
@@ -57,28 +55,37 @@ impl Linear {
             n: cols.1,
             ldc,
             accumulate,
+            relu: false,
+            skip_zeros: false,
         }
     }
 
-    fn all(&self) -> (usize, usize) {
+    pub(crate) fn all(&self) -> (usize, usize) {
         (0, self.n_out)
     }
 }
 
 #[derive(Debug, Clone)]
-struct Norm {
-    g: Vec<f32>,
-    b: Vec<f32>,
+pub(crate) struct Norm {
+    pub(crate) g: Vec<f32>,
+    pub(crate) b: Vec<f32>,
 }
 
 #[derive(Debug, Clone)]
-struct Layer {
-    norm1: Norm,
-    qkv: Linear,
-    out: Linear,
-    norm2: Norm,
-    fc1: Linear,
-    fc2: Linear,
+pub(crate) struct Layer {
+    pub(crate) norm1: Norm,
+    pub(crate) qkv: Linear,
+    pub(crate) out: Linear,
+    pub(crate) norm2: Norm,
+    pub(crate) fc1: Linear,
+    pub(crate) fc2: Linear,
+}
+
+/// Source of [`Transformer::id`].
+static NEXT_ID: AtomicU64 = AtomicU64::new(1);
+
+fn next_id() -> u64 {
+    NEXT_ID.fetch_add(1, Ordering::Relaxed)
 }
 
 /// The instruction set of the forward pass, as [`pulp`] detected it at load.
@@ -99,13 +106,16 @@ pub enum SimdLevel {
 #[derive(Debug, Clone)]
 pub struct Transformer {
     manifest: Manifest,
-    embed: Linear,
-    pos: Vec<f32>,
-    layers: Vec<Layer>,
-    final_norm: Option<Norm>,
-    head: Linear,
+    pub(crate) embed: Linear,
+    pub(crate) pos: Vec<f32>,
+    pub(crate) layers: Vec<Layer>,
+    pub(crate) final_norm: Option<Norm>,
+    pub(crate) head: Linear,
     simd: pulp::Arch,
-    inv_scale: f32,
+    pub(crate) inv_scale: f32,
+    /// Identifies these weights and this SIMD level within the process (clones share it):
+    /// a workspace's embedding cache is valid for this model only.
+    pub(crate) id: u64,
 }
 
 /// Raw tensors of a safetensors file, validated against an architecture.
@@ -356,6 +366,7 @@ impl Transformer {
             // PyTorch divides by math.sqrt(d_k); multiplying by its inverse is exact for
             // d_k = 4^n (Table 2: 16) and within an ulp otherwise.
             inv_scale: (1.0 / (a.d_k as f64).sqrt()) as f32,
+            id: next_id(),
             manifest,
         })
     }
@@ -377,6 +388,7 @@ impl Transformer {
     /// differs from the SIMD path's in the last bits, within the parity bound).
     pub fn force_scalar(&mut self) {
         self.simd = pulp::Arch::Scalar;
+        self.id = next_id();
     }
 
     /// The network's hyper-parameters.
@@ -487,444 +499,5 @@ impl Transformer {
             });
         }
         Ok(())
-    }
-}
-
-/// Preallocated scratch memory for [`Transformer::forward`] (one window).
-///
-/// Create it once with [`Workspace::new`] and pass it by `&mut` to every call: the
-/// forward pass only writes into these buffers and never grows them, so it performs no
-/// heap allocation (the tests check that the buffers' capacities and addresses are
-/// unchanged by a call). A workspace belongs to the model it was made for.
-#[derive(Debug, Clone)]
-pub struct Workspace(Buffers);
-
-impl Workspace {
-    /// Scratch memory for `model`, one window at a time.
-    ///
-    /// ```no_run
-    /// # fn f(model: &quadgain_nn::Transformer) -> Result<(), quadgain_nn::NnError> {
-    /// let mut ws = quadgain_nn::Workspace::new(model);
-    /// let mut alpha = [0.0f32; 12];
-    /// model.forward(&mut ws, &vec![0.0; model.window_len()], &mut alpha)?;
-    /// # Ok(()) }
-    /// ```
-    #[must_use]
-    pub fn new(model: &Transformer) -> Self {
-        Self(Buffers::new(model.architecture(), 1))
-    }
-
-    /// Number of `f32` values held (the workspace's memory footprint / 4 bytes).
-    #[must_use]
-    pub fn footprint(&self) -> usize {
-        self.0.footprint()
-    }
-}
-
-/// Preallocated scratch memory for [`Transformer::forward_batch`], for up to `capacity`
-/// windows per chunk (larger batches are processed chunk by chunk). Like [`Workspace`],
-/// it is never grown by a forward pass.
-#[derive(Debug, Clone)]
-pub struct BatchWorkspace(Buffers);
-
-impl BatchWorkspace {
-    /// Scratch memory for `model`, `capacity` windows per chunk (at least 1).
-    ///
-    /// ```no_run
-    /// # fn f(model: &quadgain_nn::Transformer) -> Result<(), quadgain_nn::NnError> {
-    /// let mut ws = quadgain_nn::BatchWorkspace::new(model, 64);
-    /// let windows = vec![0.0; 64 * model.window_len()];
-    /// let mut alpha = vec![0.0f32; 64 * 12];
-    /// model.forward_batch(&mut ws, &windows, &mut alpha)?;
-    /// # Ok(()) }
-    /// ```
-    #[must_use]
-    pub fn new(model: &Transformer, capacity: usize) -> Self {
-        Self(Buffers::new(model.architecture(), capacity.max(1)))
-    }
-
-    /// Windows per chunk.
-    #[must_use]
-    pub fn capacity(&self) -> usize {
-        self.0.cap
-    }
-
-    /// Number of `f32` values held.
-    #[must_use]
-    pub fn footprint(&self) -> usize {
-        self.0.footprint()
-    }
-}
-
-#[derive(Debug, Clone)]
-struct Buffers {
-    cap: usize,
-    dims: [usize; 5],
-    /// normalised input, `cap * W * F`
-    x: Vec<f32>,
-    /// residual stream, `cap * W * d`
-    h: Vec<f32>,
-    /// LayerNorm output, `cap * W * d`
-    a: Vec<f32>,
-    /// fused Q|K|V, `cap * W * 3d`
-    qkv: Vec<f32>,
-    /// K of one window transposed, `d * W`
-    kt: Vec<f32>,
-    /// attention weights of one head, `W * W`
-    scores: Vec<f32>,
-    /// attention context, `cap * W * d`
-    ctx: Vec<f32>,
-    /// FFN hidden, `cap * W * ffn`
-    ff: Vec<f32>,
-    /// last-token residual, `cap * d`
-    lh: Vec<f32>,
-    /// last-token LayerNorm output, `cap * d`
-    la: Vec<f32>,
-    /// last-token query, `cap * d`
-    lq: Vec<f32>,
-    /// last-token context, `cap * d`
-    lctx: Vec<f32>,
-    /// last-token FFN hidden, `cap * ffn`
-    lff: Vec<f32>,
-    /// head pre-activation, `cap * 12`
-    lout: Vec<f32>,
-}
-
-impl Buffers {
-    fn dims_of(a: &Architecture) -> [usize; 5] {
-        [a.window, a.features, a.d_model, a.ffn, a.heads]
-    }
-
-    fn new(a: &Architecture, cap: usize) -> Self {
-        let (w, d) = (a.window, a.d_model);
-        let z = |n: usize| vec![0.0f32; n];
-        Self {
-            cap,
-            dims: Self::dims_of(a),
-            x: z(cap * w * a.features),
-            h: z(cap * w * d),
-            a: z(cap * w * d),
-            qkv: z(cap * w * 3 * d),
-            kt: z(d * w),
-            scores: z(w * w),
-            ctx: z(cap * w * d),
-            ff: z(cap * w * a.ffn),
-            lh: z(cap * d),
-            la: z(cap * d),
-            lq: z(cap * d),
-            lctx: z(cap * d),
-            lff: z(cap * a.ffn),
-            lout: z(cap * OUTPUTS),
-        }
-    }
-
-    fn all(&self) -> [&Vec<f32>; 14] {
-        [
-            &self.x,
-            &self.h,
-            &self.a,
-            &self.qkv,
-            &self.kt,
-            &self.scores,
-            &self.ctx,
-            &self.ff,
-            &self.lh,
-            &self.la,
-            &self.lq,
-            &self.lctx,
-            &self.lff,
-            &self.lout,
-        ]
-    }
-
-    fn footprint(&self) -> usize {
-        self.all().iter().map(|v| v.capacity()).sum()
-    }
-
-    fn check(&self, model: &Transformer) -> Result<(), NnError> {
-        let want = Self::dims_of(model.architecture());
-        if self.dims == want {
-            Ok(())
-        } else {
-            let show = |d: [usize; 5]| {
-                format!(
-                    "W={} features={} d_model={} ffn={} heads={}",
-                    d[0], d[1], d[2], d[3], d[4]
-                )
-            };
-            Err(NnError::WorkspaceMismatch {
-                workspace: show(self.dims),
-                model: show(want),
-            })
-        }
-    }
-}
-
-/// One chunk of `nb` windows through the network, compiled per SIMD level.
-struct Forward<'a> {
-    model: &'a Transformer,
-    buf: &'a mut Buffers,
-    windows: &'a [f32],
-    out: &'a mut [f32],
-    nb: usize,
-}
-
-impl WithSimd for Forward<'_> {
-    type Output = ();
-
-    #[inline(always)]
-    fn with_simd<S: Simd>(self, simd: S) {
-        let Forward {
-            model,
-            buf,
-            windows,
-            out,
-            nb,
-        } = self;
-        let a = model.architecture();
-        let (w, f, d, dk) = (a.window, a.features, a.d_model, a.d_k);
-        let rows = nb * w;
-        let eps = a.layer_norm_eps;
-        let Buffers {
-            x,
-            h,
-            a: an,
-            qkv,
-            kt,
-            scores,
-            ctx,
-            ff,
-            lh,
-            la,
-            lq,
-            lctx,
-            lff,
-            lout,
-            ..
-        } = buf;
-        let mean = &model.manifest.mean;
-        let std = &model.manifest.std;
-        // 1. input normalisation and embedding + positions
-        for (xr, wr) in x[..rows * f]
-            .chunks_exact_mut(f)
-            .zip(windows.chunks_exact(f))
-        {
-            for j in 0..f {
-                xr[j] = (wr[j] - mean[j]) / std[j];
-            }
-        }
-        gemm(
-            simd,
-            &model.embed.gemm(x, f, rows, model.embed.all(), d, false),
-            h,
-        );
-        for hw in h[..rows * d].chunks_exact_mut(w * d) {
-            for (hv, pv) in hw.iter_mut().zip(&model.pos) {
-                *hv += pv;
-            }
-        }
-        let act = |v: &mut [f32]| match a.activation {
-            Activation::Relu => relu(v),
-            Activation::Gelu => gelu(v),
-        };
-        let (last, full) = model
-            .layers
-            .split_last()
-            .expect("an architecture has at least one layer");
-        // 2. all but the last encoder layer, every token
-        for l in full {
-            let src: &[f32] = if a.norm_first {
-                layer_norm(simd, &h[..rows * d], &l.norm1.g, &l.norm1.b, eps, an);
-                an
-            } else {
-                h
-            };
-            gemm(
-                simd,
-                &l.qkv.gemm(src, d, rows, l.qkv.all(), 3 * d, false),
-                qkv,
-            );
-            for win in 0..nb {
-                let q = &qkv[win * w * 3 * d..(win + 1) * w * 3 * d];
-                transpose_k(q, kt, w, d);
-                for head in 0..a.heads {
-                    let c0 = head * dk;
-                    let s = Gemm {
-                        a: &q[c0..],
-                        lda: 3 * d,
-                        b: &kt[c0 * w..],
-                        ldb: w,
-                        bias: None,
-                        m: w,
-                        k: dk,
-                        n: w,
-                        ldc: w,
-                        accumulate: false,
-                    };
-                    gemm(simd, &s, scores);
-                    for row in scores.chunks_exact_mut(w) {
-                        softmax_scaled(simd, row, model.inv_scale);
-                    }
-                    let o = Gemm {
-                        a: scores,
-                        lda: w,
-                        b: &q[2 * d + c0..],
-                        ldb: 3 * d,
-                        bias: None,
-                        m: w,
-                        k: w,
-                        n: dk,
-                        ldc: d,
-                        accumulate: false,
-                    };
-                    gemm(simd, &o, &mut ctx[win * w * d + c0..]);
-                }
-            }
-            gemm(simd, &l.out.gemm(ctx, d, rows, l.out.all(), d, true), h);
-            if a.norm_first {
-                layer_norm(simd, &h[..rows * d], &l.norm2.g, &l.norm2.b, eps, an);
-                gemm(
-                    simd,
-                    &l.fc1.gemm(an, d, rows, l.fc1.all(), a.ffn, false),
-                    ff,
-                );
-            } else {
-                layer_norm_inplace(simd, &mut h[..rows * d], &l.norm1.g, &l.norm1.b, eps);
-                gemm(simd, &l.fc1.gemm(h, d, rows, l.fc1.all(), a.ffn, false), ff);
-            }
-            act(&mut ff[..rows * a.ffn]);
-            gemm(simd, &l.fc2.gemm(ff, a.ffn, rows, l.fc2.all(), d, true), h);
-            if !a.norm_first {
-                layer_norm_inplace(simd, &mut h[..rows * d], &l.norm2.g, &l.norm2.b, eps);
-            }
-        }
-        // 3. last layer: K and V for every token, the rest for the last token only
-        let l = last;
-        let src: &[f32] = if a.norm_first {
-            layer_norm(simd, &h[..rows * d], &l.norm1.g, &l.norm1.b, eps, an);
-            an
-        } else {
-            h
-        };
-        gemm(
-            simd,
-            &l.qkv.gemm(src, d, rows, (d, 2 * d), 3 * d, false),
-            &mut qkv[d..],
-        );
-        gemm(
-            simd,
-            &l.qkv.gemm(&src[(w - 1) * d..], w * d, nb, (0, d), d, false),
-            lq,
-        );
-        for win in 0..nb {
-            let q = &qkv[win * w * 3 * d..(win + 1) * w * 3 * d];
-            transpose_k(q, kt, w, d);
-            for head in 0..a.heads {
-                let c0 = head * dk;
-                let row = &mut scores[..w];
-                let s = Gemm {
-                    a: &lq[win * d + c0..],
-                    lda: d,
-                    b: &kt[c0 * w..],
-                    ldb: w,
-                    bias: None,
-                    m: 1,
-                    k: dk,
-                    n: w,
-                    ldc: w,
-                    accumulate: false,
-                };
-                gemm(simd, &s, row);
-                softmax_scaled(simd, row, model.inv_scale);
-                let o = Gemm {
-                    a: row,
-                    lda: w,
-                    b: &q[2 * d + c0..],
-                    ldb: 3 * d,
-                    bias: None,
-                    m: 1,
-                    k: w,
-                    n: dk,
-                    ldc: d,
-                    accumulate: false,
-                };
-                gemm(simd, &o, &mut lctx[win * d + c0..]);
-            }
-            lh[win * d..(win + 1) * d]
-                .copy_from_slice(&h[(win * w + w - 1) * d..(win * w + w) * d]);
-        }
-        let lh = &mut lh[..nb * d];
-        gemm(simd, &l.out.gemm(lctx, d, nb, l.out.all(), d, true), lh);
-        if a.norm_first {
-            layer_norm(simd, lh, &l.norm2.g, &l.norm2.b, eps, la);
-            gemm(simd, &l.fc1.gemm(la, d, nb, l.fc1.all(), a.ffn, false), lff);
-        } else {
-            layer_norm_inplace(simd, lh, &l.norm1.g, &l.norm1.b, eps);
-            gemm(simd, &l.fc1.gemm(lh, d, nb, l.fc1.all(), a.ffn, false), lff);
-        }
-        act(&mut lff[..nb * a.ffn]);
-        gemm(simd, &l.fc2.gemm(lff, a.ffn, nb, l.fc2.all(), d, true), lh);
-        // 4. final LayerNorm (pre-norm) or the last layer's norm2 (post-norm), head, tanh
-        let z: &[f32] = if let Some(n) = &model.final_norm {
-            layer_norm(simd, lh, &n.g, &n.b, eps, la);
-            la
-        } else {
-            layer_norm_inplace(simd, lh, &l.norm2.g, &l.norm2.b, eps);
-            lh
-        };
-        gemm(
-            simd,
-            &model.head.gemm(z, d, nb, model.head.all(), OUTPUTS, false),
-            lout,
-        );
-        for (o, v) in out.iter_mut().zip(&lout[..nb * OUTPUTS]) {
-            *o = v.tanh();
-        }
-    }
-}
-
-/// `kt[c * w + j] = K[j, c]` for one window's fused `qkv` rows (`K` at columns `d..2d`).
-#[inline(always)]
-fn transpose_k(qkv: &[f32], kt: &mut [f32], w: usize, d: usize) {
-    for (j, row) in qkv.chunks_exact(3 * d).take(w).enumerate() {
-        for (c, &v) in row[d..2 * d].iter().enumerate() {
-            kt[c * w + j] = v;
-        }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::{Buffers, Transformer, Workspace};
-
-    fn ptrs(b: &Buffers) -> Vec<(usize, usize)> {
-        b.all()
-            .iter()
-            .map(|v| (v.as_ptr() as usize, v.capacity()))
-            .collect()
-    }
-
-    /// Allocation check without a counting allocator (`unsafe` is forbidden in the
-    /// workspace): every scratch buffer keeps its address and capacity across calls,
-    /// and the forward pass holds no other growable storage.
-    #[test]
-    fn forward_reuses_workspace_buffers() {
-        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures");
-        let model = Transformer::load(&dir.join("model.safetensors"), &dir.join("model.json"))
-            .expect("fixture loads");
-        let mut ws = Workspace::new(&model);
-        let before = ptrs(&ws.0);
-        let window: Vec<f32> = (0..model.window_len())
-            .map(|i| (i as f32 * 0.1).sin())
-            .collect();
-        let mut out = [0.0f32; 12];
-        for _ in 0..3 {
-            model.forward(&mut ws, &window, &mut out).expect("forward");
-        }
-        assert_eq!(before, ptrs(&ws.0), "a workspace buffer was reallocated");
-        assert!(
-            out.iter().all(|v| v.is_finite() && v.abs() < 1.0),
-            "alpha = {out:?}"
-        );
     }
 }

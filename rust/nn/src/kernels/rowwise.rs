@@ -1,133 +1,9 @@
-//! Inner loops: a register-blocked SIMD matrix product and the row-wise operations.
-//!
-//! Every function is `#[inline(always)]` so that, called inside
-//! [`pulp::Arch::dispatch`], it is compiled for the instruction set detected at run time
-//! (AVX2 + FMA on x86-64 where present, a scalar fallback otherwise). No `unsafe` here:
-//! pulp's safe `Simd` trait does the dispatch.
+//! The row-wise operations: LayerNorm, the scaled softmax and its exponential, GELU.
 
 // Inlining into the dispatched closure is what compiles these loops for AVX2/FMA.
 #![allow(clippy::inline_always)]
 
 use pulp::Simd;
-
-/// `C[i, j] (+)= bias[j] + sum_p A[i, p] B[p, j]` for `i < m`, `j < n`.
-///
-/// Matrices are row-major slices with leading dimensions (row strides) `lda`, `ldb`,
-/// `ldc`; `b` and `bias` already start at the first output column. With `accumulate`
-/// the previous contents of `C` are added (used for residual connections).
-pub(crate) struct Gemm<'a> {
-    pub a: &'a [f32],
-    pub lda: usize,
-    pub b: &'a [f32],
-    pub ldb: usize,
-    pub bias: Option<&'a [f32]>,
-    pub m: usize,
-    pub k: usize,
-    pub n: usize,
-    pub ldc: usize,
-    pub accumulate: bool,
-}
-
-/// Rows per register tile.
-const MR: usize = 4;
-
-#[inline(always)]
-pub(crate) fn gemm<S: Simd>(simd: S, g: &Gemm<'_>, c: &mut [f32]) {
-    let mut j = 0;
-    if g.m >= MR {
-        j = column_tiles::<S, 3>(simd, g, c, j);
-    } else {
-        // Few rows: wide tiles give enough independent FMA chains to hide latency.
-        j = column_tiles::<S, 8>(simd, g, c, j);
-        j = column_tiles::<S, 4>(simd, g, c, j);
-    }
-    j = column_tiles::<S, 2>(simd, g, c, j);
-    j = column_tiles::<S, 1>(simd, g, c, j);
-    if j < g.n {
-        scalar_columns(g, c, j);
-    }
-}
-
-/// Tiles of `NR` vectors from column `j` while they fit; returns the next column.
-#[inline(always)]
-fn column_tiles<S: Simd, const NR: usize>(
-    simd: S,
-    g: &Gemm<'_>,
-    c: &mut [f32],
-    mut j: usize,
-) -> usize {
-    let w = NR * S::F32_LANES;
-    while j + w <= g.n {
-        let mut i = 0;
-        while i + MR <= g.m {
-            tile::<S, MR, NR>(simd, g, c, i, j);
-            i += MR;
-        }
-        while i < g.m {
-            tile::<S, 1, NR>(simd, g, c, i, j);
-            i += 1;
-        }
-        j += w;
-    }
-    j
-}
-
-/// One `R x (NR * lanes)` block of `C`, kept in registers over the whole `k` loop.
-#[inline(always)]
-fn tile<S: Simd, const R: usize, const NR: usize>(
-    simd: S,
-    g: &Gemm<'_>,
-    c: &mut [f32],
-    i0: usize,
-    j0: usize,
-) {
-    let w = NR * S::F32_LANES;
-    let zero = simd.splat_f32s(0.0);
-    let mut acc = [[zero; NR]; R];
-    let rows: [&[f32]; R] = core::array::from_fn(|r| &g.a[(i0 + r) * g.lda..][..g.k]);
-    #[allow(clippy::needless_range_loop)] // `p` indexes every row of the tile
-    for p in 0..g.k {
-        let (bv, _) = S::as_simd_f32s(&g.b[p * g.ldb + j0..][..w]);
-        for r in 0..R {
-            let av = simd.splat_f32s(rows[r][p]);
-            for v in 0..NR {
-                acc[r][v] = simd.mul_add_e_f32s(av, bv[v], acc[r][v]);
-            }
-        }
-    }
-    let bias = g.bias.map(|b| S::as_simd_f32s(&b[j0..][..w]).0);
-    for (r, acc_r) in acc.iter().enumerate() {
-        let (cv, _) = S::as_mut_simd_f32s(&mut c[(i0 + r) * g.ldc + j0..][..w]);
-        for v in 0..NR {
-            let mut x = acc_r[v];
-            if let Some(b) = bias {
-                x = simd.add_f32s(x, b[v]);
-            }
-            if g.accumulate {
-                x = simd.add_f32s(x, cv[v]);
-            }
-            cv[v] = x;
-        }
-    }
-}
-
-#[inline(always)]
-fn scalar_columns(g: &Gemm<'_>, c: &mut [f32], j0: usize) {
-    for i in 0..g.m {
-        let a = &g.a[i * g.lda..][..g.k];
-        for j in j0..g.n {
-            let mut s = 0.0f32;
-            for (p, ap) in a.iter().enumerate() {
-                s += ap * g.b[p * g.ldb + j];
-            }
-            if let Some(b) = g.bias {
-                s += b[j];
-            }
-            let cij = &mut c[i * g.ldc + j];
-            *cij = if g.accumulate { *cij + s } else { s };
-        }
-    }
-}
 
 /// Row-wise LayerNorm of `x` (rows of length `gamma.len()`) into `out`.
 #[inline(always)]
@@ -141,10 +17,8 @@ pub(crate) fn layer_norm<S: Simd>(
 ) {
     let d = gamma.len();
     for (row, orow) in x.chunks_exact(d).zip(out.chunks_exact_mut(d)) {
-        let (mean, rstd) = moments(simd, row, eps);
-        for (((o, &xv), &g), &b) in orow.iter_mut().zip(row).zip(gamma).zip(beta) {
-            *o = (xv - mean) * rstd * g + b;
-        }
+        orow.copy_from_slice(row);
+        normalise(simd, orow, gamma, beta, eps);
     }
 }
 
@@ -159,10 +33,24 @@ pub(crate) fn layer_norm_inplace<S: Simd>(
 ) {
     let d = gamma.len();
     for row in x.chunks_exact_mut(d) {
-        let (mean, rstd) = moments(simd, row, eps);
-        for ((v, &g), &b) in row.iter_mut().zip(gamma).zip(beta) {
-            *v = (*v - mean) * rstd * g + b;
-        }
+        normalise(simd, row, gamma, beta, eps);
+    }
+}
+
+/// `row = (row - mean) * rstd * gamma + beta`, rounded after each operation (no fused
+/// multiply-add), in SIMD lanes.
+#[inline(always)]
+fn normalise<S: Simd>(simd: S, row: &mut [f32], gamma: &[f32], beta: &[f32], eps: f32) {
+    let (mean, rstd) = moments(simd, row, eps);
+    let (m, s) = (simd.splat_f32s(mean), simd.splat_f32s(rstd));
+    let (gh, gt) = S::as_simd_f32s(gamma);
+    let (bh, bt) = S::as_simd_f32s(beta);
+    let (head, tail) = S::as_mut_simd_f32s(row);
+    for ((v, &g), &b) in head.iter_mut().zip(gh).zip(bh) {
+        *v = simd.add_f32s(simd.mul_f32s(simd.mul_f32s(simd.sub_f32s(*v, m), s), g), b);
+    }
+    for ((v, &g), &b) in tail.iter_mut().zip(gt).zip(bt) {
+        *v = (*v - mean) * rstd * g + b;
     }
 }
 
@@ -251,14 +139,6 @@ pub(crate) fn exp_nonpositive<S: Simd>(simd: S, x: S::f32s) -> S::f32s {
     simd.mul_f32s(p, scale)
 }
 
-/// In-place ReLU.
-#[inline(always)]
-pub(crate) fn relu(x: &mut [f32]) {
-    for v in x {
-        *v = v.max(0.0);
-    }
-}
-
 /// In-place exact GELU `x/2 (1 + erf(x / sqrt 2))`.
 #[inline(always)]
 pub(crate) fn gelu(x: &mut [f32]) {
@@ -292,7 +172,7 @@ pub(crate) fn erf(x: f64) -> f64 {
 
 #[cfg(test)]
 mod tests {
-    use super::{erf, gemm, Gemm};
+    use super::erf;
 
     struct Exp<'a>(&'a [f32], &'a mut [f32]);
 
@@ -337,48 +217,6 @@ mod tests {
                 "erf({x}) = {} vs {want}",
                 erf(x)
             );
-        }
-    }
-
-    struct Op<'a>(&'a Gemm<'a>, &'a mut [f32]);
-
-    impl pulp::WithSimd for Op<'_> {
-        type Output = ();
-        fn with_simd<S: pulp::Simd>(self, simd: S) {
-            gemm(simd, self.0, self.1);
-        }
-    }
-
-    #[test]
-    fn gemm_matches_naive_on_odd_sizes() {
-        let (m, k, n) = (7, 5, 29);
-        let a: Vec<f32> = (0..m * k).map(|i| (i as f32 * 0.37).sin()).collect();
-        let b: Vec<f32> = (0..k * n).map(|i| (i as f32 * 0.11).cos()).collect();
-        let bias: Vec<f32> = (0..n).map(|i| i as f32 * 0.01).collect();
-        let mut c = vec![1.0f32; m * n];
-        let g = Gemm {
-            a: &a,
-            lda: k,
-            b: &b,
-            ldb: n,
-            bias: Some(&bias),
-            m,
-            k,
-            n,
-            ldc: n,
-            accumulate: true,
-        };
-        pulp::Arch::new().dispatch(Op(&g, &mut c));
-        for i in 0..m {
-            for j in 0..n {
-                let want: f32 =
-                    1.0 + bias[j] + (0..k).map(|p| a[i * k + p] * b[p * n + j]).sum::<f32>();
-                assert!(
-                    (c[i * n + j] - want).abs() < 1e-5,
-                    "c[{i},{j}] = {} vs {want}",
-                    c[i * n + j]
-                );
-            }
         }
     }
 }
