@@ -6,16 +6,18 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use safetensors::{Dtype, SafeTensors};
 
 use crate::forward::{BatchWorkspace, Forward, Workspace};
-use crate::kernels::Gemm;
+use crate::kernels::{strips, Gemm, STRIP};
 use crate::manifest::{Architecture, Manifest, MAX_MANIFEST_BYTES, MAX_WEIGHTS_BYTES, OUTPUTS};
 use crate::paths::manifest_in_dir;
 use crate::{sha256_hex, NnError};
 
 /// A linear layer stored transposed: `wt` is `(in, out)` row-major so that the inner
-/// loop runs over contiguous output columns.
+/// loop runs over contiguous output columns, and again in column strips
+/// ([`strips`](crate::kernels::strips)) so that each tile reads its weights in order.
 #[derive(Debug, Clone)]
 pub(crate) struct Linear {
     wt: Vec<f32>,
+    strips: Vec<f32>,
     b: Vec<f32>,
     n_in: usize,
     n_out: usize,
@@ -30,7 +32,8 @@ impl Linear {
                 wt[i * n_out + o] = w[o * n_in + i];
             }
         }
-        Self { wt, b, n_in, n_out }
+        let strips = strips(&wt, n_in, n_out);
+        Self { wt, strips, b, n_in, n_out }
     }
 
     /// Gemm descriptor for `m` rows of `a` (row stride `lda`) through output columns
@@ -57,6 +60,8 @@ impl Linear {
             accumulate,
             relu: false,
             skip_zeros: false,
+            // a product through a strip boundary reads the strips from there
+            strips: (cols.0 % STRIP == 0).then(|| &self.strips[cols.0 * self.n_in..]),
         }
     }
 

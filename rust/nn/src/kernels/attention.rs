@@ -90,7 +90,10 @@ fn rows<S: Simd, const R: usize, const NW: usize, const ND: usize>(
     let (lanes, w, dk) = (S::F32_LANES, at.w, at.dk);
     let c0 = head * dk;
     let zero = simd.splat_f32s(0.0);
-    let q: [&[f32]; R] = core::array::from_fn(|r| &at.q[(r0 + r) * at.ldq + c0..][..dk]);
+    let mut q: [&[f32]; R] = [&[]; R];
+    for (r, q_r) in q.iter_mut().enumerate() {
+        *q_r = &at.q[(r0 + r) * at.ldq + c0..][..dk];
+    }
     // scores: q K^T
     let mut s = [[zero; NW]; R];
     for p in 0..dk {
@@ -170,6 +173,7 @@ pub(crate) fn attend_general<S: Simd>(
             accumulate: false,
             relu: false,
             skip_zeros: false,
+            strips: None,
         };
         gemm(simd, &s, pack, scores);
         for row in scores.chunks_exact_mut(w) {
@@ -188,6 +192,7 @@ pub(crate) fn attend_general<S: Simd>(
             accumulate: false,
             relu: false,
             skip_zeros: false,
+            strips: None,
         };
         gemm(simd, &o, pack, &mut out[c0..]);
     }

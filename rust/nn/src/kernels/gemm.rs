@@ -1,5 +1,6 @@
-//! The register-blocked SIMD matrix product, on a packed left operand that can leave out
-//! exact zeros.
+//! The register-blocked SIMD matrix product: on weights packed in column strips at load (the
+//! fast path, where the SIMD level has [`STRIP`] lanes), reading the left operand in place or,
+//! to leave out exact zeros, packed per row block; otherwise on the row-major `B`.
 //!
 //! Every output keeps the order of operations of a plain loop: `acc = 0`, then
 //! `acc = a[i, p] * b[p, j] + acc` for `p` ascending (fused where the SIMD level has FMA),
@@ -34,6 +35,24 @@ pub(crate) struct Gemm<'a> {
     pub relu: bool,
     /// leave out the `p` at which every row of a row block has `A[i, p] == 0`
     pub skip_zeros: bool,
+    /// the same `B` in strips of [`STRIP`] columns from its first column (see [`strips`]):
+    /// strip `s` holds `B[p, STRIP s ..][..STRIP]` for `p = 0 .. k`, one after the other
+    pub strips: Option<&'a [f32]>,
+}
+
+/// Columns per strip of packed weights: the f32 lanes of AVX2.
+pub(crate) const STRIP: usize = 8;
+
+/// `B` (`k x n`, row-major) in strips of [`STRIP`] columns: the whole strips only (the last
+/// `n % STRIP` columns are read from `B` itself).
+pub(crate) fn strips(b: &[f32], k: usize, n: usize) -> Vec<f32> {
+    let mut out = Vec::with_capacity(k * (n / STRIP) * STRIP);
+    for s in 0..n / STRIP {
+        for p in 0..k {
+            out.extend_from_slice(&b[p * n + s * STRIP..][..STRIP]);
+        }
+    }
+    out
 }
 
 /// Rows per register tile.
@@ -63,6 +82,7 @@ impl Pack {
     }
 
     /// Blocks of an `m`-row operand.
+    #[inline(always)]
     fn blocks(m: usize) -> usize {
         m / MR + m % MR
     }
@@ -84,6 +104,7 @@ impl Pack {
     }
 
     /// First row and row count of block `b` of an `m`-row operand.
+    #[inline(always)]
     fn block_rows(m: usize, b: usize) -> (usize, usize) {
         let full = m / MR;
         if b < full {
@@ -103,7 +124,10 @@ impl Pack {
             let idx = &mut self.idx[b * g.k..][..g.k];
             let vals = &mut self.vals[row * g.k..][..rows * g.k];
             let n = if rows == MR {
-                let a: [&[f32]; MR] = core::array::from_fn(|r| &g.a[(row + r) * g.lda..][..g.k]);
+                let mut a: [&[f32]; MR] = [&[]; MR];
+                for (r, a_r) in a.iter_mut().enumerate() {
+                    *a_r = &g.a[(row + r) * g.lda..][..g.k];
+                }
                 let mut n = 0;
                 for p in 0..g.k {
                     let q = [a[0][p], a[1][p], a[2][p], a[3][p]];
@@ -128,6 +152,7 @@ impl Pack {
     }
 
     /// Block `b`: its first row, its packed values and their `p`.
+    #[inline(always)]
     fn block(&self, g: &Gemm<'_>, b: usize) -> (usize, usize, &[f32], &[u32]) {
         let (row, rows) = Self::block_rows(g.m, b);
         let len = self.lens[b] as usize;
@@ -138,21 +163,139 @@ impl Pack {
 /// `C = op(A B + bias)` as described on [`Gemm`]; `pack` must hold `m` rows of `k`.
 #[inline(always)]
 pub(crate) fn gemm<S: Simd>(simd: S, g: &Gemm<'_>, pack: &mut Pack, c: &mut [f32]) {
-    let blocks = pack.fill(g);
-    let pack = &*pack;
     let mut j = 0;
-    if g.m >= MR {
-        j = column_tiles::<S, 3>(simd, g, pack, blocks, c, j);
-    } else {
-        // Few rows: wide tiles give enough independent FMA chains to hide latency.
-        j = column_tiles::<S, 8>(simd, g, pack, blocks, c, j);
-        j = column_tiles::<S, 4>(simd, g, pack, blocks, c, j);
+    match g.strips {
+        Some(strips) if S::F32_LANES == STRIP => {
+            let blocks = if g.skip_zeros { pack.fill(g) } else { 0 };
+            let pack = &*pack;
+            if g.m >= MR {
+                j = strip_tiles::<S, 3>(simd, g, strips, pack, blocks, c, j);
+            } else {
+                j = strip_tiles::<S, 8>(simd, g, strips, pack, blocks, c, j);
+                j = strip_tiles::<S, 4>(simd, g, strips, pack, blocks, c, j);
+            }
+            j = strip_tiles::<S, 2>(simd, g, strips, pack, blocks, c, j);
+            j = strip_tiles::<S, 1>(simd, g, strips, pack, blocks, c, j);
+        }
+        _ => {
+            let blocks = pack.fill(g);
+            let pack = &*pack;
+            if g.m >= MR {
+                j = column_tiles::<S, 3>(simd, g, pack, blocks, c, j);
+            } else {
+                // Few rows: wide tiles give enough independent FMA chains to hide latency.
+                j = column_tiles::<S, 8>(simd, g, pack, blocks, c, j);
+                j = column_tiles::<S, 4>(simd, g, pack, blocks, c, j);
+            }
+            j = column_tiles::<S, 2>(simd, g, pack, blocks, c, j);
+            j = column_tiles::<S, 1>(simd, g, pack, blocks, c, j);
+        }
     }
-    j = column_tiles::<S, 2>(simd, g, pack, blocks, c, j);
-    j = column_tiles::<S, 1>(simd, g, pack, blocks, c, j);
     if j < g.n {
         scalar_columns(g, c, j);
     }
+}
+
+/// [`column_tiles`] on the strips: `A` read in place, or packed where zeros are left out.
+#[inline(always)]
+fn strip_tiles<S: Simd, const NR: usize>(
+    simd: S,
+    g: &Gemm<'_>,
+    strips: &[f32],
+    pack: &Pack,
+    blocks: usize,
+    c: &mut [f32],
+    mut j: usize,
+) -> usize {
+    let w = NR * STRIP;
+    while j + w <= g.n {
+        // (plain loops, not `array::from_fn`, which is not always inlined into the SIMD
+        // context: its vectors then go through the stack)
+        let mut panel: [&[S::f32s]; NR] = [&[]; NR];
+        for (v, strip) in panel.iter_mut().enumerate() {
+            *strip = &S::as_simd_f32s(&strips[(j / STRIP + v) * g.k * STRIP..][..g.k * STRIP]).0[..g.k];
+        }
+        if g.skip_zeros {
+            for b in 0..blocks {
+                let (row, rows, vals, idx) = pack.block(g, b);
+                if rows == MR {
+                    sparse_strip_tile::<S, MR, NR>(simd, g, &panel, vals, idx, c, row, j);
+                } else {
+                    sparse_strip_tile::<S, 1, NR>(simd, g, &panel, vals, idx, c, row, j);
+                }
+            }
+        } else {
+            let mut i = 0;
+            while i + MR <= g.m {
+                strip_tile::<S, MR, NR>(simd, g, &panel, c, i, j);
+                i += MR;
+            }
+            while i < g.m {
+                strip_tile::<S, 1, NR>(simd, g, &panel, c, i, j);
+                i += 1;
+            }
+        }
+        j += w;
+    }
+    j
+}
+
+/// One `R x (NR * STRIP)` block of `C` from `R` rows of `A` read in place.
+#[inline(always)]
+fn strip_tile<S: Simd, const R: usize, const NR: usize>(
+    simd: S,
+    g: &Gemm<'_>,
+    panel: &[&[S::f32s]; NR],
+    c: &mut [f32],
+    i0: usize,
+    j0: usize,
+) {
+    let zero = simd.splat_f32s(0.0);
+    let mut acc = [[zero; NR]; R];
+    let mut rows: [&[f32]; R] = [&[]; R];
+    for (r, row) in rows.iter_mut().enumerate() {
+        *row = &g.a[(i0 + r) * g.lda..][..g.k];
+    }
+    for p in 0..g.k {
+        for r in 0..R {
+            let av = simd.splat_f32s(rows[r][p]);
+            for v in 0..NR {
+                acc[r][v] = simd.mul_add_e_f32s(av, panel[v][p], acc[r][v]);
+            }
+        }
+    }
+    store::<S, R, NR>(simd, g, &acc, c, i0, j0);
+}
+
+/// One `R x (NR * STRIP)` block of `C` from a packed row block (zeros left out).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn sparse_strip_tile<S: Simd, const R: usize, const NR: usize>(
+    simd: S,
+    g: &Gemm<'_>,
+    panel: &[&[S::f32s]; NR],
+    vals: &[f32],
+    idx: &[u32],
+    c: &mut [f32],
+    i0: usize,
+    j0: usize,
+) {
+    let zero = simd.splat_f32s(0.0);
+    let mut acc = [[zero; NR]; R];
+    for (q, &p) in vals.chunks_exact(R).zip(idx) {
+        let p = p as usize;
+        let mut bv = [zero; NR];
+        for v in 0..NR {
+            bv[v] = panel[v][p];
+        }
+        for r in 0..R {
+            let av = simd.splat_f32s(q[r]);
+            for v in 0..NR {
+                acc[r][v] = simd.mul_add_e_f32s(av, bv[v], acc[r][v]);
+            }
+        }
+    }
+    store::<S, R, NR>(simd, g, &acc, c, i0, j0);
 }
 
 /// Tiles of `NR` vectors from column `j` while they fit; returns the next column.
@@ -203,6 +346,21 @@ fn tile<S: Simd, const R: usize, const NR: usize>(
             }
         }
     }
+    store::<S, R, NR>(simd, g, &acc, c, i0, j0);
+}
+
+/// `C[i0 + r, j0 ..] = op(acc[r] + bias (+ C))` for a tile's accumulators.
+#[inline(always)]
+fn store<S: Simd, const R: usize, const NR: usize>(
+    simd: S,
+    g: &Gemm<'_>,
+    acc: &[[S::f32s; NR]; R],
+    c: &mut [f32],
+    i0: usize,
+    j0: usize,
+) {
+    let w = NR * S::F32_LANES;
+    let zero = simd.splat_f32s(0.0);
     let bias = g.bias.map(|b| S::as_simd_f32s(&b[j0..][..w]).0);
     for (r, acc_r) in acc.iter().enumerate() {
         let (cv, _) = S::as_mut_simd_f32s(&mut c[(i0 + r) * g.ldc + j0..][..w]);
@@ -288,7 +446,7 @@ mod tests {
             let (a, b, bias) = operands(m, k, n);
             for relu in [false, true] {
                 let mut c = vec![1.0f32; m * n];
-                let g = Gemm { a: &a, lda: k, b: &b, ldb: n, bias: Some(&bias), m, k, n, ldc: n, accumulate: true, relu, skip_zeros: false };
+                let g = Gemm { a: &a, lda: k, b: &b, ldb: n, bias: Some(&bias), m, k, n, ldc: n, accumulate: true, relu, skip_zeros: false, strips: None };
                 run(pulp::Arch::new(), &g, &mut c);
                 for i in 0..m {
                     for j in 0..n {
@@ -312,7 +470,7 @@ mod tests {
                 let c0: Vec<f32> = (0..m * n).map(|i| (i as f32 * 0.7).sin()).collect();
                 let mut out = [c0.clone(), c0];
                 for (skip, c) in [false, true].into_iter().zip(out.iter_mut()) {
-                    let g = Gemm { a: &a, lda: k, b: &b, ldb: n, bias: Some(&bias), m, k, n, ldc: n, accumulate: true, relu: false, skip_zeros: skip };
+                    let g = Gemm { a: &a, lda: k, b: &b, ldb: n, bias: Some(&bias), m, k, n, ldc: n, accumulate: true, relu: false, skip_zeros: skip, strips: None };
                     run(arch, &g, c);
                 }
                 assert!(out[0].iter().zip(&out[1]).all(|(x, y)| x == y), "{m}x{k}x{n} on {arch:?}");

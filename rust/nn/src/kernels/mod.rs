@@ -11,5 +11,5 @@ pub(crate) mod gemm;
 pub(crate) mod rowwise;
 
 pub(crate) use attention::{attend, attend_general, Attention};
-pub(crate) use gemm::{gemm, Gemm, Pack};
+pub(crate) use gemm::{gemm, strips, Gemm, Pack, STRIP};
 pub(crate) use rowwise::{gelu, layer_norm, layer_norm_inplace};
