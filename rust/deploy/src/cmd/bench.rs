@@ -65,6 +65,15 @@ fn percentile(sorted: &[f64], q: f64) -> f64 {
     sorted[rank - 1]
 }
 
+/// The calling thread's on-CPU time in seconds (Linux: `/proc/thread-self/schedstat`, first
+/// field, ns); `None` where it cannot be read. Unlike the wall clock it leaves out the time
+/// other processes of a shared machine hold the core.
+fn thread_cpu_s() -> Option<f64> {
+    let text = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    let ns: f64 = text.split_whitespace().next()?.parse().ok()?;
+    Some(ns * 1e-9)
+}
+
 fn median(v: &mut [f64]) -> f64 {
     v.sort_by(f64::total_cmp);
     percentile(v, 0.5)
@@ -80,39 +89,57 @@ pub fn run(cmd: &BenchCommand) -> Result<(), CliError> {
             let sc = Scenario::builtin(scenario)?;
             let path = Arc::new(sc.path.build(&sc.path_options)?);
             let regs = common::regulators(regulator.as_ref())?;
-            let mut rtf = serde_json::Map::new();
+            let kinds = common::controllers(controllers)?;
+            let mut rates = vec![(Vec::new(), Vec::new()); kinds.len()];
             let mut sim_s = 0.0;
-            for kind in common::controllers(controllers)? {
-                let mut rates = Vec::new();
-                for _ in 0..*repeats {
+            // repeat by repeat, every controller once: a shared machine's load then falls on
+            // all of them alike
+            for _ in 0..*repeats {
+                for (&kind, (wall_rates, cpu_rates)) in kinds.iter().zip(rates.iter_mut()) {
                     let config = quadgain_control::config_for(kind);
                     let mut flight = FlightLoop::with_path(&sc, Arc::clone(&path), kind, config, sc.seed)?;
                     let mut reg = regs.make(kind)?;
-                    let start = Instant::now();
+                    let (start, cpu0) = (Instant::now(), thread_cpu_s());
                     flight.run(reg.as_mut(), None)?;
                     let wall = start.elapsed().as_secs_f64();
                     sim_s = flight.time();
-                    rates.push(sim_s / wall);
+                    wall_rates.push(sim_s / wall);
+                    if let (Some(a), Some(b)) = (cpu0, thread_cpu_s()) {
+                        cpu_rates.push(sim_s / (b - a));
+                    }
                 }
-                rtf.insert(kind.name().to_string(), serde_json::json!(median(&mut rates)));
             }
-            serde_json::json!({"scenario": scenario, "simulated_s": sim_s, "repeats": repeats, "rtf": rtf})
+            let mut rtf = serde_json::Map::new();
+            let mut rtf_cpu = serde_json::Map::new();
+            for (kind, (wall_rates, cpu_rates)) in kinds.iter().zip(rates.iter_mut()) {
+                rtf.insert(kind.name().to_string(), serde_json::json!(median(wall_rates)));
+                if cpu_rates.len() == wall_rates.len() {
+                    rtf_cpu.insert(kind.name().to_string(), serde_json::json!(median(cpu_rates)));
+                }
+            }
+            serde_json::json!({"scenario": scenario, "simulated_s": sim_s, "repeats": repeats, "rtf": rtf, "rtf_cpu": rtf_cpu})
         }
         BenchCommand::Nn { regulator, iterations, scenario, intensity_scale, repeats } => {
             let net = Arc::new(Transformer::load_export(regulator)?);
             let mut ws = Workspace::new(&net);
-            let n = net.window_len();
-            let window: Vec<f32> = (0..n).map(|i| ((i * 7919) % 1000) as f32 / 500.0 - 1.0).collect();
+            let (n, f) = (net.window_len(), net.architecture().features);
+            // a window sliding by one row per call, as a flight feeds it (the workspace then
+            // embeds only the new row): rows from a fixed pseudo-random sequence in [-1, 1)
+            let rows = 4096;
+            let series: Vec<f32> = (0..(rows + n / f) * f).map(|i| ((i * 7919) % 1000) as f32 / 500.0 - 1.0).collect();
+            let window = |i: u64| &series[(i as usize % rows) * f..][..n];
             let mut out = [0.0f32; 12];
-            for _ in 0..200 {
-                net.forward(&mut ws, &window, &mut out)?;
+            for i in 0..200 {
+                net.forward(&mut ws, window(i), &mut out)?;
             }
             let mut lat = Vec::with_capacity(usize::try_from(*iterations).unwrap_or(usize::MAX));
-            for _ in 0..*iterations {
+            let cpu0 = thread_cpu_s();
+            for i in 0..*iterations {
                 let t = Instant::now();
-                net.forward(&mut ws, &window, &mut out)?;
+                net.forward(&mut ws, window(i), &mut out)?;
                 lat.push(t.elapsed().as_secs_f64() * 1e6);
             }
+            let cpu_us = thread_cpu_s().zip(cpu0).map(|(b, a)| (b - a) * 1e6 / *iterations as f64);
             lat.sort_by(f64::total_cmp);
             // the whole control period: MPC + observers + PID + regulator (+ the physics steps)
             let mut sc = Scenario::builtin(scenario)?;
@@ -154,6 +181,7 @@ pub fn run(cmd: &BenchCommand) -> Result<(), CliError> {
                 "rust_p50_us": percentile(&lat, 0.5),
                 "rust_p99_us": percentile(&lat, 0.99),
                 "iterations": iterations,
+                "rust_cpu_mean_us": cpu_us,
                 "control_step_p50_us": percentile(&periods, 0.5),
                 "control_step_p99_us": percentile(&periods, 0.99),
                 "control_step_max_us": percentile(&periods, 1.0),
