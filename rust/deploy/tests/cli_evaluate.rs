@@ -85,7 +85,7 @@ fn tiny_study_reports_regions_pairs_and_the_sweep_limit() {
     let sweep = std::fs::read_to_string(out.join("sweep.md")).expect("sweep.md");
     assert!(sweep.contains("**Limit** = the largest x such that every sweep point up to and including x has at least 95 % success"), "{sweep}");
     let summary = std::fs::read_to_string(out.join("summary.md")).expect("summary.md");
-    assert!(summary.contains("| controller | RMSE [m] | RMSE / mpc-pid | sweep limit, >= 95 % [x] | Monte Carlo success (Wilson 95 %) |"), "{summary}");
+    assert!(summary.contains("| controller | RMSE [m] | RMSE / mpc-pid | sweep limit, >= 95 % [x] | ramp to failure [x] | Monte Carlo success (Wilson 95 %) |"), "{summary}");
     let spec_flown: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("spec.json")).expect("spec.json")).expect("JSON");
     assert_eq!(spec_flown["monte_carlo"]["scenarios"], serde_json::json!(["V1_01_easy", "V2_02_medium"]));
     let _ = std::fs::remove_dir_all(&dir);

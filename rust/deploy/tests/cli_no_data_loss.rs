@@ -89,7 +89,7 @@ fn run_with_small_disk(cwd: &Path, args: &[&str]) -> Output {
 fn a_failed_write_leaves_the_previous_output_whole() {
     let dir = temp("fulldisk");
     // four step flights: rows.json is several KiB
-    std::fs::write(dir.join("spec.json"), STEP_SPEC.replace(r#""seeds": 1}}"#, r#""seeds": 4}}"#)).expect("write spec");
+    std::fs::write(dir.join("spec.json"), STEP_SPEC.replace(r#""step": {"scenario": "step", "seeds": 1}"#, r#""step": {"scenario": "step", "seeds": 4}"#)).expect("write spec");
     let o = run_in(&dir, &["evaluate", "--spec", "spec.json", "--out", "out"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let rows = std::fs::read(dir.join("out/rows.json")).expect("rows written");
