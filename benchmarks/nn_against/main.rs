@@ -26,12 +26,7 @@ fn rows(path: &Path) -> Vec<f32> {
 }
 
 macro_rules! runner {
-    // `$prepare` runs on the loaded network (the new build's scalar runner forces the scalar
-    // kernels with it; the old build has no such switch and runs as loaded)
-    ($name:ident, $krate:ident) => {
-        runner!($name, $krate, |_: &mut $krate::Transformer| {});
-    };
-    ($name:ident, $krate:ident, $prepare:expr) => {
+    ($name:ident, $krate:ident, $scalar:expr) => {
         mod $name {
             pub struct R {
                 net: $krate::Transformer,
@@ -39,10 +34,10 @@ macro_rules! runner {
                 pub out: Vec<f32>,
             }
             impl R {
-                pub fn new(dir: &std::path::Path, prepare: bool) -> Self {
+                pub fn new(dir: &std::path::Path, scalar: bool) -> Self {
                     let mut net = $krate::Transformer::load(&dir.join("regulator.safetensors"), &dir.join("regulator.json")).expect("load");
-                    if prepare {
-                        ($prepare)(&mut net);
+                    if scalar {
+                        ($scalar)(&mut net);
                     }
                     let ws = $krate::Workspace::new(&net);
                     Self { net, ws, out: Vec::new() }
@@ -63,7 +58,7 @@ macro_rules! runner {
         }
     };
 }
-runner!(old, quadgain_nn_old);
+runner!(old, quadgain_nn_old, |_: &mut quadgain_nn_old::Transformer| unimplemented!("the old kernels have no force_scalar"));
 runner!(new, quadgain_nn, quadgain_nn::Transformer::force_scalar);
 
 fn main() {
