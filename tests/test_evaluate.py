@@ -110,3 +110,31 @@ def test_labels_of_another_loop_are_not_resumed(tmp_path):
     make_regulator.check_label_inputs(pipe, labels, fresh=True)
     assert not (labels / "train_part_0_48.npz").exists() and "labels_train_0_48" not in pipe.log
     assert json.loads((labels / "inputs.json").read_text()) == now
+
+
+def test_the_shipped_seed_is_chosen_on_validation_within_the_bounds():
+    def entry(mean, median=1.0, crashes=0, worst=1.0, within=True):
+        return {"mean_ratio": mean, "median_ratio": median, "crashes_where_zero_flies": crashes,
+                "worst_ratio": worst, "within_1pct": within}
+
+    names = ["imitation_s0", "imitation_s1", "imitation_s2"]
+    validation = {"behaviours": {"imitation_s0": entry(0.98), "imitation_s1": entry(0.95, crashes=1),
+                                 "imitation_s2": entry(0.97)}}
+    nominal = {"behaviours": {n: entry(1.0) for n in names}}
+    # the best mean (s1) crashed where alpha = 0 flew: the best eligible one ships
+    c = make_regulator.choose(validation, nominal, names)
+    assert c["chosen"] == "imitation_s2" and c["eligible"] == ["imitation_s0", "imitation_s2"]
+    # a nominal sequence beyond +1 % rules a seed out too
+    nominal["behaviours"]["imitation_s2"] = entry(1.0, worst=1.02, within=False)
+    assert make_regulator.choose(validation, nominal, names)["chosen"] == "imitation_s0"
+    # none eligible: the best mean over all, and the record says none was
+    for n in names:
+        nominal["behaviours"][n] = entry(1.0, within=False)
+    c = make_regulator.choose(validation, nominal, names)
+    assert c["chosen"] == "imitation_s1" and c["eligible"] == []
+
+
+def test_stages_side_by_side_count_once_in_the_wall_time():
+    log = {"labels": {"wall_s": 10.0}, "a": {"wall_s": 5.0, "beside": ["b"]}, "b": {"wall_s": 7.0, "beside": ["a"]},
+           "c": {"wall_s": 1.5}}
+    assert make_regulator.pipeline_wall(log) == 18.5

@@ -129,25 +129,38 @@ def test_make_regulator_pipeline_quick(tmp_path) -> None:
          str(tmp_path / "inst"), "--no-progress"], check=True, capture_output=True, text=True, cwd=ROOT)
     stages = json.loads((root / "stages.json").read_text())
     # selection (validation, nominal) before the test split, which is flown once, last
-    assert list(stages) == ["labels_train", "labels_val", "imitation", "evaluate_validation", "evaluate_nominal",
-                            "evaluate_test", "evaluate_nominal_test"]
+    assert list(stages) == ["labels_train", "labels_val", "imitation_s0", "imitation_s1", "evaluate_validation",
+                            "evaluate_nominal", "evaluate_test", "evaluate_nominal_test"]
+    # the seeds trained side by side, counted once in the pipeline's wall time
+    assert stages["imitation_s0"]["beside"] == ["imitation_s1"]
     reg = quadgain.load_regulator(tmp_path / "inst" / "regulator.json")
     prov = reg.provenance
     assert prov["command"].startswith("quadgain-make-regulator --quick")
-    assert stages["imitation"]["command"].startswith("python -m training.cli.imitate --train ")
+    assert stages["imitation_s1"]["command"].startswith("python -m training.cli.imitate --train ")
+    assert "--seed 1 " in stages["imitation_s1"]["command"]
+    choice = json.loads((root / "selection.json").read_text())
+    assert choice["chosen"] in ("imitation_s0", "imitation_s1") and prov["choice"] == choice
     assert set(prov["evaluation"]) == {"validation", "nominal", "test", "nominal_test"}
-    assert {"oracle", "shipped"} <= set(prov["evaluation"]["test"]["behaviours"])
+    # selection flies every seed without the oracle; the test split the shipped one, the other seed
+    # and the oracle
+    assert set(prov["evaluation"]["validation"]["behaviours"]) == {"imitation_s0", "imitation_s1"}
+    other = ({"imitation_s0", "imitation_s1"} - {choice["chosen"]}).pop()
+    assert set(prov["evaluation"]["test"]["behaviours"]) == {"oracle", "shipped", other}
+    assert prov["over_seeds"]["test"]["mean_ratio"]["n"] == 2
     # the test flights: recorded with their commands and count, from the retired indices on
-    assert prov["test"]["flights"] == 2 * 3 + 1 * 3, prov["test"]
+    assert prov["test"]["flights"] == 2 * 4 + 1 * 3, prov["test"]
     assert prov["test"]["episodes"]["test"] == [1000, 1001]
     assert all("--final-test" in c for c in prov["test"]["commands"])
     assert set(prov["labels"]["content_sha256"]) == {"train_1x.npz", "val.npz"}
-    assert "within_1pct" in prov["evaluation"]["nominal"]["behaviours"]["shipped"]
-    assert prov["wall_s"] == pytest.approx(sum(s["wall_s"] for s in stages.values()), abs=0.2)
+    assert "within_1pct" in prov["evaluation"]["nominal"]["behaviours"][choice["chosen"]]
+    assert "within_1pct" in prov["evaluation"]["nominal_test"]["behaviours"]["shipped"]
+    parallel = max(stages["imitation_s0"]["wall_s"], stages["imitation_s1"]["wall_s"])
+    serial = sum(s["wall_s"] for n, s in stages.items() if not n.startswith("imitation"))
+    assert prov["wall_s"] == pytest.approx(serial + parallel, abs=0.2)
     # a rerun skips every stage and installs the same weights
     before = (tmp_path / "inst" / "regulator.safetensors").read_bytes()
     out = subprocess.run(
         [sys.executable, "-m", "training.cli.make_regulator", "--quick", "--out", str(root), "--install",
          str(tmp_path / "inst"), "--no-progress"], check=True, capture_output=True, text=True, cwd=ROOT).stdout
-    assert out.count("skipped") == 7
+    assert out.count("skipped") == 8
     assert (tmp_path / "inst" / "regulator.safetensors").read_bytes() == before

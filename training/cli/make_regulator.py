@@ -9,17 +9,21 @@ interrupted run continues where it stopped)::
                    the parts are joined), and --split validation --episodes 0:V; or the files of
                    --labels DIR (``--labels-only`` writes such a folder, with content digests)
     2. imitation   quadgain-imitate (Eq. 16, weight decay, the epoch with the lowest validation
-                   loss): the shipped regulator
+                   loss), once per initialisation seed (0, 1, 2), two at a time (one per core)
     3. ppo         (only with --ppo-from-imitation) quadgain-train-sb3: PPO on the training split,
-                   the actor initialised from the imitation export; evaluated beside it, not
-                   shipped (benchmarks/RESULTS.md: it drifted 2x worse on nominal flight)
+                   the actor initialised from seed 0's imitation and anchored to it (a
+                   behaviour-cloning term, a nominal-flight share), beside seed 2's imitation;
+                   evaluated beside the imitation, not shipped
     4. selection   quadgain-eval-regulators on the validation split and on the nominal set, at
-                   full length, paired against alpha = 0, the oracle beside: every choice is
-                   made on these (and on the validation loss), never on the test split
-    5. test        the test split (episodes 1000:1032, never flown before) and the test path's
-                   nominal flight (``nominal_test``), at full length, flown ONCE, last; the
-                   provenance records the commands and the number of test flights
-    6. install     the imitation export rewritten as tuned/regulator.{json,safetensors}, its
+                   full length, paired against alpha = 0: the shipped seed is the best on
+                   validation within the bounds (:func:`choose`, ``selection.json``); every
+                   choice is made on these (and on the validation loss), never on the test split
+    5. test        the test split (episodes 1000:1032, never flown before; the oracle beside)
+                   and the test path's nominal flight (``nominal_test``), at full length, flown
+                   ONCE, last, by the shipped regulator, the other seeds and PPO; the
+                   provenance records the commands, the number of test flights and the figures
+                   over seeds (mean, spread)
+    6. install     the shipped export rewritten as tuned/regulator.{json,safetensors}, its
                    manifest's ``provenance`` recording the commands, seeds, budgets, wall
                    times, the git revision, the label digests and the evaluation
 
@@ -59,24 +63,35 @@ _WITH_PROGRESS = ("label", "imitate", "train_sb3")
 BASE_TRAIN_EPISODES = 48
 #: the data sizes of the learning curve (multiples of the 1x set; each set holds the smaller ones)
 DATA_SCALES = (1, 3, 10)
+#: the imitation's initialisation seeds: each trained alike, two at a time (one per core); the
+#: shipped one is chosen on validation (:func:`choose`) and all of them fly the test split, so
+#: its figures come with their spread over seeds
+IMITATION_SEEDS = (0, 1, 2)
 #: the budget of the shipped regulator (``--quick``: the smoke budget of the tests). Episode
 #: counts: ``base_train`` x ``data_scale`` training episodes (12 s), ``val_episodes`` validation
 #: label episodes (the validation loss), ``val_eval_episodes`` validation flights and the nominal
 #: set (selection), ``test_episodes`` test flights from index ``test_first`` (the test report)
 BUDGETS = {
     "full": {"base_train": BASE_TRAIN_EPISODES, "data_scale": 10, "val_episodes": 32, "epochs": 30,
-             "ppo_steps": 122_880, "ppo_envs": 8, "val_eval_episodes": 16, "nominal_episodes": 4,
-             "test_first": 1000, "test_episodes": 32, "nominal_test_episodes": 1, "length": "full"},
+             "ppo_steps": 61_440, "ppo_envs": 8, "val_eval_episodes": 16, "nominal_episodes": 4,
+             "test_first": 1000, "test_episodes": 32, "nominal_test_episodes": 1, "length": "full",
+             "imitation_seeds": IMITATION_SEEDS},
     "quick": {"base_train": 2, "data_scale": 1, "val_episodes": 1, "epochs": 1, "ppo_steps": 256, "ppo_envs": 2,
+              "imitation_seeds": (0, 1),
               "val_eval_episodes": 2, "nominal_episodes": 1, "test_first": 1000, "test_episodes": 2,
               "nominal_test_episodes": 1, "length": "2"},
 }
 #: imitation settings (weight decay and validation-loss model selection against the overfit
 #: measured in benchmarks/RESULTS.md)
-IMITATION = {"batch_size": 128, "lr": 1e-3, "weight_decay": 1e-2, "seed": 0}
-#: PPO settings beyond training/hyperparams/ppo.yml (--ppo-from-imitation)
+IMITATION = {"batch_size": 128, "lr": 1e-3, "weight_decay": 1e-2}
+#: PPO settings beyond training/hyperparams/ppo.yml (--ppo-from-imitation). It starts from the
+#: imitation of the first seed, fixed before any result (so it trains beside the other seeds),
+#: and stays near it: the behaviour-cloning anchor toward its start (training.rl.anchor; c = 100
+#: did not move it, c = 10 drifted, benchmarks/RESULTS.md) and a quarter of its episodes nominal
+#: flights of the training paths (training.rl.mixed)
 PPO_SEED = 0
 PPO_EVAL_SEED = 1_000_000
+PPO_ANCHOR = {"anchor": "init", "anchor_coef": 30, "nominal_share": 0.25}
 
 
 def git_rev() -> str:
@@ -105,18 +120,56 @@ class Pipeline:
 
         A stage done before keeps its logged record.
         """
-        if done.exists() and name in self.log:
-            print(f"[{name}] done before ({done}), skipped", flush=True)
-            return
-        cmd = [sys.executable, "-m", f"training.cli.{command}", *args]
-        if not self.progress and command in _WITH_PROGRESS:
-            cmd.append("--no-progress")
-        print(f"[{name}] {shlex.join(cmd)}", flush=True)
-        t0 = time.perf_counter()
-        subprocess.run(cmd, check=True, cwd=ROOT, env={**os.environ, "OMP_NUM_THREADS": "1"})
-        shown = [os.path.relpath(c, ROOT) if os.path.isabs(c) and c.startswith(str(ROOT)) else c for c in cmd[1:]]
-        self.log[name] = {"command": "python " + shlex.join(shown), "wall_s": round(time.perf_counter() - t0, 1)}
-        write_text_atomic(self.log_path, json.dumps(self.log, indent=2) + "\n")
+        self.run_parallel([(name, command, args, done)])
+
+    def run_parallel(self, stages: list[tuple[str, str, list[str], pathlib.Path]]) -> None:
+        """Run the stages not done before side by side (each as :meth:`run`), and wait for all.
+
+        One stage runs in the foreground, as :meth:`run` does; with more, each writes its output
+        to ``out/logs/<name>.log`` (its last lines are printed if it fails). A failed stage
+        raises ``subprocess.CalledProcessError`` after the others have finished, so the finished
+        ones are logged and a rerun resumes from them.
+        """
+        todo = []
+        for name, command, args, done in stages:
+            if done.exists() and name in self.log:
+                print(f"[{name}] done before ({done}), skipped", flush=True)
+                continue
+            cmd = [sys.executable, "-m", f"training.cli.{command}", *args]
+            if (not self.progress or len(stages) > 1) and command in _WITH_PROGRESS:
+                cmd.append("--no-progress")
+            todo.append((name, cmd))
+        env = {**os.environ, "OMP_NUM_THREADS": "1"}
+        logs = self.log_path.parent / "logs"
+        running = []
+        for name, cmd in todo:
+            print(f"[{name}] {shlex.join(cmd)}", flush=True)
+            if len(todo) == 1:
+                out = None
+            else:
+                logs.mkdir(exist_ok=True)
+                out = open(logs / f"{name}.log", "w")  # noqa: SIM115 (closed when the stage ends)
+            running.append((name, cmd, out, time.perf_counter(),
+                            subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=out, stderr=subprocess.STDOUT if out else None)))
+        failed = None
+        for name, cmd, out, t0, proc in running:
+            rc = proc.wait()
+            wall = round(time.perf_counter() - t0, 1)
+            if out is not None:
+                out.close()
+            if rc != 0:
+                if out is not None:
+                    tail = (logs / f"{name}.log").read_text().splitlines()[-20:]
+                    print(f"[{name}] failed (exit {rc}); the end of {logs / (name + '.log')}:", *tail, sep="\n", flush=True)
+                failed = failed or subprocess.CalledProcessError(rc, cmd)
+                continue
+            shown = [os.path.relpath(c, ROOT) if os.path.isabs(c) and c.startswith(str(ROOT)) else c for c in cmd[1:]]
+            self.log[name] = {"command": "python " + shlex.join(shown), "wall_s": wall}
+            if len(running) > 1:
+                self.log[name]["beside"] = [n for n, *_ in running if n != name]
+            write_text_atomic(self.log_path, json.dumps(self.log, indent=2) + "\n")
+        if failed is not None:
+            raise failed
 
 
 def train_parts(base: int, scales: tuple[int, ...], chunk: int | None = None) -> list[tuple[int, int]]:
@@ -295,53 +348,77 @@ def main(argv: list[str] | None = None) -> int:
         digests = label_stages(pipe, labels, budget, (budget["data_scale"],), args.threads)
         train, val = labels / f"train_{budget['data_scale']}x.npz", labels / "val.npz"
 
-    imit = out / "imitation"
-    pipe.run("imitation", "imitate", [
-        "--train", str(train), "--val", str(val), "--out", str(imit), "--epochs", str(budget["epochs"]),
-        "--batch-size", str(IMITATION["batch_size"]), "--lr", str(IMITATION["lr"]),
-        "--weight-decay", str(IMITATION["weight_decay"]), "--select", "val", "--seed", str(IMITATION["seed"]),
-        "--overwrite"], imit / "imitation.json")
+    imit = {seed: out / f"imitation_s{seed}" for seed in budget["imitation_seeds"]}
+
+    def imitation(seed: int) -> tuple[str, str, list[str], pathlib.Path]:
+        return (f"imitation_s{seed}", "imitate", [
+            "--train", str(train), "--val", str(val), "--out", str(imit[seed]), "--epochs", str(budget["epochs"]),
+            "--batch-size", str(IMITATION["batch_size"]), "--lr", str(IMITATION["lr"]),
+            "--weight-decay", str(IMITATION["weight_decay"]), "--select", "val", "--seed", str(seed),
+            "--overwrite"], imit[seed] / "imitation.json")
 
     ppo = out / "ppo"
+    first_seed, *other_seeds = budget["imitation_seeds"]
+    ppo_stage = None
     if args.ppo_from_imitation:
         ppo_args = ["--out", str(ppo), "--seed", str(PPO_SEED), "--eval-seed", str(PPO_EVAL_SEED),
-                    "--hyperparams", f"n_timesteps:{budget['ppo_steps']}", f"n_envs:{budget['ppo_envs']}"]
+                    "--hyperparams", f"n_timesteps:{budget['ppo_steps']}", f"n_envs:{budget['ppo_envs']}",
+                    *(f"{k}:{v}" for k, v in PPO_ANCHOR.items())]
         if args.quick:
             ppo_args += ["n_steps:64", "batch_size:64", "n_epochs:1", "eval_freq:128", "n_eval_episodes:1",
                          "n_heldout_episodes:2", "checkpoint_freq:1000000"]
-        pipe.run("ppo", "train_sb3", [*ppo_args, "--init", str(imit)], ppo / "heldout.json")
+        ppo_stage = ("ppo", "train_sb3", [*ppo_args, "--init", str(imit[first_seed])], ppo / "heldout.json")
+    # two at a time (one per core): the first seed with the second, then the rest beside PPO,
+    # which starts from the first seed's export
+    pipe.run_parallel([imitation(first_seed), *(imitation(s) for s in other_seeds[:1])])
+    rest = [imitation(s) for s in other_seeds[1:]] + ([ppo_stage] if ppo_stage else [])
+    for i in range(0, len(rest), 2):
+        pipe.run_parallel(rest[i:i + 2])
 
-    regs = ["--regulator", f"shipped={imit}"]
-    if args.ppo_from_imitation:
-        regs += ["--regulator", f"ppo_from_imitation={ppo / 'regulator'}"]
+    candidates = {f"imitation_s{seed}": imit[seed] for seed in budget["imitation_seeds"]}
+    rl = {"ppo_from_imitation": ppo / "regulator"} if args.ppo_from_imitation else {}
     evals, runs = {}, {}
-    first = budget["test_first"]
-    # selection: validation and the nominal set; then the test split, once, last
-    plan = [("validation", f"0:{budget['val_eval_episodes']}", []),
-            ("nominal", f"0:{budget['nominal_episodes']}", []),
-            ("test", f"{first}:{first + budget['test_episodes']}", ["--final-test"]),
-            ("nominal_test", f"0:{budget['nominal_test_episodes']}", ["--final-test"])]
-    for split, episodes, extra in plan:
+
+    def evaluate(split: str, episodes: str, regs: dict, extra: list[str]) -> None:
         path = out / f"evaluate_{split}.json"
         pipe.run(f"evaluate_{split}", "evaluate", [
-            "--split", split, "--episodes", episodes, *regs, "--length", str(budget["length"]), *extra,
-            "--threads", str(args.threads), "--out", str(path)], path)
+            "--split", split, "--episodes", episodes,
+            *(a for name, d in regs.items() for a in ("--regulator", f"{name}={d}")),
+            "--length", str(budget["length"]), *extra, "--threads", str(args.threads), "--out", str(path)], path)
         runs[split] = json.loads(path.read_text())
         evals[split] = summarise(runs[split])
+
+    # selection, on validation and the nominal set (alpha = 0 beside; the oracle only where its
+    # share is a goal, on the test split): every imitation seed and the RL policy
+    evaluate("validation", f"0:{budget['val_eval_episodes']}", {**candidates, **rl}, ["--no-oracle"])
+    evaluate("nominal", f"0:{budget['nominal_episodes']}", {**candidates, **rl}, ["--no-oracle"])
+    chosen = choose(evals["validation"], evals["nominal"], list(candidates))
+    write_text_atomic(out / "selection.json", json.dumps(chosen, indent=2) + "\n")
+    shipped = imit[int(chosen["chosen"].removeprefix("imitation_s"))]
+    # the test split, once, last: the shipped regulator, the other seeds (the spread) and RL
+    tested = {"shipped": shipped, **{n: d for n, d in candidates.items() if n != chosen["chosen"]}, **rl}
+    first = budget["test_first"]
+    evaluate("test", f"{first}:{first + budget['test_episodes']}", tested, ["--final-test"])
+    evaluate("nominal_test", f"0:{budget['nominal_test_episodes']}", tested, ["--final-test", "--no-oracle"])
+    seeds_summary = over_seeds(evals, chosen["chosen"], list(candidates))
 
     provenance = {
         "command": "quadgain-make-regulator " + shlex.join(sys.argv[1:] if argv is None else argv),
         "pipeline": "training/cli/make_regulator.py",
         "git_rev": git_rev(),
-        "shipped": "imitation (quadgain-imitate, the epoch with the lowest validation loss)",
-        "selection": "validation loss (imitation epochs) and the validation / nominal flights "
-                     "(evaluate_validation, evaluate_nominal); the test split was flown once, after them",
+        "shipped": f"imitation seed {chosen['chosen'].removeprefix('imitation_s')} (quadgain-imitate, the epoch "
+                   "with the lowest validation loss)",
+        "selection": "validation loss (imitation epochs), then among the seeds the validation / nominal flights "
+                     "(evaluate_validation, evaluate_nominal; selection.json); the test split was flown once, after them",
+        "choice": chosen,
+        "over_seeds": seeds_summary,
         "test": {"commands": [pipe.log[f"evaluate_{s}"]["command"] for s in ("test", "nominal_test")],
                  "episodes": {s: runs[s]["episodes"] for s in ("test", "nominal_test")},
                  "flights": sum(runs[s]["flights"] for s in ("test", "nominal_test")),
                  "length": budget["length"]},
-        "seeds": {"imitation_init": IMITATION["seed"],
-                  **({"ppo": [PPO_SEED, PPO_SEED + budget["ppo_envs"]], "ppo_eval": PPO_EVAL_SEED}
+        "seeds": {"imitation_init": list(budget["imitation_seeds"]),
+                  **({"ppo": [PPO_SEED, PPO_SEED + budget["ppo_envs"]], "ppo_eval": PPO_EVAL_SEED,
+                      "ppo_init": f"imitation_s{first_seed}", "ppo_anchor": PPO_ANCHOR}
                      if args.ppo_from_imitation else {}),
                   "labels": "training split episodes 0:{} and validation 0:{} of the default distribution".format(
                       budget["base_train"] * budget["data_scale"], budget["val_episodes"])},
@@ -350,16 +427,72 @@ def main(argv: list[str] | None = None) -> int:
                    "imitation": IMITATION},
         "stages": pipe.log,
         "evaluation": evals,
-        # the stages' own wall times, summed (a resumed run adds only what it ran itself)
-        "wall_s": round(sum(v["wall_s"] for v in pipe.log.values()), 1),
+        # the stages' own wall times, those run side by side counted once (their longest); a
+        # resumed run adds only what it ran itself
+        "wall_s": pipeline_wall(pipe.log),
     }
     write_text_atomic(out / "provenance.json", json.dumps(provenance, indent=2) + "\n")
     print(json.dumps(evals, indent=2))
     if args.install:
-        model = export_mod.load(imit)
+        model = export_mod.load(shipped)
         w, m = export_mod.export(model, pathlib.Path(args.install), name="regulator", provenance=provenance)
         print(f"installed {w} and {m}; rebuild (cargo build --release) to embed it", flush=True)
     return 0
+
+
+def pipeline_wall(log: dict) -> float:
+    """The stages' wall time: stages run side by side (``beside``) counted once, by the longest."""
+    total, seen = 0.0, set()
+    for name, rec in log.items():
+        if name in seen:
+            continue
+        group = [name, *rec.get("beside", [])]
+        seen.update(group)
+        total += max(log[n]["wall_s"] for n in group if n in log)
+    return round(total, 1)
+
+
+def choose(validation: dict, nominal: dict, candidates: list[str]) -> dict:
+    """The shipped imitation seed, on validation only.
+
+    Eligible are the candidates that crash in no validation or nominal episode alpha = 0 flies
+    and keep every nominal sequence within +1 % of alpha = 0 (the issue's bounds, checked on
+    the selection sets); among them the lowest validation mean ratio wins (ties: the lower
+    median, then the name). With none eligible, the lowest validation mean ratio over all, and
+    ``eligible`` says so.
+    """
+    v, n = validation["behaviours"], nominal["behaviours"]
+    ok = [c for c in candidates if v[c]["crashes_where_zero_flies"] == 0 and n[c]["crashes_where_zero_flies"] == 0
+          and n[c].get("within_1pct", True)]
+    pool = ok or list(candidates)
+    best = min(pool, key=lambda c: (v[c]["mean_ratio"], v[c]["median_ratio"], c))
+    return {"chosen": best, "eligible": ok,
+            "rule": "lowest validation mean ratio among the candidates with no crash where alpha = 0 flies "
+                    "(validation, nominal) and every nominal sequence within +1 %",
+            "validation_mean_ratio": {c: v[c]["mean_ratio"] for c in candidates},
+            "validation_median_ratio": {c: v[c]["median_ratio"] for c in candidates},
+            "nominal_worst_ratio": {c: n[c]["worst_ratio"] for c in candidates}}
+
+
+def over_seeds(evals: dict, chosen: str, candidates: list[str]) -> dict:
+    """Mean, standard deviation (ddof 1) and range over the imitation seeds of each split's headline figures."""
+    import statistics
+
+    out = {}
+    for split, e in evals.items():
+        b = e["behaviours"]
+        names = ["shipped" if (split.endswith("test") and c == chosen) else c for c in candidates]
+        names = [c for c in names if c in b]
+        fig = {}
+        for key in ("mean_ratio", "median_ratio", "worst_ratio", "crashes_where_zero_flies",
+                    "share_of_oracle_reduction", "share_of_oracle_reduction_median"):
+            xs = [b[c][key] for c in names if key in b[c]]
+            if xs:
+                fig[key] = {"mean": round(statistics.fmean(xs), 4),
+                            "std": round(statistics.stdev(xs), 4) if len(xs) > 1 else 0.0,
+                            "min": round(min(xs), 4), "max": round(max(xs), 4), "n": len(xs)}
+        out[split] = fig
+    return out
 
 
 def summarise(result: dict) -> dict:
