@@ -83,7 +83,7 @@ impl RegulatorSource {
         Ok(Self { net: Some(shipped()?), origin: RegulatorOrigin::Shipped, files: Vec::new() })
     }
 
-    /// An export: the folder `training/export.py --out DIR` writes, its `.json` manifest, its
+    /// An export: the folder `quadgain-export --out DIR` writes, its `.json` manifest, its
     /// `.safetensors` file or their stem ([`Transformer::load_export`]).
     ///
     /// # Errors

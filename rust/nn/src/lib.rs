@@ -1,8 +1,9 @@
 //! # quadgain-nn
 //!
 //! Pure-Rust inference of the Table-2 gain-scheduling Transformer (Zhou et al., Sci.
-//! Rep. 2026, Eqs. 9-12, 16) exported by `training/export.py`: safetensors weights (exact
-//! f32) plus a JSON manifest. A leaf crate: it depends on no other quadgain crate.
+//! Rep. 2026, Eqs. 9-12, 16) exported by `training/export.py` (`quadgain-export`, and
+//! `quadgain-make-regulator`'s install): safetensors weights (exact f32) plus a JSON
+//! manifest. A leaf crate: it depends on no other quadgain crate.
 //!
 //! ## The forward pass
 //!

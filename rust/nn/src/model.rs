@@ -248,7 +248,7 @@ impl Transformer {
     }
 
     /// Load an export from the path a user gives (`--regulator`, `load_regulator`): the
-    /// folder `training/export.py --out DIR` writes (its `model.json`, or its only `.json`
+    /// folder `quadgain-export --out DIR` writes (its `model.json`, or its only `.json`
     /// manifest), the manifest `.json`, the `.safetensors` file or their common stem (see
     /// [`export_paths`](crate::export_paths)). The weights file is the one the manifest's
     /// `weights_file` names, in the manifest's folder; a `.safetensors` path given directly

@@ -24,7 +24,7 @@ pub fn export_paths(file: &Path) -> (PathBuf, PathBuf) {
     }
 }
 
-/// The manifest of the export in folder `dir` (what `training/export.py --out DIR` writes):
+/// The manifest of the export in folder `dir` (what `quadgain-export --out DIR` writes):
 /// `DIR/model.json` (the default `--name`), else the folder's only `.json` file.
 ///
 /// # Errors

@@ -37,7 +37,7 @@ fn shape_str(shape: &[usize]) -> String {
 #[allow(clippy::needless_pass_by_value)]
 #[pymethods]
 impl PyRegulator {
-    /// Load the export named by `path`: the folder `training/export.py --out DIR` writes, its
+    /// Load the export named by `path`: the folder `quadgain-export --out DIR` writes, its
     /// `.json` manifest, its `.safetensors` weights or their stem (the weights file is the one
     /// the manifest's `weights_file` names). `None`: the shipped regulator embedded in the
     /// extension (`tuned/regulator.*`, the `quadgain` binary's default for `hybrid`).

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use safetensors::SafeTensors;
 
-/// Folder of the committed fixtures (written by `training/export.py --fixture`).
+/// Folder of the committed fixtures (written by `quadgain-export --fixture`).
 pub fn fixtures() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures")
 }
