@@ -25,8 +25,10 @@ fn rows(path: &Path) -> Vec<f32> {
     t.data().chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect()
 }
 
+/// A runner over one build of the crate; with a third argument, the function that switches a
+/// loaded network to that build's scalar fallback (only this checkout's build has one).
 macro_rules! runner {
-    ($name:ident, $krate:ident, $scalar:expr) => {
+    ($name:ident, $krate:ident $(, $scalar:path)?) => {
         mod $name {
             pub struct R {
                 net: $krate::Transformer,
@@ -34,14 +36,24 @@ macro_rules! runner {
                 pub out: Vec<f32>,
             }
             impl R {
-                pub fn new(dir: &std::path::Path, scalar: bool) -> Self {
-                    let mut net = $krate::Transformer::load(&dir.join("regulator.safetensors"), &dir.join("regulator.json")).expect("load");
-                    if scalar {
-                        ($scalar)(&mut net);
-                    }
+                fn load(dir: &std::path::Path) -> $krate::Transformer {
+                    $krate::Transformer::load(&dir.join("regulator.safetensors"), &dir.join("regulator.json")).expect("load")
+                }
+                fn with(net: $krate::Transformer) -> Self {
                     let ws = $krate::Workspace::new(&net);
                     Self { net, ws, out: Vec::new() }
                 }
+                pub fn new(dir: &std::path::Path) -> Self {
+                    Self::with(Self::load(dir))
+                }
+                $(
+                /// The same network on the scalar fallback.
+                pub fn scalar(dir: &std::path::Path) -> Self {
+                    let mut net = Self::load(dir);
+                    $scalar(&mut net);
+                    Self::with(net)
+                }
+                )?
                 /// Alpha of every window in `order`, appended to `out`.
                 pub fn pass(&mut self, windows: &[f32], order: &[usize], keep: bool) {
                     let wl = self.net.window_len();
@@ -58,7 +70,7 @@ macro_rules! runner {
         }
     };
 }
-runner!(old, quadgain_nn_old, |_: &mut quadgain_nn_old::Transformer| unimplemented!("the old kernels have no force_scalar"));
+runner!(old, quadgain_nn_old);
 runner!(new, quadgain_nn, quadgain_nn::Transformer::force_scalar);
 
 fn main() {
@@ -72,10 +84,10 @@ fn main() {
     let sliding: Vec<usize> = (0..n).collect();
     // every window once, never after its predecessor (no row in common with the last one)
     let scattered: Vec<usize> = (0..n).map(|i| (i * 37) % n).collect();
-    let mut o = old::R::new(dir, false);
-    let mut s = new::R::new(dir, false);
-    let mut c = new::R::new(dir, false);
-    let mut sc = new::R::new(dir, true);
+    let mut o = old::R::new(dir);
+    let mut s = new::R::new(dir);
+    let mut c = new::R::new(dir);
+    let mut sc = new::R::scalar(dir);
     // parity: the same alpha bits on the flight's windows
     o.pass(&windows, &sliding, true);
     s.pass(&windows, &sliding, true);

@@ -152,9 +152,15 @@ class Pipeline:
             running.append((name, cmd, out, time.perf_counter(),
                             subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=out, stderr=subprocess.STDOUT if out else None)))
         failed = None
-        for name, cmd, out, t0, proc in running:
-            rc = proc.wait()
-            wall = round(time.perf_counter() - t0, 1)
+        ended: dict[str, float] = {}
+        while len(ended) < len(running):  # each stage's own end (not when its turn to be waited on came)
+            for name, _, _, t0, proc in running:
+                if name not in ended and proc.poll() is not None:
+                    ended[name] = round(time.perf_counter() - t0, 1)
+            if len(ended) < len(running):
+                time.sleep(0.2)
+        for name, cmd, out, _, proc in running:
+            rc, wall = proc.returncode, ended[name]
             if out is not None:
                 out.close()
             if rc != 0:

@@ -1,8 +1,9 @@
 //! The forward pass against alpha recorded bit for bit from the kernels as they stood before
 //! issue 22 (`git show 872c591:rust/nn/src/kernels.rs`), on the committed fixtures, the
-//! shipped regulator (`tuned/regulator.*`) and a sliding window over 315 feature rows recorded
-//! from a flight of the shipped regulator (V1_02_medium, seed 5; the window fills up from
-//! zeros first).
+//! regulator shipped then (kept as the fixture `reference_regulator.*`: trained weights, whose
+//! ReLU outputs have the exact zeros the kernels leave out; `tuned/regulator.*` has been
+//! retrained since) and a sliding window over 315 feature rows recorded from a flight of that
+//! regulator (V1_02_medium, seed 5; the window fills up from zeros first).
 //!
 //! Where pulp dispatches to AVX2+FMA the outputs must be equal (`==`: equal bits, or zeros
 //! of either sign): the kernels keep each output's order of floating-point operations, and
@@ -17,7 +18,6 @@
 mod common;
 
 use std::collections::BTreeMap;
-use std::path::PathBuf;
 
 use quadgain_nn::{BatchWorkspace, Transformer, Workspace, OUTPUTS};
 use safetensors::{tensor::TensorView, Dtype, SafeTensors};
@@ -27,9 +27,9 @@ const TOL: f32 = 1e-5;
 /// Windows taken from each parity fixture.
 const PARITY_WINDOWS: usize = 256;
 
+/// The regulator shipped when the reference bits were recorded.
 fn shipped() -> Transformer {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tuned");
-    Transformer::load(&dir.join("regulator.safetensors"), &dir.join("regulator.json")).expect("the shipped regulator loads")
+    fixture("reference_regulator")
 }
 
 fn fixture(name: &str) -> Transformer {
