@@ -81,11 +81,16 @@ def test_a_report_of_no_rows_is_refused(tmp_path):
     assert not (tmp_path / "rows.json").exists()
 
 
+@pytest.mark.timeout(120)  # uninterrupted, the call flies 5000 flights (about 200 s)
 def test_ctrl_c_stops_fly_study_jobs_between_flights():
     # far more flights than the test's timeout allows: only an interrupted call returns in time
     spec = {"controllers": ["mpc-pid"], "euroc": {"seeds": 0}, "sweep": {"seeds": 0}, "monte_carlo": {"flights": 0},
             "urban_canyon": {"scenario": "urban_canyon", "seeds": 5000}, "step": {"scenario": "step", "seeds": 0}, "aqb": {"flights": 0}}
     jobs = list(_core.study_plan(json.dumps(spec)))
+    # Python's own Ctrl-C handler for the call: a test run earlier in this process may have left
+    # another one installed (Ray defers SIGINT inside some of its calls), and then the signal
+    # never reaches the extension's check
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     timer = threading.Timer(1.0, lambda: os.kill(os.getpid(), signal.SIGINT))
     timer.start()
     try:
@@ -93,6 +98,7 @@ def test_ctrl_c_stops_fly_study_jobs_between_flights():
             _core.fly_study_jobs(jobs, None, 1)
     finally:
         timer.cancel()
+        signal.signal(signal.SIGINT, previous)
 
 
 # --- silently accepted ------------------------------------------------------------------------
