@@ -12,20 +12,24 @@ export OMP_NUM_THREADS ?= 1
 $(PY):
 	python3 -m venv $(VENV)
 
-# Python dependencies (the lists live in pyproject.toml); re-run when it changes.
+# Python dependencies (the lists live in pyproject.toml); re-run when it changes. --no-compile:
+# modules are byte-compiled when first imported instead of all at install (the full stack from a
+# warm cache: 59 s instead of 96 s, first import of torch + SB3 + Ray 5.4 s instead of 2.5 s;
+# benchmarks/RESULTS.md, issue 22).
+PIP_INSTALL := $(PY) -m pip install -q --no-compile
 $(VENV)/.deps: pyproject.toml | $(PY)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q "maturin>=1.5,<2"
+	$(PIP_INSTALL) "maturin>=1.5,<2"
 	$(PY) -c 'import tomllib; p = tomllib.load(open("pyproject.toml", "rb"))["project"]; \
 	  print("\n".join(p["dependencies"] + p["optional-dependencies"]["train"] + p["optional-dependencies"]["dev"] + p["optional-dependencies"]["figures"] + p["optional-dependencies"]["ray"]))' > $(VENV)/requirements.txt
-	$(PY) -m pip install -q -r $(VENV)/requirements.txt
+	$(PIP_INSTALL) -r $(VENV)/requirements.txt
 	touch $@
 
 # What `make demo` needs: the figures extra only (numpy, matplotlib; no torch, no SB3).
 $(VENV)/.deps-demo: pyproject.toml | $(PY)
 	$(PY) -c 'import tomllib; p = tomllib.load(open("pyproject.toml", "rb"))["project"]; \
 	  print("\n".join(p["optional-dependencies"]["figures"]))' > $(VENV)/requirements-demo.txt
-	$(PY) -m pip install -q -r $(VENV)/requirements-demo.txt
+	$(PIP_INSTALL) -r $(VENV)/requirements-demo.txt
 	touch $@
 
 install-demo: $(VENV)/.deps-demo
@@ -58,7 +62,7 @@ test: build test-rs test-py
 # about 300 MB) is installed into the venv first.
 test-zoo: build-py
 	$(PY) -c 'import tomllib; print("\n".join(tomllib.load(open("pyproject.toml", "rb"))["project"]["optional-dependencies"]["zoo"]))' > $(VENV)/requirements-zoo.txt
-	$(PY) -m pip install -q -r $(VENV)/requirements-zoo.txt
+	$(PIP_INSTALL) -r $(VENV)/requirements-zoo.txt
 	$(PY) -m pytest -q tests/test_rl_zoo.py
 
 # The main job on built-in defaults: the paper's whole study (`quadgain evaluate`: every
