@@ -63,6 +63,12 @@ fn fmt(x: f64, digits: usize) -> String {
     }
 }
 
+/// The RMSE distribution cells of the Monte Carlo and AQB tables: p5, p25, median, p75, p95
+/// and max (m, 3 decimals), joined as table cells.
+fn rmse_quantile_cells(v: &[f64]) -> String {
+    [0.05, 0.25, 0.5, 0.75, 0.95, 1.0].map(|q| fmt(quantile(v, q), 3)).join(" | ")
+}
+
 fn ratio(a: f64, b: f64) -> String {
     if a.is_finite() && b.is_finite() && b != 0.0 {
         format!("{:.2}", a / b)
@@ -346,17 +352,7 @@ fn monte_carlo(t: &Rows<'_>) -> String {
     for c in &controllers {
         let rs = t.of(Part::MonteCarlo, c);
         let v: Vec<f64> = rs.iter().map(|r| r.eval.rmse_m).collect();
-        let _ = writeln!(
-            s,
-            "| {c} | {} | {} | {} | {} | {} | {} | {} |",
-            success_cell(&rs),
-            fmt(quantile(&v, 0.05), 3),
-            fmt(quantile(&v, 0.25), 3),
-            fmt(quantile(&v, 0.5), 3),
-            fmt(quantile(&v, 0.75), 3),
-            fmt(quantile(&v, 0.95), 3),
-            fmt(quantile(&v, 1.0), 3),
-        );
+        let _ = writeln!(s, "| {c} | {} | {} |", success_cell(&rs), rmse_quantile_cells(&v));
     }
     // per scenario
     let _ = writeln!(s, "\nSuccess per scenario (successes/flights):\n");
@@ -540,14 +536,9 @@ fn aqb(t: &Rows<'_>) -> String {
         let failed: Vec<&&StudyRow> = rs.iter().filter(|r| !r.eval.success).collect();
         let _ = writeln!(
             s,
-            "| {c} | {} | {} | {} | {} | {} | {} | {} |{}",
+            "| {c} | {} | {} |{}",
             success_cell(&rs),
-            fmt(quantile(&v, 0.05), 3),
-            fmt(quantile(&v, 0.25), 3),
-            fmt(quantile(&v, 0.5), 3),
-            fmt(quantile(&v, 0.75), 3),
-            fmt(quantile(&v, 0.95), 3),
-            fmt(quantile(&v, 1.0), 3),
+            rmse_quantile_cells(&v),
             cells(analysis::CRASH_REASONS.iter().map(|(reason, _)| failed.iter().filter(|r| r.eval.crash == Some(*reason)).count())),
         );
     }
