@@ -143,6 +143,43 @@ pub struct PairedComparison {
     pub b_failed_a_flew: Vec<PairedFailure>,
 }
 
+impl PairedComparison {
+    /// Exact two-sided McNemar test of "`a` and `b` fail equally often" on the discordant pairs:
+    /// with `n = ` [`a_failed_b_flew`](Self::a_failed_b_flew)` + `[`b_failed_a_flew`](Self::b_failed_a_flew)
+    /// and `k` the smaller of the two, `p = min(1, 2 P[X <= k])` for `X ~ Binomial(n, 1/2)`
+    /// (1 when no pair is discordant). A small `p` says the difference in failures is more than
+    /// chance would give on these draws; a large one says the two controllers fail on different
+    /// draws without failing more often (a reshuffle, not a loss).
+    #[must_use]
+    pub fn mcnemar_p(&self) -> f64 {
+        binomial_two_sided_p(self.a_failed_b_flew.len() as u64, self.b_failed_a_flew.len() as u64)
+    }
+}
+
+/// `min(1, 2 P[X <= min(b, c)])` for `X ~ Binomial(b + c, 1/2)`, summed term by term in log
+/// space, so any count is exact to rounding. Written here rather than taken from `statrs`:
+/// statrs 0.18 depends on rand 0.8, a second `rand` beside the workspace's in every build
+/// (issue 22 counts build minutes), for this one sum.
+#[must_use]
+pub fn binomial_two_sided_p(b: u64, c: u64) -> f64 {
+    let n = b + c;
+    if n == 0 {
+        return 1.0;
+    }
+    let k = b.min(c);
+    // ln C(n, j) by the recurrence C(n, j + 1) = C(n, j) (n - j) / (j + 1)
+    let half_n = n as f64 * std::f64::consts::LN_2;
+    let mut ln_c = 0.0_f64;
+    let mut tail = 0.0_f64;
+    for j in 0..=k {
+        if j > 0 {
+            ln_c += ((n - j + 1) as f64).ln() - (j as f64).ln();
+        }
+        tail += (ln_c - half_n).exp();
+    }
+    (2.0 * tail).min(1.0)
+}
+
 fn paired_failure(r: &StudyRow) -> PairedFailure {
     PairedFailure {
         id: r.id.clone(),

@@ -256,6 +256,14 @@ fn fmt_opt(x: Option<f64>) -> String {
     x.map_or_else(|| "-".into(), |x| format!("{x}"))
 }
 
+fn fmt_p(p: f64) -> String {
+    if p < 0.001 {
+        "< 0.001".into()
+    } else {
+        format!("{p:.3}")
+    }
+}
+
 fn pct(k: u64, n: u64) -> String {
     if n == 0 {
         "-".into()
@@ -302,15 +310,16 @@ fn paired_section(t: &Rows<'_>, part: Part, what: &str) -> String {
         return s;
     }
     let _ = writeln!(s, "\nPaired against `{PAIR_REFERENCE}` (alpha = 0): each flight of a controller is matched with `{PAIR_REFERENCE}`'s flight of the same {what}.\n");
-    let _ = writeln!(s, "| controller | pairs | failed where {PAIR_REFERENCE} flew | flew where {PAIR_REFERENCE} failed | both failed |");
-    let _ = writeln!(s, "|---|---|---|---|---|");
+    let _ = writeln!(s, "| controller | pairs | failed where {PAIR_REFERENCE} flew | flew where {PAIR_REFERENCE} failed | both failed | McNemar p |");
+    let _ = writeln!(s, "|---|---|---|---|---|---|");
     for c in t.controllers.iter().filter(|c| c.as_str() != PAIR_REFERENCE) {
         let p = analysis::paired_comparison(t.rows, part, c, PAIR_REFERENCE);
         if p.pairs == 0 {
             continue;
         }
-        let _ = writeln!(s, "| {c} | {} | {} | {} | {} |", p.pairs, p.a_failed_b_flew.len(), p.b_failed_a_flew.len(), p.both_failed);
+        let _ = writeln!(s, "| {c} | {} | {} | {} | {} | {} |", p.pairs, p.a_failed_b_flew.len(), p.b_failed_a_flew.len(), p.both_failed, fmt_p(p.mcnemar_p()));
     }
+    let _ = writeln!(s, "\nMcNemar p: the exact two-sided test on the two discordant columns; a small p says the controller fails more (or less) often than alpha = 0 on these draws, a large one that the two fail on different draws about equally often. Near a controller's limit a change of alpha as small as +-0.01 already flips some outcomes both ways (benchmarks/RESULTS.md, issue 19).");
     if t.has_controller(PAIR_LEARNED) {
         let p = analysis::paired_comparison(t.rows, part, PAIR_LEARNED, PAIR_REFERENCE);
         let _ = writeln!(s, "\n`{PAIR_LEARNED}` failed where `{PAIR_REFERENCE}` flew ({}): {}\n", p.a_failed_b_flew.len(), list_failures(&p.a_failed_b_flew));
@@ -427,6 +436,7 @@ fn urban(t: &Rows<'_>) -> String {
         let paper = if c == "hybrid" { "98.5 %" } else { "-" };
         let _ = writeln!(s, "| {c} | {} | {} | {paper} |", success_cell(&rs), fmt(med(&rs, |r| Some(r.eval.rmse_m)), 3));
     }
+    s.push_str(&paired_section(t, Part::UrbanCanyon, "seed"));
     s
 }
 
@@ -581,6 +591,7 @@ fn ramp(t: &Rows<'_>) -> String {
         let list: Vec<String> = points.iter().map(|p| format!("{}: {}/{}", p.intensity, p.successes, p.flights)).collect();
         let _ = writeln!(s, "| {c} | {} | {} | {seeds} | {} |", ramp_cell(r), r.width().map_or_else(|| "-".into(), |w| format!("{w}")), list.join(", "));
     }
+    s.push_str(&paired_section(t, Part::Ramp, "intensity and seed (only the points both bisections flew)"));
     s
 }
 

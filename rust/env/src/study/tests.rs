@@ -406,3 +406,24 @@ fn tiny_study_end_to_end_is_identical_on_one_and_two_threads() {
     assert!(mc_md.contains("| controller | V1_01_easy | V2_03_difficult | MH_01_easy |"), "{mc_md}");
     assert!(mc_md.contains("| cascade-pid | 4 |"), "paired against hybrid-fixed over 4 draws: {mc_md}");
 }
+
+#[test]
+fn mcnemar_p_is_the_exact_binomial_tail_on_the_discordant_pairs() {
+    use analysis::binomial_two_sided_p as p;
+    assert_eq!(p(0, 0), 1.0, "no discordant pair: nothing to test");
+    assert_eq!(p(1, 0), 1.0, "2 P[X <= 0] = 1 for one pair");
+    assert!((p(0, 10) - 2.0 / 1024.0).abs() < 1e-15, "all ten one way: 2 / 2^10");
+    assert_eq!(p(22, 14), p(14, 22), "two-sided");
+    // P[X <= 14], X ~ Bin(36, 1/2) = 0.121_498... (sum of C(36, j) / 2^36, j = 0..=14)
+    let exact: f64 = (0..=14u64).map(|j| (0..j).fold(1.0_f64, |c, i| c * (36 - i) as f64 / (i + 1) as f64)).sum::<f64>() / 2f64.powi(36);
+    assert!((p(22, 14) - 2.0 * exact).abs() < 1e-12, "{} vs {}", p(22, 14), 2.0 * exact);
+    // large counts stay finite and agree with the continuity-corrected normal tail (z = 2.985)
+    let big = p(500, 600);
+    assert!(big.is_finite() && (big - 0.002_84).abs() < 3e-4, "{big}");
+    assert!(p(5000, 5000) > 0.99 && p(5000, 5000) <= 1.0);
+    let mut c = PairedComparison::default();
+    assert_eq!(c.mcnemar_p(), 1.0);
+    c.pairs = 3;
+    c.b_failed_a_flew = vec![analysis::PairedFailure { id: "x".into(), draw: None, intensity: None, scenario: "s".into(), crash: None }; 3];
+    assert!((c.mcnemar_p() - 0.25).abs() < 1e-15, "0 against 3: 2 / 8");
+}

@@ -1,0 +1,105 @@
+"""How many paired outcomes does a tiny change of alpha flip near a controller's limit?
+
+The study pairs every learned flight with alpha = 0's flight of the same draw and counts the
+draws where one failed and the other flew. Near the limit (the urban canyon, where fixed gains
+fail about three flights in four) some of those flips are not the learned schedule's doing:
+any change of the trajectory moves a marginal flight to the other side. This measures that
+floor on the same draws, in the Gymnasium env (``controller="hybrid"``, the action is alpha):
+
+- ``zero``: alpha = 0, the reference;
+- ``eps_const``: alpha = +0.01 on all twelve factors, the whole flight;
+- ``eps_noise``: alpha drawn uniformly in [-0.01, 0.01]^12 each period (``numpy`` generator
+  seeded with the flight's seed, so a rerun is bit-identical);
+- ``learned``: the shipped regulator (``quadgain.load_regulator()``) on the env's window;
+- ``--guard-saturation TAU`` adds ``guard``: the learned alpha, set to 0 in any period whose
+  window has the roll or pitch SMDOB feature saturated (``|x| > 0.999``) in more than TAU of
+  its tokens (the guard issue 19 tried, benchmarks/RESULTS.md).
+
+Each arm's discordant pairs against ``zero`` and the exact two-sided McNemar p
+(``scipy.stats.binomtest``) are printed and written as JSON.
+
+    .venv/bin/python benchmarks/paired_floor.py --scenario urban_canyon --seeds 200:400 --out floor.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import tempfile
+from collections.abc import Callable
+
+import numpy as np
+from scipy.stats import binomtest
+
+from quadgain.env import QuadgainEnv
+from quadgain.regulator import load_regulator
+
+Policy = Callable[[np.ndarray, np.random.Generator], np.ndarray]
+
+
+def saturation_share(obs: np.ndarray) -> float:
+    """Share of the window's tokens whose roll or pitch ``d_hat`` feature is saturated."""
+    return float(((np.abs(obs[:, 12]) > 0.999) | (np.abs(obs[:, 13]) > 0.999)).mean())
+
+
+def arms(guard: float | None) -> dict[str, Policy]:
+    """The policies flown, by name."""
+    reg = load_regulator()
+    out: dict[str, Policy] = {
+        "zero": lambda o, rng: np.zeros(12),
+        "eps_const": lambda o, rng: np.full(12, 0.01),
+        "eps_noise": lambda o, rng: rng.uniform(-0.01, 0.01, 12),
+        "learned": lambda o, rng: reg(o),
+    }
+    if guard is not None:
+        out["guard"] = lambda o, rng: reg(o) if saturation_share(o) <= guard else np.zeros(12)
+    return out
+
+
+def fly(env: QuadgainEnv, policy: Policy, seed: int) -> bool:
+    """One flight from ``env.reset(seed=seed)`` to its end; whether it crashed."""
+    rng = np.random.default_rng(seed)
+    obs, _ = env.reset(seed=seed)
+    while True:
+        obs, _, terminated, truncated, _ = env.step(policy(obs, rng))
+        if terminated or truncated:
+            return bool(terminated)
+
+
+def mcnemar(b: int, c: int) -> float:
+    """Exact two-sided McNemar p on ``b`` and ``c`` discordant pairs (1 when there are none)."""
+    return 1.0 if b + c == 0 else float(binomtest(b, b + c, 0.5).pvalue)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scenario", default="urban_canyon")
+    ap.add_argument("--seeds", default="200:400", help="env reset seeds LO:HI (the study's canyon seeds are 200:400)")
+    ap.add_argument("--guard-saturation", type=float, default=None, metavar="TAU")
+    ap.add_argument("--out", required=True, help="JSON file (written atomically; must not exist)")
+    a = ap.parse_args()
+    if os.path.exists(a.out):
+        raise SystemExit(f"--out {a.out}: exists; pick a new file (outputs never replace anything)")
+    lo, hi = (int(x) for x in a.seeds.split(":"))
+    if not 0 <= lo < hi:
+        raise SystemExit(f"--seeds {a.seeds}: want LO:HI with 0 <= LO < HI")
+    env = QuadgainEnv(scenario=a.scenario, controller="hybrid")
+    crashed = {name: [fly(env, p, s) for s in range(lo, hi)] for name, p in arms(a.guard_saturation).items()}
+    zero = np.array(crashed["zero"])
+    report = {"scenario": a.scenario, "seeds": [lo, hi], "guard_saturation": a.guard_saturation, "arms": {}}
+    for name, c in crashed.items():
+        c = np.array(c)
+        b, d = int((c & ~zero).sum()), int((~c & zero).sum())
+        report["arms"][name] = {"crashes": int(c.sum()), "crashed_where_zero_flew": b, "flew_where_zero_crashed": d,
+                                "mcnemar_p": mcnemar(b, d), "crashed": c.tolist()}
+        print(f"{name:10s} crashes {int(c.sum()):4d}/{hi - lo}  crashed where zero flew {b:3d}  "
+              f"flew where zero crashed {d:3d}  McNemar p {mcnemar(b, d):.3f}", flush=True)
+    fd, tmp = tempfile.mkstemp(dir=os.path.dirname(os.path.abspath(a.out)) or ".", suffix=".tmp")
+    with os.fdopen(fd, "w") as f:
+        json.dump(report, f)
+    os.replace(tmp, a.out)
+
+
+if __name__ == "__main__":
+    main()
