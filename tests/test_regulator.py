@@ -161,3 +161,52 @@ def test_bad_exports(tmp_path: pathlib.Path) -> None:
     (tmp_path / "model.json").write_text(manifest)
     with pytest.raises(RegulatorError, match="heads"):
         load_regulator(tmp_path / "model.json")
+
+
+def test_output_bounds_clamp_alpha_after_the_tanh(tmp_path: pathlib.Path, torch_model: torch.nn.Module,
+                                                  rust_regulator: quadgain.RustRegulator) -> None:
+    """A bounded copy of an export (``training.export.with_output_bounds``) flies the clamp of
+    the network's alpha; the source export is left as it was."""
+    from training.export import with_output_bounds
+
+    lo = [0.0, 0.0] + [-1.0] * 10
+    hi = [1.0] * 8 + [0.01] + [1.0] * 3
+    before = MANIFEST.read_bytes()
+    manifest = with_output_bounds(FIXTURES, tmp_path / "bounded", {"lo": lo, "hi": hi, "why": "test"})
+    assert MANIFEST.read_bytes() == before, "the source export is untouched"
+    bounded = load_regulator(manifest)
+    windows = random_windows(torch_model.cfg, 256, torch_model.input_mean, torch_model.input_std, seed=3).numpy()
+    raw, got = rust_regulator(windows), bounded(windows)
+    # the bounds act in f32, as the forward pass computes
+    lo, hi = (np.array(b, dtype=np.float32).astype(np.float64) for b in (lo, hi))
+    np.testing.assert_array_equal(got, np.clip(raw, lo, hi))
+    assert (raw[:, :2] < 0).any() and (got[:, :2] >= 0).all(), "the floor binds on some windows"
+    # one window at a time (the single-window forward pass) clamps the same way
+    for w in windows[:8]:
+        np.testing.assert_array_equal(bounded(w), np.clip(rust_regulator(w), lo, hi))
+    with pytest.raises(ValueError, match="own folder"):
+        with_output_bounds(FIXTURES, FIXTURES, {"lo": lo, "hi": hi})
+
+
+@pytest.mark.parametrize(("bounds", "match"), [
+    ([0.0] * 12, "must be an object"),
+    ({"lo": [0.0] * 11, "hi": [1.0] * 12}, r"output_bounds.lo must be a list of 12"),
+    ({"lo": [-1.0] * 12, "hi": [1.0] * 11 + [1.5]}, r"output_bounds.hi\[11\]"),
+    ({"lo": [-1.0] * 3 + [0.5] + [-1.0] * 8, "hi": [1.0] * 3 + [0.2] + [1.0] * 8}, r"lo\[3\] = 0.5 > .*kp_thrust"),
+])
+def test_bad_output_bounds_are_named(tmp_path: pathlib.Path, bounds, match) -> None:
+    from training.export import with_output_bounds
+
+    with pytest.raises(ValueError, match=match):
+        with_output_bounds(FIXTURES, tmp_path / "b", bounds)
+
+
+def test_rust_refuses_bad_bounds_in_a_manifest(tmp_path: pathlib.Path) -> None:
+    import json
+
+    m = json.loads(MANIFEST.read_text())
+    m["output_bounds"] = {"lo": [-1.0] * 12, "hi": [1.0] * 5 + [2.0] + [1.0] * 6}
+    shutil.copy(FIXTURES / "model.safetensors", tmp_path / "model.safetensors")
+    (tmp_path / "model.json").write_text(json.dumps(m))
+    with pytest.raises(RegulatorError, match=r"output_bounds.hi\[5\]"):
+        load_regulator(tmp_path / "model.json")

@@ -154,6 +154,22 @@ def test_make_regulator_pipeline_quick(tmp_path) -> None:
     assert set(prov["labels"]["content_sha256"]) == {"train_1x.npz", "val.npz"}
     assert "within_1pct" in prov["evaluation"]["nominal"]["behaviours"][choice["chosen"]]
     assert "within_1pct" in prov["evaluation"]["nominal_test"]["behaviours"]["shipped"]
+    # every candidate flew in the deployment box: bounded copies beside the untouched exports,
+    # and the installed manifest carries the same bounds
+    from training.cli.make_regulator import OUTPUT_BOUNDS
+
+    installed = json.loads((tmp_path / "inst" / "regulator.json").read_text())
+    assert installed["output_bounds"] == OUTPUT_BOUNDS == prov["output_bounds"]
+    for name in ("imitation_s0", "imitation_s1"):
+        assert "output_bounds" not in json.loads((root / name / "model.json").read_text())
+        copy = json.loads((root / "deployed" / name / "model.json").read_text())
+        assert copy["output_bounds"] == OUTPUT_BOUNDS
+        assert (root / "deployed" / name / "model.safetensors").read_bytes() == (root / name / "model.safetensors").read_bytes()
+        assert f"{name}=" + str(root / "deployed" / name) in stages["evaluate_validation"]["command"]
+    windows = np.random.default_rng(0).normal(size=(64, 16, 20)).astype(np.float32)
+    alpha = reg(windows)
+    lo, hi = np.array(OUTPUT_BOUNDS["lo"]), np.array(OUTPUT_BOUNDS["hi"])
+    assert np.all(alpha >= lo) and np.all(alpha <= hi)
     parallel = max(stages["imitation_s0"]["wall_s"], stages["imitation_s1"]["wall_s"])
     serial = sum(s["wall_s"] for n, s in stages.items() if not n.startswith("imitation"))
     assert prov["wall_s"] == pytest.approx(serial + parallel, abs=0.2)

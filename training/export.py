@@ -103,7 +103,8 @@ def _write_atomic(path: pathlib.Path, data: bytes) -> None:
 
 
 def export(
-    model: GainTransformer, target: str | pathlib.Path, name: str = "model", provenance: dict | None = None
+    model: GainTransformer, target: str | pathlib.Path, name: str = "model", provenance: dict | None = None,
+    output_bounds: dict | None = None,
 ) -> tuple[pathlib.Path, pathlib.Path]:
     """Write ``<name>.safetensors`` (exact f32 weights) and ``<name>.json`` (manifest).
 
@@ -113,6 +114,9 @@ def export(
         name: File stem when ``target`` is a directory.
         provenance: Optional JSON-serialisable record (command, seeds, budget, results) written
             as the manifest's ``provenance`` field; readers ignore it.
+        output_bounds: Optional ``{"lo": [12], "hi": [12], ...}`` written as the manifest's
+            ``output_bounds``: the Rust forward pass clamps alpha to it after the tanh
+            (:func:`check_output_bounds`); this model's PyTorch forward does not.
 
     Returns:
         The paths of the weights file and of the manifest.
@@ -164,10 +168,60 @@ def export(
         "weights_file": weights_path.name,
         "sha256": hashlib.sha256(weights).hexdigest(),
     }
+    if output_bounds is not None:
+        manifest["output_bounds"] = check_output_bounds(output_bounds)
     if provenance is not None:
         manifest["provenance"] = provenance
     _write_atomic(manifest_path, (json.dumps(manifest, indent=2) + "\n").encode())
     return weights_path, manifest_path
+
+
+def check_output_bounds(bounds: dict) -> dict:
+    """Validate a manifest's ``output_bounds`` as the Rust reader does; return it.
+
+    Raises:
+        ValueError: Naming the field: not an object, a side missing or not 12 numbers, a
+            bound outside [-1, 1], or ``lo[i] > hi[i]``.
+    """
+    if not isinstance(bounds, dict):
+        raise ValueError(f"output_bounds must be an object with lo and hi, got {type(bounds).__name__}")
+    n = len(OUTPUT_NAMES)
+    for side in ("lo", "hi"):
+        v = bounds.get(side)
+        if not isinstance(v, list) or len(v) != n:
+            raise ValueError(f"output_bounds.{side} must be a list of {n} numbers, got {v!r}")
+        for i, x in enumerate(v):
+            if isinstance(x, bool) or not isinstance(x, (int, float)) or not -1.0 <= x <= 1.0:
+                raise ValueError(f"output_bounds.{side}[{i}] must be a number in [-1, 1], got {x!r}")
+    for i, (lo, hi) in enumerate(zip(bounds["lo"], bounds["hi"])):
+        if lo > hi:
+            raise ValueError(f"output_bounds.lo[{i}] = {lo} > output_bounds.hi[{i}] = {hi} ({OUTPUT_NAMES[i]})")
+    return bounds
+
+
+def with_output_bounds(src: str | pathlib.Path, dst: str | pathlib.Path, bounds: dict, name: str = "model") -> pathlib.Path:
+    """Copy the export ``src`` (folder or stem) to the folder ``dst`` with ``output_bounds`` set.
+
+    The weights are copied byte for byte (the checksum is unchanged) and the manifest is
+    rewritten with the bounds; ``src`` is left as it was. Both files are written atomically.
+
+    Returns:
+        The new manifest's path.
+
+    Raises:
+        ValueError: Bad bounds (:func:`check_output_bounds`), or ``dst`` is ``src``'s folder.
+    """
+    weights_path, manifest_path = _paths(src, name)
+    dst = pathlib.Path(dst)
+    dst.mkdir(parents=True, exist_ok=True)
+    if dst.resolve() == manifest_path.parent.resolve():
+        raise ValueError(f"{dst} is the export's own folder: the bounded copy must go elsewhere")
+    manifest = json.loads(manifest_path.read_text())
+    manifest["output_bounds"] = check_output_bounds(bounds)
+    _write_atomic(dst / manifest["weights_file"], weights_path.read_bytes())
+    out = dst / f"{name}.json"
+    _write_atomic(out, (json.dumps(manifest, indent=2) + "\n").encode())
+    return out
 
 
 def load(target: str | pathlib.Path, name: str = "model") -> GainTransformer:

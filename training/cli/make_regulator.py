@@ -14,11 +14,12 @@ interrupted run continues where it stopped)::
                    the actor initialised from seed 0's imitation and anchored to it (a
                    behaviour-cloning term, a nominal-flight share), beside seed 2's imitation;
                    evaluated beside the imitation, not shipped
-    4. selection   quadgain-eval-regulators on the validation split and on the nominal set, at
+    4. selection   every export copied into the deployment box (OUTPUT_BOUNDS, OUT/deployed),
+                   then quadgain-eval-regulators on the validation split and on the nominal set, at
                    full length, paired against alpha = 0: the shipped seed is the best on
                    validation within the bounds (:func:`choose`, ``selection.json``); every
                    choice is made on these (and on the validation loss), never on the test split
-    5. test        the test split (episodes 1000:1032, never flown before; the oracle beside)
+    5. test        the test split (episodes 1032:1064, never flown before; the oracle beside)
                    and the test path's nominal flight (``nominal_test``), at full length, flown
                    ONCE, last, by the shipped regulator, the other seeds and PPO; the
                    provenance records the commands, the number of test flights and the figures
@@ -67,6 +68,10 @@ DATA_SCALES = (1, 3, 10)
 #: shipped one is chosen on validation (:func:`choose`) and all of them fly the test split, so
 #: its figures come with their spread over seeds
 IMITATION_SEEDS = (0, 1, 2)
+#: the first test episode the full budget flies: 1000:1032 were flown once by the issue-19
+#: regulator without the deployment box below, so the regulator with it is tested on episodes
+#: no choice has seen, 1032:1064
+TEST_FIRST = 1032
 #: the budget of the shipped regulator (``--quick``: the smoke budget of the tests). Episode
 #: counts: ``base_train`` x ``data_scale`` training episodes (12 s), ``val_episodes`` validation
 #: label episodes (the validation loss), ``val_eval_episodes`` validation flights and the nominal
@@ -74,7 +79,7 @@ IMITATION_SEEDS = (0, 1, 2)
 BUDGETS = {
     "full": {"base_train": BASE_TRAIN_EPISODES, "data_scale": 10, "val_episodes": 32, "epochs": 30,
              "ppo_steps": 61_440, "ppo_envs": 8, "val_eval_episodes": 16, "nominal_episodes": 4,
-             "test_first": 1000, "test_episodes": 32, "nominal_test_episodes": 1, "length": "full",
+             "test_first": TEST_FIRST, "test_episodes": 32, "nominal_test_episodes": 1, "length": "full",
              "imitation_seeds": IMITATION_SEEDS},
     "quick": {"base_train": 2, "data_scale": 1, "val_episodes": 1, "epochs": 1, "ppo_steps": 256, "ppo_envs": 2,
               "imitation_seeds": (0, 1),
@@ -92,6 +97,20 @@ IMITATION = {"batch_size": 128, "lr": 1e-3, "weight_decay": 1e-2}
 PPO_SEED = 0
 PPO_EVAL_SEED = 1_000_000
 PPO_ANCHOR = {"anchor": "init", "anchor_coef": 30, "nominal_share": 0.25}
+#: The deployment box every candidate is evaluated, chosen and shipped in (the manifest's
+#: ``output_bounds``, applied by the Rust forward pass after the tanh): the roll and pitch Kp
+#: factors held at >= 0, every other factor free in [-1, 1] (then the certified box). The
+#: students copy the teacher's lowered attitude stiffness (its 0.5 s lookahead prefers it), and
+#: lowered stiffness is what loses flights in strong wind: on validation episodes 0:16 the floor
+#: moves the mean ratio from 0.981 to 0.977 and the worst from 1.059 to 1.003; on urban-canyon
+#: seeds 10000:10200 (not the study's 200:400) it turns 26 failures where alpha = 0 flies into 9
+#: (a +-0.01 change of alpha alone flips 5-8). Chosen on those flights only, before the test
+#: episodes below were flown (benchmarks/RESULTS.md, issue 19: "the attitude stiffness floor").
+OUTPUT_BOUNDS = {
+    "lo": [0.0, 0.0] + [-1.0] * 10,
+    "hi": [1.0] * 12,
+    "why": "kp_roll and kp_pitch >= 0: the attitude stiffness floor (issue 19; training/README.md)",
+}
 
 
 def git_rev() -> str:
@@ -381,8 +400,15 @@ def main(argv: list[str] | None = None) -> int:
     for i in range(0, len(rest), 2):
         pipe.run_parallel(rest[i:i + 2])
 
-    candidates = {f"imitation_s{seed}": imit[seed] for seed in budget["imitation_seeds"]}
-    rl = {"ppo_from_imitation": ppo / "regulator"} if args.ppo_from_imitation else {}
+    # every candidate flies in the deployment box: a bounded copy of each export (weights
+    # byte for byte) under OUT/deployed, the exports themselves untouched
+    trained = {f"imitation_s{seed}": imit[seed] for seed in budget["imitation_seeds"]}
+    if args.ppo_from_imitation:
+        trained["ppo_from_imitation"] = ppo / "regulator"
+    deployed = {name: export_mod.with_output_bounds(d, out / "deployed" / name, OUTPUT_BOUNDS).parent
+                for name, d in trained.items()}
+    candidates = {name: deployed[name] for name in trained if name.startswith("imitation_s")}
+    rl = {"ppo_from_imitation": deployed["ppo_from_imitation"]} if args.ppo_from_imitation else {}
     evals, runs = {}, {}
 
     def evaluate(split: str, episodes: str, regs: dict, extra: list[str]) -> None:
@@ -400,7 +426,7 @@ def main(argv: list[str] | None = None) -> int:
     evaluate("nominal", f"0:{budget['nominal_episodes']}", {**candidates, **rl}, ["--no-oracle"])
     chosen = choose(evals["validation"], evals["nominal"], list(candidates))
     write_text_atomic(out / "selection.json", json.dumps(chosen, indent=2) + "\n")
-    shipped = imit[int(chosen["chosen"].removeprefix("imitation_s"))]
+    shipped = candidates[chosen["chosen"]]
     # the test split, once, last: the shipped regulator, the other seeds (the spread) and RL
     tested = {"shipped": shipped, **{n: d for n, d in candidates.items() if n != chosen["chosen"]}, **rl}
     first = budget["test_first"]
@@ -417,6 +443,9 @@ def main(argv: list[str] | None = None) -> int:
         "selection": "validation loss (imitation epochs), then among the seeds the validation / nominal flights "
                      "(evaluate_validation, evaluate_nominal; selection.json); the test split was flown once, after them",
         "choice": chosen,
+        "output_bounds": OUTPUT_BOUNDS,
+        "deployment": "every candidate was evaluated, chosen and tested in output_bounds (OUT/deployed/<name>: "
+                      "the export's weights with the bounds in its manifest)",
         "over_seeds": seeds_summary,
         "test": {"commands": [pipe.log[f"evaluate_{s}"]["command"] for s in ("test", "nominal_test")],
                  "episodes": {s: runs[s]["episodes"] for s in ("test", "nominal_test")},
@@ -440,8 +469,9 @@ def main(argv: list[str] | None = None) -> int:
     write_text_atomic(out / "provenance.json", json.dumps(provenance, indent=2) + "\n")
     print(json.dumps(evals, indent=2))
     if args.install:
-        model = export_mod.load(shipped)
-        w, m = export_mod.export(model, pathlib.Path(args.install), name="regulator", provenance=provenance)
+        model = export_mod.load(trained[chosen["chosen"]])
+        w, m = export_mod.export(model, pathlib.Path(args.install), name="regulator", provenance=provenance,
+                                 output_bounds=OUTPUT_BOUNDS)
         print(f"installed {w} and {m}; rebuild (cargo build --release) to embed it", flush=True)
     return 0
 

@@ -307,8 +307,13 @@ impl WithSimd for Forward<'_> {
             lh
         };
         gemm(simd, &model.head.gemm(z, d, nb, model.head.all(), OUTPUTS, false), &mut b.pack, &mut b.lout);
-        for (o, v) in out.iter_mut().zip(&b.lout[..nb * OUTPUTS]) {
-            *o = v.tanh();
+        // the export's output bounds ([-1, 1] unless the manifest sets them: then a no-op on
+        // the tanh, bit for bit)
+        let bounds = &model.manifest().output_bounds;
+        for (o, v) in out.chunks_exact_mut(OUTPUTS).zip(b.lout[..nb * OUTPUTS].chunks_exact(OUTPUTS)) {
+            for j in 0..OUTPUTS {
+                o[j] = v[j].tanh().clamp(bounds.lo[j], bounds.hi[j]);
+            }
         }
     }
 }

@@ -22,8 +22,14 @@
 //!     H      = H + Lin_out([C_1 .. C_H])               post-norm: H = LN1(H + ...)
 //!     H      = H + Lin_fc2(act(Lin_fc1(LN2(H))))       post-norm: H = LN2(H + FFN(H))
 //! z     = LN_final(H[W-1])                         pre-norm only; post-norm: z = H[W-1]
-//! alpha = tanh(Lin_head(z))                        12 values in (-1, 1)
+//! alpha = clamp(tanh(Lin_head(z)), lo, hi)         12 values in [-1, 1]
 //! ```
+//!
+//! `lo` and `hi` are the manifest's optional `output_bounds` (per output, within `[-1, 1]`,
+//! `lo <= hi`; absent: `[-1, 1]`, which leaves the tanh bit for bit). They are the export's
+//! own deployment box: the shipped regulator holds its roll and pitch `Kp` factors at `>= 0`
+//! (issue 19, training/README.md). PyTorch's `GainTransformer` does not apply them: parity
+//! with PyTorch is for exports without bounds, or after the same clamp.
 //!
 //! `act` is ReLU or the exact (erf) GELU. Only the last token's representation is used,
 //! so the last layer computes `K` and `V` for all `W` tokens but the query, attention,
@@ -76,7 +82,7 @@ mod paths;
 
 pub use error::NnError;
 pub use manifest::{
-    Activation, Architecture, Manifest, FORMAT_NAME, FORMAT_VERSION, MAX_MANIFEST_BYTES, MAX_PARAMETERS,
+    Activation, Architecture, Manifest, OutputBounds, FORMAT_NAME, FORMAT_VERSION, MAX_MANIFEST_BYTES, MAX_PARAMETERS,
     MAX_WEIGHTS_BYTES, MAX_WORKSPACE_VALUES, MIN_NORMALIZATION_STD, OUTPUTS, OUTPUT_NAMES,
 };
 pub use forward::{BatchWorkspace, Workspace};

@@ -194,6 +194,60 @@ pub struct Manifest {
     pub sha256: String,
     /// File name of the weights file (`weights_file`), a bare name in the manifest's folder.
     pub weights_file: String,
+    /// Bounds applied to the 12 outputs after the tanh (`output_bounds`, optional): the
+    /// export's own deployment box, e.g. the shipped regulator's floor on the roll and pitch
+    /// `Kp` factors (training/README.md). Absent: `[-1, 1]` each, which the tanh never leaves.
+    pub output_bounds: OutputBounds,
+}
+
+/// Per-output `[lo, hi]` applied to a network's `alpha` after the tanh.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OutputBounds {
+    /// lower bounds, in output order
+    pub lo: [f32; OUTPUTS],
+    /// upper bounds, in output order
+    pub hi: [f32; OUTPUTS],
+}
+
+impl Default for OutputBounds {
+    fn default() -> Self {
+        Self { lo: [-1.0; OUTPUTS], hi: [1.0; OUTPUTS] }
+    }
+}
+
+impl OutputBounds {
+    /// Whether these are the trivial bounds `[-1, 1]` (a manifest without `output_bounds`).
+    #[must_use]
+    pub fn is_trivial(&self) -> bool {
+        *self == Self::default()
+    }
+
+    /// Parse `{"lo": [12 numbers], "hi": [12 numbers]}` (other keys, such as a `why`, are
+    /// ignored); every bound in `[-1, 1]` and `lo <= hi`.
+    fn parse(v: &Value) -> Result<Self, NnError> {
+        let obj = v.as_object().ok_or_else(|| field_err("output_bounds", "must be an object with `lo` and `hi`"))?;
+        let side = |key: &str| -> Result<[f32; OUTPUTS], NnError> {
+            let name = format!("output_bounds.{key}");
+            let arr = get(obj, "output_bounds.", key)?.as_array().ok_or_else(|| field_err(&name, "must be an array of numbers"))?;
+            if arr.len() != OUTPUTS {
+                return Err(field_err(&name, format!("has {} entries, the regulator has {OUTPUTS} outputs", arr.len())));
+            }
+            let mut out = [0.0_f32; OUTPUTS];
+            for (i, (o, v)) in out.iter_mut().zip(arr).enumerate() {
+                let x = v.as_f64().ok_or_else(|| field_err(&format!("{name}[{i}]"), format!("must be a number, got {v}")))?;
+                if !(-1.0..=1.0).contains(&x) {
+                    return Err(field_err(&format!("{name}[{i}]"), format!("must be in [-1, 1] (the gain factor's range), got {x}")));
+                }
+                *o = x as f32;
+            }
+            Ok(out)
+        };
+        let (lo, hi) = (side("lo")?, side("hi")?);
+        if let Some(i) = (0..OUTPUTS).find(|&i| lo[i] > hi[i]) {
+            return Err(field_err(&format!("output_bounds.lo[{i}]"), format!("is {} > output_bounds.hi[{i}] = {} ({})", lo[i], hi[i], OUTPUT_NAMES[i])));
+        }
+        Ok(Self { lo, hi })
+    }
 }
 
 fn field_err(field: &str, reason: impl Into<String>) -> NnError {
@@ -484,6 +538,10 @@ impl Manifest {
                 format!("is {weights_file:?}; it must be a bare file name in the manifest's folder"),
             ));
         }
+        let output_bounds = match root.get("output_bounds") {
+            None | Some(Value::Null) => OutputBounds::default(),
+            Some(v) => OutputBounds::parse(v)?,
+        };
         let m = Self {
             architecture: a,
             mean,
@@ -492,6 +550,7 @@ impl Manifest {
             tensors,
             sha256,
             weights_file: weights_file.to_string(),
+            output_bounds,
         };
         m.check_tensor_list()?;
         Ok(m)
