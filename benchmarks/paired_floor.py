@@ -10,10 +10,18 @@ floor on the same draws, in the Gymnasium env (``controller="hybrid"``, the acti
 - ``eps_const``: alpha = +0.01 on all twelve factors, the whole flight;
 - ``eps_noise``: alpha drawn uniformly in [-0.01, 0.01]^12 each period (``numpy`` generator
   seeded with the flight's seed, so a rerun is bit-identical);
-- ``learned``: the shipped regulator (``quadgain.load_regulator()``) on the env's window;
+- ``learned``: the regulator (``--regulator``, default the shipped one, with its manifest's
+  ``output_bounds``) on the env's window;
+- ``rp_kp_floor``: the learned alpha with ``kp_roll``, ``kp_pitch`` raised to >= 0 (what the
+  shipped regulator's ``output_bounds`` do; for an export without them);
 - ``--guard-saturation TAU`` adds ``guard``: the learned alpha, set to 0 in any period whose
   window has the roll or pitch SMDOB feature saturated (``|x| > 0.999``) in more than TAU of
-  its tokens (the guard issue 19 tried, benchmarks/RESULTS.md).
+  its tokens (a guard issue 19 tried, benchmarks/RESULTS.md).
+
+The issue-19 regulator before its deployment box is the export of commit ad2c5b1::
+
+    mkdir -p /tmp/r19 && for f in regulator.json regulator.safetensors; do git show ad2c5b1:tuned/$f > /tmp/r19/$f; done
+    .venv/bin/python benchmarks/paired_floor.py --regulator /tmp/r19/regulator.json --seeds 10000:10200 --out f.json
 
 Each arm's discordant pairs against ``zero`` and the exact two-sided McNemar p
 (``scipy.stats.binomtest``) are printed and written as JSON.
@@ -43,14 +51,20 @@ def saturation_share(obs: np.ndarray) -> float:
     return float(((np.abs(obs[:, 12]) > 0.999) | (np.abs(obs[:, 13]) > 0.999)).mean())
 
 
-def arms(guard: float | None) -> dict[str, Policy]:
+def arms(guard: float | None, regulator: str | None) -> dict[str, Policy]:
     """The policies flown, by name."""
-    reg = load_regulator()
+    reg = load_regulator(regulator)
+
+    def floored(o: np.ndarray) -> np.ndarray:
+        a = np.array(reg(o))
+        a[:2] = np.maximum(a[:2], 0.0)
+        return a
     out: dict[str, Policy] = {
         "zero": lambda o, rng: np.zeros(12),
         "eps_const": lambda o, rng: np.full(12, 0.01),
         "eps_noise": lambda o, rng: rng.uniform(-0.01, 0.01, 12),
         "learned": lambda o, rng: reg(o),
+        "rp_kp_floor": lambda o, rng: floored(o),
     }
     if guard is not None:
         out["guard"] = lambda o, rng: reg(o) if saturation_share(o) <= guard else np.zeros(12)
@@ -77,6 +91,9 @@ def main() -> None:
     ap.add_argument("--scenario", default="urban_canyon")
     ap.add_argument("--seeds", default="200:400", help="env reset seeds LO:HI (the study's canyon seeds are 200:400)")
     ap.add_argument("--guard-saturation", type=float, default=None, metavar="TAU")
+    ap.add_argument("--regulator", default=None, help="an export (default: the shipped regulator)")
+    ap.add_argument("--wind-scale", type=float, default=None, metavar="X",
+                    help="the env's wind_scale (X, X): the scenario's disturbance intensity times X (the ramp's x)")
     ap.add_argument("--out", required=True, help="JSON file (written atomically; must not exist)")
     a = ap.parse_args()
     if os.path.exists(a.out):
@@ -84,10 +101,12 @@ def main() -> None:
     lo, hi = (int(x) for x in a.seeds.split(":"))
     if not 0 <= lo < hi:
         raise SystemExit(f"--seeds {a.seeds}: want LO:HI with 0 <= LO < HI")
-    env = QuadgainEnv(scenario=a.scenario, controller="hybrid")
-    crashed = {name: [fly(env, p, s) for s in range(lo, hi)] for name, p in arms(a.guard_saturation).items()}
+    kw = {} if a.wind_scale is None else {"wind_scale": (a.wind_scale, a.wind_scale)}
+    env = QuadgainEnv(scenario=a.scenario, controller="hybrid", **kw)
+    crashed = {name: [fly(env, p, s) for s in range(lo, hi)] for name, p in arms(a.guard_saturation, a.regulator).items()}
     zero = np.array(crashed["zero"])
-    report = {"scenario": a.scenario, "seeds": [lo, hi], "guard_saturation": a.guard_saturation, "arms": {}}
+    report = {"scenario": a.scenario, "seeds": [lo, hi], "wind_scale": a.wind_scale, "guard_saturation": a.guard_saturation,
+              "regulator": a.regulator or "shipped", "arms": {}}
     for name, c in crashed.items():
         c = np.array(c)
         b, d = int((c & ~zero).sum()), int((~c & zero).sum())
