@@ -71,12 +71,16 @@ def test_full_length_flies_synthetic_60_s_and_euroc_whole():
 
 
 def test_the_test_split_is_refused_outside_the_final_stage(capsys):
-    for argv in (["--split", "test", "--episodes", "1000:1002"], ["--split", "nominal_test", "--episodes", "0:1"]):
+    for argv in (["--split", "test", "--episodes", "1032:1034"], ["--split", "nominal_test", "--episodes", "0:1"]):
         with pytest.raises(SystemExit):
             eval_cli.main([*argv, "--no-oracle"])
         assert "--final-test" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         eval_cli.main(["--split", "test", "--episodes", "0:2", "--final-test", "--no-oracle"])
+    assert "retired" in capsys.readouterr().err
+    # 1000:1032 were flown by the issue-19 regulator before its deployment box
+    with pytest.raises(SystemExit):
+        eval_cli.main(["--split", "test", "--episodes", "1030:1034", "--final-test", "--no-oracle"])
     assert "retired" in capsys.readouterr().err
 
 

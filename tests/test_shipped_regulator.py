@@ -149,7 +149,7 @@ def test_make_regulator_pipeline_quick(tmp_path) -> None:
     assert prov["over_seeds"]["test"]["mean_ratio"]["n"] == 2
     # the test flights: recorded with their commands and count, from the retired indices on
     assert prov["test"]["flights"] == 2 * 4 + 1 * 3, prov["test"]
-    assert prov["test"]["episodes"]["test"] == [1000, 1001]
+    assert prov["test"]["episodes"]["test"] == [1032, 1033]
     assert all("--final-test" in c for c in prov["test"]["commands"])
     assert set(prov["labels"]["content_sha256"]) == {"train_1x.npz", "val.npz"}
     assert "within_1pct" in prov["evaluation"]["nominal"]["behaviours"][choice["chosen"]]

@@ -31,7 +31,8 @@ split and the nominal set only; the test split and the test path's nominal fligh
 (``nominal_test``) are flown by ``quadgain-make-regulator``'s last stage, whose command and flight
 count the manifest's provenance records. ``quadgain-eval-regulators`` refuses them without
 ``--final-test``. The test indices start at :data:`TEST_FIRST_EPISODE`: indices below it were
-flown in reports before issue 19 (0:12 and 0:32) and are retired.
+flown in reports before issue 19 (0:12 and 0:32), or by the issue-19 regulator before its
+deployment box (1000:1032), and are retired.
 """
 
 from __future__ import annotations
@@ -49,8 +50,9 @@ FULL_LENGTH_S = 60.0
 FINAL_SPLITS = ("test", "nominal_test")
 #: the splits judged against "within +1 % of alpha = 0"
 NOMINAL_SPLITS = ("nominal", "nominal_test")
-#: first test-split index of the reports from issue 19 on (0:999 were flown before and are retired)
-TEST_FIRST_EPISODE = 1000
+#: first test-split index not yet flown by any report: 0:999 were flown before issue 19, 1000:1032
+#: by the issue-19 regulator before its deployment box (``make_regulator.OUTPUT_BOUNDS``)
+TEST_FIRST_EPISODE = 1032
 #: the nominal tolerance of the goals: a regulator's RMSE at most 1 % above alpha = 0's
 NOMINAL_TOLERANCE = 0.01
 

@@ -6,7 +6,7 @@ Commands::
     quadgain-eval-regulators --split nominal --episodes 0:4 --regulator imitation=runs/imit
     quadgain-eval-regulators --split validation --episodes 0:12 --length 12        # the 12 s figures
     quadgain-eval-regulators --split validation --episodes 0:12 --wind-scale 3:4 --perturbation 0
-    quadgain-eval-regulators --split test --episodes 1000:1032 --final-test ...    # make regulator only
+    quadgain-eval-regulators --split test --episodes 1032:1064 --final-test ...    # make regulator only
 
 Every behaviour flies the same episodes of the split (:mod:`training.evaluate`: paired against
 alpha = 0, full length by default); prints the JSON (mean, median, ratio of means, worst,

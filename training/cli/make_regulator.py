@@ -53,6 +53,7 @@ import sys
 import time
 
 from training import export as export_mod
+from training.evaluate import TEST_FIRST_EPISODE
 from training.files import write_text_atomic
 
 #: The checkout that holds the ``training`` package (the stages run there).
@@ -68,10 +69,10 @@ DATA_SCALES = (1, 3, 10)
 #: shipped one is chosen on validation (:func:`choose`) and all of them fly the test split, so
 #: its figures come with their spread over seeds
 IMITATION_SEEDS = (0, 1, 2)
-#: the first test episode the full budget flies: 1000:1032 were flown once by the issue-19
-#: regulator without the deployment box below, so the regulator with it is tested on episodes
-#: no choice has seen, 1032:1064
-TEST_FIRST = 1032
+#: the first test episode flown (:data:`training.evaluate.TEST_FIRST_EPISODE`): 1000:1032 were
+#: flown once by the issue-19 regulator without the deployment box below, so the regulator with
+#: it is tested on episodes no choice has seen, 1032:1064
+TEST_FIRST = TEST_FIRST_EPISODE
 #: the budget of the shipped regulator (``--quick``: the smoke budget of the tests). Episode
 #: counts: ``base_train`` x ``data_scale`` training episodes (12 s), ``val_episodes`` validation
 #: label episodes (the validation loss), ``val_eval_episodes`` validation flights and the nominal
@@ -83,7 +84,7 @@ BUDGETS = {
              "imitation_seeds": IMITATION_SEEDS},
     "quick": {"base_train": 2, "data_scale": 1, "val_episodes": 1, "epochs": 1, "ppo_steps": 256, "ppo_envs": 2,
               "imitation_seeds": (0, 1),
-              "val_eval_episodes": 2, "nominal_episodes": 1, "test_first": 1000, "test_episodes": 2,
+              "val_eval_episodes": 2, "nominal_episodes": 1, "test_first": TEST_FIRST, "test_episodes": 2,
               "nominal_test_episodes": 1, "length": "2"},
 }
 #: imitation settings (weight decay and validation-loss model selection against the overfit
