@@ -37,7 +37,7 @@
 //! with max subtraction, whose exponentials use a vectorised Cephes `expf` (about 1 ulp);
 //! GELU, when selected, uses an erf with absolute error below 1.2e-7. Parity with PyTorch
 //! is about 1.5e-6 max abs on alpha, checked to `1e-5` on the committed fixtures
-//! (`tests/basic_parity.rs`).
+//! (`tests/integration/basic_parity.rs`).
 //!
 //! Weights are stored transposed (`in x out`) at load. The matrix products use a
 //! register-blocked kernel (4 rows x 3 SIMD vectors of output for token blocks, 1 row x 8

@@ -113,7 +113,7 @@
 //! [`Mpc::new`] or [`Mpc::from_shared`], like optimization-engine's `PANOCCache`): after construction [`Mpc::solve`]
 //! allocates nothing on the fast path and nothing in its own code on the Clarabel path, whose
 //! data updates (`update_q`, `update_b`, `update_A`) copy into the solver built at setup.
-//! Measured with a counting allocator (`tests/mpc_api.rs`): 0 allocations per fast-path or
+//! Measured with a counting allocator (`tests/alloc/mpc_api.rs`): 0 allocations per fast-path or
 //! dual active-set step;
 //! 1 short-lived block (about 400 bytes, freed within the call) per Clarabel step, made by
 //! Clarabel 0.11's own timer bookkeeping (`InnerTimer::reset` drops and rebuilds a nested timer
@@ -193,7 +193,7 @@ pub struct MpcMemory {
 /// start), the equilibration computed at setup is reapplied to every update (`A` too is passed
 /// through the update path once at setup, so its scaled values never depend on whether it was
 /// rewritten), and `q` and `b` are rewritten on every call, so sharing changes no result
-/// (`tests/mpc_api.rs` checks this bit for bit).
+/// (`tests/alloc/mpc_api.rs` checks this bit for bit).
 pub struct MpcShared {
     config: MpcConfig,
     vehicle: VehicleModel,

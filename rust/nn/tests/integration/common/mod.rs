@@ -1,4 +1,4 @@
-//! Fixture helpers shared by the integration tests (`mod common;`).
+//! Fixture helpers shared by the integration tests (`use crate::common;`).
 #![allow(dead_code)]
 
 use std::path::PathBuf;

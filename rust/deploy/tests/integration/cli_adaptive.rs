@@ -1,9 +1,8 @@
 //! The `quadgain` binary accepts the adaptive-control baselines `indi` and `l1-se3` wherever it
 //! takes a controller; `certify` says they have nothing to certify; a partial tune writes their
 //! own gain fields and keeps the file's other entries.
-mod common;
 
-use common::{run_in, stderr, temp};
+use crate::common::{run_in, stderr, temp};
 
 fn ok_json(o: &std::process::Output) -> serde_json::Value {
     assert_eq!(o.status.code(), Some(0), "stderr: {}", stderr(o));

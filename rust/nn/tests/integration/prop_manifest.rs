@@ -2,7 +2,7 @@
 //! fixture manifest with one leaf replaced, or arbitrary text, gives a typed error or a model
 //! that runs to finite outputs in (-1, 1); never a panic or an unbounded allocation (the
 //! architecture is checked against `MAX_PARAMETERS` and `MAX_WORKSPACE_VALUES` first).
-mod common;
+use crate::common;
 
 use proptest::prelude::*;
 use quadgain_nn::{sha256_hex, Manifest, Transformer, Workspace, OUTPUTS};

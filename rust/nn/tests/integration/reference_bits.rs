@@ -13,9 +13,9 @@
 //! commit):
 //!
 //! ```text
-//! QUADGAIN_REGENERATE=1 cargo test -p quadgain-nn --test reference_bits
+//! QUADGAIN_REGENERATE=1 cargo test -p quadgain-nn --test integration reference_bits
 //! ```
-mod common;
+use crate::common;
 
 use std::collections::BTreeMap;
 

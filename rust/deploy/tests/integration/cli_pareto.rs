@@ -1,9 +1,8 @@
 //! `quadgain tune`'s objective and Pareto sweep from the command line: `--effort-weight` is part
 //! of the budget a gains file records (a partial tune with another weight is refused), and
 //! `--pareto` writes the sweep file that `training/figures.py` draws.
-mod common;
 
-use common::{run_in, stderr, temp};
+use crate::common::{run_in, stderr, temp};
 
 #[test]
 fn the_effort_weight_is_recorded_and_another_one_is_refused() {

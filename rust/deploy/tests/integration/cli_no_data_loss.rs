@@ -10,8 +10,7 @@ use std::os::unix::fs::MetadataExt as _;
 use std::path::Path;
 use std::process::{Child, Command, Output, Stdio};
 
-mod common;
-use common::{assert_refused, quadgain, run_in, stderr, temp};
+use crate::common::{assert_refused, quadgain, run_in, stderr, temp};
 
 fn regulator_fixture(dir: &Path) {
     let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("../nn/tests/fixtures");

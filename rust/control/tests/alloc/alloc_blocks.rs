@@ -1,7 +1,7 @@
 //! The per-step calls of the lower-layer blocks allocate nothing.
 //!
-//! This binary holds this one test only: the allocation counter is process-wide, and other
-//! tests running on parallel threads of the same binary would be counted too.
+//! The allocation counter is process-wide, and other tests running on parallel threads of the
+//! same binary would be counted too: the test holds the binary's one lock ([`crate::serial`]).
 use quadgain_control::features::{step_features, FeatureWindow, DEFAULT_WINDOW};
 use quadgain_control::geometric::{Se3Controller, Se3Gains};
 use quadgain_control::log::{FlightLog, FlightRecord};
@@ -15,14 +15,13 @@ use quadgain_control::smdob::{
 use nalgebra::Vector3;
 use quadgain_sim::path::Reference;
 use quadgain_sim::{QuadParams, State};
-use stats_alloc::{Region, StatsAlloc, INSTRUMENTED_SYSTEM};
-use std::alloc::System;
+use stats_alloc::Region;
 
-#[global_allocator]
-static GLOBAL: &StatsAlloc<System> = &INSTRUMENTED_SYSTEM;
+use crate::{serial, GLOBAL};
 
 #[test]
 fn per_step_calls_allocate_nothing() {
+    let _g = serial();
     let mut att = AttitudeObserver::new(AttitudeObserverConfig::default()).unwrap();
     let mut tr = TranslationalObserver::new(TranslationalObserverConfig::default()).unwrap();
     let mut pid = AdaptivePid::new(PidConfig::default()).unwrap();

@@ -1,6 +1,6 @@
 //! Parity of the Rust forward pass with `PyTorch` on the committed fixtures.
 
-mod common;
+use crate::common;
 
 use quadgain_nn::{BatchWorkspace, Transformer, Workspace, OUTPUTS};
 

@@ -1,6 +1,6 @@
 //! Every malformed export and every bad forward input is an `Err` naming the culprit.
 
-mod common;
+use crate::common;
 
 use quadgain_nn::{sha256_hex, BatchWorkspace, NnError, Transformer, Workspace, OUTPUTS};
 use safetensors::tensor::TensorView;

@@ -10,7 +10,7 @@ use rand_chacha::ChaCha8Rng;
 
 /// The default configuration without the wall-time budget: these tests compare against
 /// Clarabel, which takes milliseconds in test builds; the budget has its own tests
-/// (`tests/mpc_dual_active_set.rs`).
+/// (`tests/integration/mpc_dual_active_set.rs`).
 fn unbudgeted() -> MpcConfig {
     MpcConfig { time_budget_us: None, ..MpcConfig::default() }
 }

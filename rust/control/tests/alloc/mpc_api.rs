@@ -1,28 +1,21 @@
 //! API checks of the MPC: configuration validation, errors, fallback, export, allocation.
 //!
-//! The tests of this binary hold one lock so that the allocation count sees only its own test.
-use std::alloc::System;
-use std::sync::{Arc, Mutex, MutexGuard};
+//! Every test holds the binary's one lock ([`crate::serial`]) so that the allocation count sees
+//! only its own test.
+use std::sync::Arc;
 
 use nalgebra::{Vector2, Vector3, Vector6};
 use quadgain_control::mpc::{Mpc, MpcConfig, MpcShared, MpcSolution, MpcStatus, QpData, VehicleModel};
 use quadgain_control::ControlError;
-use stats_alloc::{Region, StatsAlloc, INSTRUMENTED_SYSTEM};
+use stats_alloc::Region;
+
+use crate::{serial, GLOBAL};
 
 /// The default configuration without the wall-time budget: these tests compare against
 /// Clarabel, which takes milliseconds in test builds; the budget has its own tests
-/// (`tests/mpc_dual_active_set.rs`).
+/// (`tests/integration/mpc_dual_active_set.rs`).
 fn unbudgeted() -> MpcConfig {
     MpcConfig { time_budget_us: None, ..MpcConfig::default() }
-}
-
-#[global_allocator]
-static GLOBAL: &StatsAlloc<System> = &INSTRUMENTED_SYSTEM;
-
-static SERIAL: Mutex<()> = Mutex::new(());
-
-fn serial() -> MutexGuard<'static, ()> {
-    SERIAL.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
 /// Allocation counts of `f`, the quietest of three runs: the test harness's own threads

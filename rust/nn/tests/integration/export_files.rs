@@ -1,7 +1,7 @@
 //! Loading an export from files (issue 11): every error names the file, the manifest's
 //! `weights_file` is honoured, output names are checked, `--regulator DIR` works, and files
 //! are read with a bounded reader.
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 

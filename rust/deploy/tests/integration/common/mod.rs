@@ -1,6 +1,6 @@
 //! Helpers shared by the CLI integration tests: run the built binary, read its stderr, check a
 //! refusal, make a fresh temporary folder.
-#![allow(dead_code)] // each test binary uses its own subset
+#![allow(dead_code)] // each test module uses its own subset
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 

@@ -5,7 +5,7 @@
 //! Regenerate (after a deliberate change, and say so in the commit):
 //!
 //! ```text
-//! QUADGAIN_REGENERATE=1 cargo test -p quadgain-env --test closed_loop_regression
+//! QUADGAIN_REGENERATE=1 cargo test -p quadgain-env --test integration closed_loop_regression
 //! ```
 //!
 //! Tolerance: the flights are deterministic, but the expected values are compared across

@@ -6,8 +6,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Output, Stdio};
 use std::time::{Duration, Instant};
 
-mod common;
-use common::{assert_refused, quadgain, run_in, stderr, temp};
+use crate::common::{assert_refused, quadgain, run_in, stderr, temp};
 
 fn run(args: &[&str]) -> Output {
     run_in(&std::env::temp_dir(), args)
