@@ -10,3 +10,4 @@ mod export_files;
 mod manifest_limits;
 mod prop_manifest;
 mod reference_bits;
+mod output_bounds;

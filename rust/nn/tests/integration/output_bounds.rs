@@ -1,7 +1,7 @@
 //! A manifest's `output_bounds`: applied after the tanh, in the single and the batched forward
 //! pass, bit for bit the clamp of the unbounded output; malformed bounds are refused by name.
 
-mod common;
+use crate::common;
 
 use quadgain_nn::{BatchWorkspace, NnError, Transformer, Workspace, OUTPUTS};
 use serde_json::{json, Value};
