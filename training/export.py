@@ -213,11 +213,11 @@ def with_output_bounds(src: str | pathlib.Path, dst: str | pathlib.Path, bounds:
     """
     weights_path, manifest_path = _paths(src, name)
     dst = pathlib.Path(dst)
-    dst.mkdir(parents=True, exist_ok=True)
     if dst.resolve() == manifest_path.parent.resolve():
         raise ValueError(f"{dst} is the export's own folder: the bounded copy must go elsewhere")
     manifest = json.loads(manifest_path.read_text())
     manifest["output_bounds"] = check_output_bounds(bounds)
+    dst.mkdir(parents=True, exist_ok=True)
     _write_atomic(dst / manifest["weights_file"], weights_path.read_bytes())
     out = dst / f"{name}.json"
     _write_atomic(out, (json.dumps(manifest, indent=2) + "\n").encode())

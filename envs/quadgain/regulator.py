@@ -79,7 +79,8 @@ class RustRegulator:
 
         Returns:
             ``(12,)`` float64 for one window, ``(N, 12)`` float64 for a batch; each value in
-            ``(-1, 1)``, ready to be passed to ``env.step``.
+            ``[-1, 1]`` (the tanh's range, clamped to the manifest's ``output_bounds`` if it has
+            them, as the shipped regulator does), ready to be passed to ``env.step``.
 
         Raises:
             RegulatorError: ``obs`` is not a float32 array of one of those shapes, or holds

@@ -69,22 +69,21 @@ DATA_SCALES = (1, 3, 10)
 #: shipped one is chosen on validation (:func:`choose`) and all of them fly the test split, so
 #: its figures come with their spread over seeds
 IMITATION_SEEDS = (0, 1, 2)
-#: the first test episode flown (:data:`training.evaluate.TEST_FIRST_EPISODE`): 1000:1032 were
-#: flown once by the issue-19 regulator without the deployment box below, so the regulator with
-#: it is tested on episodes no choice has seen, 1032:1064
-TEST_FIRST = TEST_FIRST_EPISODE
 #: the budget of the shipped regulator (``--quick``: the smoke budget of the tests). Episode
 #: counts: ``base_train`` x ``data_scale`` training episodes (12 s), ``val_episodes`` validation
 #: label episodes (the validation loss), ``val_eval_episodes`` validation flights and the nominal
-#: set (selection), ``test_episodes`` test flights from index ``test_first`` (the test report)
+#: set (selection), ``test_episodes`` test flights from index ``test_first`` (the test report;
+#: :data:`training.evaluate.TEST_FIRST_EPISODE`, 1032: 1000:1032 were flown once by the issue-19
+#: regulator without the deployment box below, so the regulator with it is tested on episodes no
+#: choice has seen)
 BUDGETS = {
     "full": {"base_train": BASE_TRAIN_EPISODES, "data_scale": 10, "val_episodes": 32, "epochs": 30,
              "ppo_steps": 61_440, "ppo_envs": 8, "val_eval_episodes": 16, "nominal_episodes": 4,
-             "test_first": TEST_FIRST, "test_episodes": 32, "nominal_test_episodes": 1, "length": "full",
+             "test_first": TEST_FIRST_EPISODE, "test_episodes": 32, "nominal_test_episodes": 1, "length": "full",
              "imitation_seeds": IMITATION_SEEDS},
     "quick": {"base_train": 2, "data_scale": 1, "val_episodes": 1, "epochs": 1, "ppo_steps": 256, "ppo_envs": 2,
               "imitation_seeds": (0, 1),
-              "val_eval_episodes": 2, "nominal_episodes": 1, "test_first": TEST_FIRST, "test_episodes": 2,
+              "val_eval_episodes": 2, "nominal_episodes": 1, "test_first": TEST_FIRST_EPISODE, "test_episodes": 2,
               "nominal_test_episodes": 1, "length": "2"},
 }
 #: imitation settings (weight decay and validation-loss model selection against the overfit

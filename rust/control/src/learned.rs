@@ -3,7 +3,8 @@
 //!
 //! Each control period the feature window (oldest first, `W x 20`) is copied into a
 //! preallocated buffer and run through the network's allocation-free forward pass; the 12 f32
-//! outputs (already in `[-1, 1]` by the final tanh) become `alpha`.
+//! outputs (already in `[-1, 1]` by the final tanh, and within the manifest's `output_bounds`,
+//! which the forward pass applies) become `alpha`.
 use std::sync::Arc;
 
 use quadgain_nn::{Transformer, Workspace};
