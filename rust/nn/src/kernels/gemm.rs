@@ -161,8 +161,29 @@ impl Pack {
 }
 
 /// `C = op(A B + bias)` as described on [`Gemm`]; `pack` must hold `m` rows of `k`.
-#[inline(always)]
+///
+/// Compiled once per SIMD level rather than inlined at each of the forward pass's call sites:
+/// the body ([`gemm_in`]) is entered through [`Simd::vectorize`], which compiles it for `S`'s
+/// instruction set on its own. Inlined everywhere, the forward pass's fourteen products (times
+/// about forty register tiles each, times two SIMD levels) made one function that took LLVM
+/// five minutes to compile; the call costs nothing measurable (benchmarks/RESULTS.md, issue 22).
+/// Inlining changes no rounding: the same operations in the same order either way.
+#[inline(never)]
 pub(crate) fn gemm<S: Simd>(simd: S, g: &Gemm<'_>, pack: &mut Pack, c: &mut [f32]) {
+    struct Op<'g, 'a, 'p, 'c>(&'g Gemm<'a>, &'p mut Pack, &'c mut [f32]);
+    impl pulp::WithSimd for Op<'_, '_, '_, '_> {
+        type Output = ();
+        #[inline(always)]
+        fn with_simd<T: Simd>(self, simd: T) {
+            gemm_in(simd, self.0, self.1, self.2);
+        }
+    }
+    simd.vectorize(Op(g, pack, c));
+}
+
+/// The body of [`gemm`], inlined into its SIMD context.
+#[inline(always)]
+fn gemm_in<S: Simd>(simd: S, g: &Gemm<'_>, pack: &mut Pack, c: &mut [f32]) {
     let mut j = 0;
     match g.strips {
         Some(strips) if S::F32_LANES == STRIP => {
