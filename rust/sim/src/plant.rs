@@ -30,7 +30,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{positive, SimError};
 use crate::mixer::Mixer;
 use crate::params::QuadParams;
-use crate::state::{euler_rate_matrix, rotation, State};
+use crate::state::{body_z_and_euler_rates, State};
 
 /// Integration settings.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -102,8 +102,8 @@ pub fn derivative_with_efficiency(
     };
     let mixer = Mixer::new(params);
     let (thrust, torque) = mixer.forward_with_efficiency(&speeds, efficiency);
-    let r = rotation(&state.euler);
-    let force = r.column(2) * thrust + (wind_velocity - state.v) * params.k_d;
+    let (body_z, rates) = body_z_and_euler_rates(&state.euler);
+    let force = body_z * thrust + (wind_velocity - state.v) * params.k_d;
     let accel = force / params.mass - Vector3::new(0.0, 0.0, params.gravity);
     let w = state.omega;
     let jw = Vector3::new(params.ixx * w.x, params.iyy * w.y, params.izz * w.z);
@@ -114,7 +114,7 @@ pub fn derivative_with_efficiency(
     State {
         p: state.v,
         v: accel,
-        euler: euler_rate_matrix(&state.euler) * w,
+        euler: rates * w,
         omega: omega_dot,
         rotor: rotor_dot,
     }

@@ -113,11 +113,55 @@ pub fn rotation(euler: &Vector3<f64>) -> Matrix3<f64> {
     Rotation3::from_euler_angles(euler.x, euler.y, euler.z).into_inner()
 }
 
+/// The body z axis in the world frame (the third column of [`rotation`]) and the Euler-rate
+/// matrix [`euler_rate_matrix`], from one sine and cosine per angle: the plant's derivative
+/// needs both at every integrator stage, and computing them apart takes five `sin_cos` instead
+/// of three. The same products in the same order as nalgebra's `from_euler_angles` and as
+/// [`euler_rate_matrix`], so the same bits (tested).
+#[must_use]
+pub fn body_z_and_euler_rates(euler: &Vector3<f64>) -> (Vector3<f64>, Matrix3<f64>) {
+    let (sr, cr) = euler.x.sin_cos();
+    let (sp, cp) = euler.y.sin_cos();
+    let (sy, cy) = euler.z.sin_cos();
+    let z = Vector3::new(cy * sp * cr + sy * sr, sy * sp * cr - cy * sr, cp * cr);
+    (z, rate_matrix(sr, cr, sp, cp))
+}
+
+/// `W(Theta)` from the roll's and the pitch's sine and cosine.
+fn rate_matrix(sp: f64, cp: f64, st: f64, ct: f64) -> Matrix3<f64> {
+    let tt = st / ct;
+    Matrix3::new(1.0, sp * tt, cp * tt, 0.0, cp, -sp, 0.0, sp / ct, cp / ct)
+}
+
 /// Euler-rate matrix `W(Theta)` (see the module docs), dimensionless.
 #[must_use]
 pub fn euler_rate_matrix(euler: &Vector3<f64>) -> Matrix3<f64> {
     let (sp, cp) = euler.x.sin_cos();
     let (st, ct) = euler.y.sin_cos();
-    let tt = st / ct;
-    Matrix3::new(1.0, sp * tt, cp * tt, 0.0, cp, -sp, 0.0, sp / ct, cp / ct)
+    rate_matrix(sp, cp, st, ct)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{body_z_and_euler_rates, euler_rate_matrix, rotation};
+    use nalgebra::Vector3;
+    use std::f64::consts::FRAC_PI_2;
+
+    /// The shared-trig path gives the bits of `rotation(..).column(2)` and
+    /// `euler_rate_matrix(..)`, over a grid of angles up to a pitch near +-90 degrees.
+    #[test]
+    fn body_z_and_rates_match_the_separate_functions_bit_for_bit() {
+        let angles = [-3.1, -FRAC_PI_2 + 1e-3, -0.9, -0.2, -1e-9, 0.0, 1e-9, 0.3, 0.7, 1.5, FRAC_PI_2 - 1e-4, 2.4, 3.1];
+        for &r in &angles {
+            for &p in &angles {
+                for &y in &angles {
+                    let e = Vector3::new(r, p, y);
+                    let (z, w) = body_z_and_euler_rates(&e);
+                    let (z0, w0) = (rotation(&e).column(2).into_owned(), euler_rate_matrix(&e));
+                    assert!(z.iter().zip(z0.iter()).all(|(a, b)| a.to_bits() == b.to_bits()), "{e:?}: {z:?} vs {z0:?}");
+                    assert!(w.iter().zip(w0.iter()).all(|(a, b)| a.to_bits() == b.to_bits()), "{e:?}");
+                }
+            }
+        }
+    }
 }
