@@ -39,8 +39,26 @@ const MAX_ROW: usize = 64;
 
 /// Context rows into `out[r * ldo + h d_k ..]` with everything in registers; `false` (and
 /// nothing written) where `W` or `d_k` is not 1, 2 or 4 whole SIMD vectors.
-#[inline(always)]
+///
+/// Like [`gemm`], compiled once per SIMD level and entered through [`Simd::vectorize`]
+/// rather than inlined at each call site (its nine shapes times two row blocks are the
+/// crate's next-largest body); the same operations in the same order.
+#[inline(never)]
 pub(crate) fn attend<S: Simd>(simd: S, at: &Attention<'_>, out: &mut [f32], ldo: usize) -> bool {
+    struct Op<'t, 'a, 'o>(&'t Attention<'a>, &'o mut [f32], usize);
+    impl pulp::WithSimd for Op<'_, '_, '_> {
+        type Output = bool;
+        #[inline(always)]
+        fn with_simd<T: Simd>(self, simd: T) -> bool {
+            attend_in(simd, self.0, self.1, self.2)
+        }
+    }
+    simd.vectorize(Op(at, out, ldo))
+}
+
+/// The body of [`attend`], inlined into its SIMD context.
+#[inline(always)]
+fn attend_in<S: Simd>(simd: S, at: &Attention<'_>, out: &mut [f32], ldo: usize) -> bool {
     let l = S::F32_LANES;
     if at.w % l != 0 || at.dk % l != 0 || at.w > MAX_ROW {
         return false;
