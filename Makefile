@@ -39,8 +39,10 @@ install: $(VENV)/.deps
 build-py: install
 	$(VENV)/bin/maturin develop --release --quiet
 
+# (without make's jobserver, which `make demo`'s side-by-side `-j2` would otherwise hand to
+# cargo: cargo then uses every core)
 build-bin:
-	cargo build --release -p quadgain-deploy
+	env -u MAKEFLAGS -u MFLAGS cargo build --release -p quadgain-deploy
 
 build: build-py build-bin
 
@@ -74,7 +76,10 @@ test-zoo: build-py
 # committed effort-weight sweep (tuned/pareto.json, `quadgain tune --pareto`), never re-run here.
 OUT ?= out
 DEMO_FLAGS ?=
-demo: install-demo build-bin
+# The small venv and the release build are independent: made side by side (pip's unpacking
+# fills the build's single-crate stretches, where one core idles).
+demo:
+	$(MAKE) --no-print-directory -j2 install-demo build-bin
 	$(BIN) evaluate --out $(OUT) $(DEMO_FLAGS)
 	$(PY) -m training.figures $(OUT) > /dev/null
 	@echo "tables:  $(OUT)/summary.md $(OUT)/report.md (rows: $(OUT)/rows.json)"
