@@ -144,3 +144,37 @@ def test_small_models_refuse_dagger(tiny, tmp_path) -> None:
         imitate.run(imitate.ImitationConfig(train=tiny["train"], out=tmp_path, model="mlp", dagger_rounds=1))
     with pytest.raises(dataset.DatasetError, match="episodes"):
         imitate.run(imitate.ImitationConfig(train=tiny["train"], out=tmp_path, model="mlp", train_episodes=99))
+
+
+def test_imitation_trains_a_transformer_of_another_size(tiny, tmp_path) -> None:
+    """``--transformer-size`` trains and exports that transformer (Rust reads it: the export's
+    parity over sizes is tests/test_nn_export.py's); bad sizes fail by name, before any data."""
+    from quadgain import load_regulator
+
+    from training import imitate
+    from training.model import parse_transformer_size
+
+    imitate.run(imitate.ImitationConfig(train=tiny["train"], val=tiny["val"], out=tmp_path, epochs=1,
+                                        transformer_size="32,2,4,64", progress=False))
+    arch = json.loads((tmp_path / "model.json").read_text())["architecture"]
+    assert (arch["d_model"], arch["layers"], arch["heads"], arch["ffn"]) == (32, 2, 4, 64)
+    reg = load_regulator(tmp_path)
+    alpha = reg(np.zeros((reg.window, reg.features), dtype=np.float32))
+    assert alpha.shape == (12,) and np.all(np.abs(alpha) <= 1)
+    assert parse_transformer_size("32,3,4,128").d_model == 32
+    for bad, match in [("32,3,4", "four integers"), ("32,3,x,128", "four integers"), ("30,3,4,128", "divisible")]:
+        with pytest.raises(ValueError, match=match):
+            parse_transformer_size(bad)
+    with pytest.raises(ValueError, match="transformer-size"):
+        imitate.run(imitate.ImitationConfig(train=tiny["train"], out=tmp_path / "m", model="mlp",
+                                            transformer_size="32,2,4,64"))
+
+
+def test_make_regulator_refuses_a_bad_transformer_size(tmp_path, capsys) -> None:
+    """``quadgain-make-regulator --transformer-size`` is checked before any stage runs."""
+    from training.cli import make_regulator
+
+    with pytest.raises(SystemExit) as e:
+        make_regulator.main(["--quick", "--out", str(tmp_path / "run"), "--transformer-size", "32,3,5,128"])
+    assert e.value.code == 2 and "--transformer-size" in capsys.readouterr().err
+    assert not (tmp_path / "run").exists(), "nothing was written"

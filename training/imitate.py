@@ -40,7 +40,7 @@ from training import export as export_mod
 from training.data import dataset, labels
 from training.files import FileFieldError, atomic_write, write_text_atomic
 from training.export_small import export_any
-from training.model import ARCHITECTURES, build_network
+from training.model import ARCHITECTURES, build_network, parse_transformer_size
 
 CHECKPOINT_FORMAT = "quadgain-imitation-checkpoint"
 CHECKPOINT_VERSION = 1
@@ -76,6 +76,9 @@ class ImitationConfig:
     dagger_episodes: int = 8
     dagger_start: int = 100_000
     model: str = "transformer"
+    #: the transformer's ``D_MODEL,LAYERS,HEADS,FFN`` (:func:`training.model.parse_transformer_size`);
+    #: ``None`` is Table 2 (and is left out of a checkpoint's run arguments, so older runs resume)
+    transformer_size: str | None = None
     train_episodes: int | None = None
     box_targets: bool = False
     threads: int = 2
@@ -216,11 +219,17 @@ def run(args: ImitationConfig) -> dict:
     run_args = {k: getattr(args, k) for k in RUN_KEYS}
     run_args["train"] = str(args.train)
     run_args["val"] = None if args.val is None else str(args.val)
+    if args.transformer_size is not None:
+        run_args["transformer_size"] = args.transformer_size
 
     if args.select == "val" and args.val is None:
         raise ValueError("--select val needs a validation dataset (--val)")
     if args.model not in ARCHITECTURES:
         raise ValueError(f"unknown model {args.model!r} (choices: {', '.join(ARCHITECTURES)})")
+    if args.transformer_size is not None and args.model != "transformer":
+        raise ValueError(f"--transformer-size sizes the transformer, not --model {args.model}")
+    if args.transformer_size is not None:
+        parse_transformer_size(args.transformer_size)  # a bad size fails before any data is read
     if args.model != "transformer" and args.dagger_rounds > 0:
         raise ValueError(f"DAgger flies the learner in Rust, which runs only the transformer: "
                          f"--dagger-rounds must be 0 with --model {args.model}")
@@ -256,7 +265,9 @@ def run(args: ImitationConfig) -> dict:
     parts = [train] + [dataset.load(d["path"]) for d in datasets[1:]]
     for p, d in zip(parts[1:], datasets[1:]):
         dataset.check_compatible(train, p, d["path"])
-    model = build_network(args.model, window, seed=args.seed, mean=torch.from_numpy(mean), std=torch.from_numpy(std))
+    size = None if args.transformer_size is None else parse_transformer_size(args.transformer_size, window)
+    model = build_network(args.model, window, seed=args.seed, mean=torch.from_numpy(mean), std=torch.from_numpy(std),
+                          transformer=size)
     if args.weight_decay > 0:
         opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=args.weight_decay)
     else:

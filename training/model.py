@@ -462,6 +462,26 @@ class WindowGRU(_Normalised):
         return torch.tanh(self.head(self.encode(x)))
 
 
+def parse_transformer_size(text: str, window: int = 16) -> ModelConfig:
+    """``"D_MODEL,LAYERS,HEADS,FFN"`` (e.g. ``"32,3,4,128"``) as a :class:`ModelConfig`.
+
+    Args:
+        text: Four positive integers, comma-separated.
+        window: ``W`` of the config.
+
+    Returns:
+        The config (the rest as Table 2: ReLU, pre-norm, 20 features, 12 outputs).
+
+    Raises:
+        ValueError: Not four integers, or dimensions :class:`ModelConfig` refuses.
+    """
+    parts = [t.strip() for t in text.split(",")]
+    if len(parts) != 4 or not all(t.lstrip("-").isdigit() for t in parts):
+        raise ValueError(f"transformer size {text!r}: want D_MODEL,LAYERS,HEADS,FFN, four integers (e.g. 32,3,4,128)")
+    d_model, layers, heads, ffn = (int(t) for t in parts)
+    return ModelConfig(window=window, d_model=d_model, layers=layers, heads=heads, ffn=ffn)
+
+
 def build_network(
     kind: str = "transformer",
     window: int = 16,
@@ -469,6 +489,7 @@ def build_network(
     mean: torch.Tensor | None = None,
     std: torch.Tensor | None = None,
     small: SmallConfig | None = None,
+    transformer: ModelConfig | None = None,
 ) -> nn.Module:
     """One of :data:`ARCHITECTURES`, deterministic from ``seed``, in eval mode.
 
@@ -479,15 +500,20 @@ def build_network(
         mean: Fixed input mean.
         std: Fixed input scale.
         small: A small network's config (default :data:`SMALL_DEFAULTS` ``[kind]`` at ``window``).
+        transformer: The transformer's config (default Table 2 at ``window``; its ``window``
+            must be ``window``).
 
     Returns:
         The network.
 
     Raises:
-        ValueError: An unknown ``kind``.
+        ValueError: An unknown ``kind``, or a ``transformer`` config of another window.
     """
     if kind == "transformer":
-        return build_model(ModelConfig(window=window), seed=seed, mean=mean, std=std)
+        cfg = transformer if transformer is not None else ModelConfig(window=window)
+        if cfg.window != window:
+            raise ValueError(f"transformer config has window {cfg.window}, the data {window}")
+        return build_model(cfg, seed=seed, mean=mean, std=std)
     if kind not in SMALL_DEFAULTS:
         raise ValueError(f"unknown architecture {kind!r} (choices: {', '.join(ARCHITECTURES)})")
     cfg = small if small is not None else dataclasses.replace(SMALL_DEFAULTS[kind], window=window)

@@ -35,6 +35,8 @@ def parser() -> argparse.ArgumentParser:
                    help="the Table-2 transformer (shipped), or a small network over the same window: an MLP over "
                         "the flattened window or a GRU (exported in training.export_small's format, which rust/nn "
                         "does not read; no DAgger)")
+    p.add_argument("--transformer-size", default=D.transformer_size, metavar="D_MODEL,LAYERS,HEADS,FFN",
+                   help="a transformer other than Table 2's 64,3,4,256 (e.g. 32,3,4,128); rust/nn reads any size")
     p.add_argument("--train-episodes", type=int, default=D.train_episodes,
                    help="use only the training dataset's first N episodes (learning curves)")
     p.add_argument("--box-targets", action="store_true",

@@ -341,9 +341,19 @@ def main(argv: list[str] | None = None) -> int:
                    "validation set into OUT/labels (with labels.json: digests, commands)")
     p.add_argument("--fresh-labels", action="store_true",
                    help="label again when OUT/labels was made from other inputs (gains, spec, oracle)")
+    p.add_argument("--transformer-size", metavar="D_MODEL,LAYERS,HEADS,FFN",
+                   help="imitate a transformer other than Table 2's 64,3,4,256 (quadgain-imitate --transformer-size; "
+                        "PPO starts from the imitation's size)")
     p.add_argument("--threads", type=int, default=2, help="Rust threads for labels and evaluation")
     p.add_argument("--no-progress", dest="progress", action="store_false")
     args = p.parse_args(argv)
+    if args.transformer_size is not None:
+        from training.model import parse_transformer_size
+
+        try:
+            parse_transformer_size(args.transformer_size)
+        except ValueError as e:
+            p.error(f"--transformer-size: {e}")
     budget = dict(BUDGETS["quick" if args.quick else "full"])
     if args.data_scale is not None:
         budget["data_scale"] = args.data_scale
@@ -380,6 +390,7 @@ def main(argv: list[str] | None = None) -> int:
             "--train", str(train), "--val", str(val), "--out", str(imit[seed]), "--epochs", str(budget["epochs"]),
             "--batch-size", str(IMITATION["batch_size"]), "--lr", str(IMITATION["lr"]),
             "--weight-decay", str(IMITATION["weight_decay"]), "--select", "val", "--seed", str(seed),
+            *(("--transformer-size", args.transformer_size) if args.transformer_size else ()),
             "--overwrite"], imit[seed] / "imitation.json")
 
     ppo = out / "ppo"
