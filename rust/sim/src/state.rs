@@ -127,10 +127,21 @@ pub fn body_z_and_euler_rates(euler: &Vector3<f64>) -> (Vector3<f64>, Matrix3<f6
     (z, rate_matrix(sr, cr, sp, cp))
 }
 
-/// `W(Theta)` from the roll's and the pitch's sine and cosine.
-fn rate_matrix(sp: f64, cp: f64, st: f64, ct: f64) -> Matrix3<f64> {
-    let tt = st / ct;
-    Matrix3::new(1.0, sp * tt, cp * tt, 0.0, cp, -sp, 0.0, sp / ct, cp / ct)
+/// `W(Theta)` from the roll's (`s_phi`, `c_phi`) and the pitch's (`s_theta`, `c_theta`) sine
+/// and cosine.
+fn rate_matrix(s_phi: f64, c_phi: f64, s_theta: f64, c_theta: f64) -> Matrix3<f64> {
+    let t_theta = s_theta / c_theta;
+    Matrix3::new(
+        1.0,
+        s_phi * t_theta,
+        c_phi * t_theta,
+        0.0,
+        c_phi,
+        -s_phi,
+        0.0,
+        s_phi / c_theta,
+        c_phi / c_theta,
+    )
 }
 
 /// Euler-rate matrix `W(Theta)` (see the module docs), dimensionless.
