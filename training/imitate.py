@@ -226,10 +226,11 @@ def run(args: ImitationConfig) -> dict:
         raise ValueError("--select val needs a validation dataset (--val)")
     if args.model not in ARCHITECTURES:
         raise ValueError(f"unknown model {args.model!r} (choices: {', '.join(ARCHITECTURES)})")
-    if args.transformer_size is not None and args.model != "transformer":
-        raise ValueError(f"--transformer-size sizes the transformer, not --model {args.model}")
+    size = None
     if args.transformer_size is not None:
-        parse_transformer_size(args.transformer_size)  # a bad size fails before any data is read
+        if args.model != "transformer":
+            raise ValueError(f"--transformer-size sizes the transformer, not --model {args.model}")
+        size = parse_transformer_size(args.transformer_size)  # a bad size fails before any data is read
     if args.model != "transformer" and args.dagger_rounds > 0:
         raise ValueError(f"DAgger flies the learner in Rust, which runs only the transformer: "
                          f"--dagger-rounds must be 0 with --model {args.model}")
@@ -265,7 +266,8 @@ def run(args: ImitationConfig) -> dict:
     parts = [train] + [dataset.load(d["path"]) for d in datasets[1:]]
     for p, d in zip(parts[1:], datasets[1:]):
         dataset.check_compatible(train, p, d["path"])
-    size = None if args.transformer_size is None else parse_transformer_size(args.transformer_size, window)
+    if size is not None:
+        size = dataclasses.replace(size, window=window)
     model = build_network(args.model, window, seed=args.seed, mean=torch.from_numpy(mean), std=torch.from_numpy(std),
                           transformer=size)
     if args.weight_decay > 0:

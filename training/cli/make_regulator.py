@@ -55,6 +55,7 @@ import time
 from training import export as export_mod
 from training.evaluate import TEST_FIRST_EPISODE
 from training.files import write_text_atomic
+from training.model import parse_transformer_size
 
 #: The checkout that holds the ``training`` package (the stages run there).
 ROOT = pathlib.Path(__file__).resolve().parents[2]
@@ -348,8 +349,6 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--no-progress", dest="progress", action="store_false")
     args = p.parse_args(argv)
     if args.transformer_size is not None:
-        from training.model import parse_transformer_size
-
         try:
             parse_transformer_size(args.transformer_size)
         except ValueError as e:
