@@ -60,7 +60,7 @@ from training.model import parse_transformer_size
 #: The checkout that holds the ``training`` package (the stages run there).
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 #: The commands whose progress bars ``--no-progress`` turns off.
-_WITH_PROGRESS = ("label", "imitate", "train_sb3")
+_WITH_PROGRESS = ("label", "imitate", "train_sb3", "distill")
 
 #: the labels of the shipped regulator before issue 19: training episodes of the "1x" set
 BASE_TRAIN_EPISODES = 48
@@ -112,6 +112,11 @@ OUTPUT_BOUNDS = {
     "hi": [1.0] * 12,
     "why": "kp_roll and kp_pitch >= 0: the attitude stiffness floor (issue 19; training/README.md)",
 }
+
+
+#: the student's size with ``--distill`` in ``make regulator`` (issue 22: its forward pass meets the
+#: cost goals, Table 2's cannot)
+DISTILL_SIZE = "32,3,4,128"
 
 
 def git_rev() -> str:
@@ -345,14 +350,19 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--transformer-size", metavar="D_MODEL,LAYERS,HEADS,FFN",
                    help="imitate a transformer other than Table 2's 64,3,4,256 (quadgain-imitate --transformer-size; "
                         "PPO starts from the imitation's size)")
+    p.add_argument("--distill", metavar="D_MODEL,LAYERS,HEADS,FFN",
+                   help="also distil the chosen seed into a transformer of this size (quadgain-distill, one student "
+                        "per imitation seed) and ship the best eligible student (the Makefile's `make regulator`: "
+                        f"{DISTILL_SIZE})")
     p.add_argument("--threads", type=int, default=2, help="Rust threads for labels and evaluation")
     p.add_argument("--no-progress", dest="progress", action="store_false")
     args = p.parse_args(argv)
-    if args.transformer_size is not None:
-        try:
-            parse_transformer_size(args.transformer_size)
-        except ValueError as e:
-            p.error(f"--transformer-size: {e}")
+    for flag, value in (("--transformer-size", args.transformer_size), ("--distill", args.distill)):
+        if value is not None:
+            try:
+                parse_transformer_size(value)
+            except ValueError as e:
+                p.error(f"{flag}: {e}")
     budget = dict(BUDGETS["quick" if args.quick else "full"])
     if args.data_scale is not None:
         budget["data_scale"] = args.data_scale
@@ -421,14 +431,15 @@ def main(argv: list[str] | None = None) -> int:
     rl = {"ppo_from_imitation": deployed["ppo_from_imitation"]} if args.ppo_from_imitation else {}
     evals, runs = {}, {}
 
-    def evaluate(split: str, episodes: str, regs: dict, extra: list[str]) -> None:
-        path = out / f"evaluate_{split}.json"
-        pipe.run(f"evaluate_{split}", "evaluate", [
+    def evaluate(split: str, episodes: str, regs: dict, extra: list[str], stage: str | None = None) -> None:
+        stage = stage or split
+        path = out / f"evaluate_{stage}.json"
+        pipe.run(f"evaluate_{stage}", "evaluate", [
             "--split", split, "--episodes", episodes,
             *(a for name, d in regs.items() for a in ("--regulator", f"{name}={d}")),
             "--length", str(budget["length"]), *extra, "--threads", str(args.threads), "--out", str(path)], path)
-        runs[split] = json.loads(path.read_text())
-        evals[split] = summarise(runs[split])
+        runs[stage] = json.loads(path.read_text())
+        evals[stage] = summarise(runs[stage])
 
     # selection, on validation and the nominal set (alpha = 0 beside; the oracle only where its
     # share is a goal, on the test split): every imitation seed and the RL policy
@@ -436,23 +447,62 @@ def main(argv: list[str] | None = None) -> int:
     evaluate("nominal", f"0:{budget['nominal_episodes']}", {**candidates, **rl}, ["--no-oracle"])
     chosen = choose(evals["validation"], evals["nominal"], list(candidates))
     write_text_atomic(out / "selection.json", json.dumps(chosen, indent=2) + "\n")
-    shipped = candidates[chosen["chosen"]]
-    # the test split, once, last: the shipped regulator, the other seeds (the spread) and RL
-    tested = {"shipped": shipped, **{n: d for n, d in candidates.items() if n != chosen["chosen"]}, **rl}
+    shipped_name = chosen["chosen"]
+    family = candidates
+    students, student_choice = {}, None
+    if args.distill:
+        # the chosen seed (in its box) is the teacher: flown on-policy, its windows and alpha
+        # collected once, one student per imitation seed fitted to them, two at a time
+        data = out / "distill" / "windows.npz"
+        pipe.run("distill_data", "distill", ["collect", "--teacher", str(candidates[chosen["chosen"]]), "--out",
+                                             str(data), "--overwrite", *(("--quick",) if args.quick else ())], data)
+        stud = {f"distilled_s{seed}": out / f"distilled_s{seed}" for seed in budget["imitation_seeds"]}
+        stages = [(name, "distill", [
+            "train", "--data", str(data), "--out", str(d), "--transformer-size", args.distill,
+            "--seed", name.removeprefix("distilled_s"), "--epochs", str(budget["epochs"]),
+            "--batch-size", str(IMITATION["batch_size"]), "--lr", str(IMITATION["lr"]),
+            "--weight-decay", str(IMITATION["weight_decay"]), "--overwrite"], d / "distill.json")
+            for name, d in stud.items()]
+        for i in range(0, len(stages), 2):
+            pipe.run_parallel(stages[i:i + 2])
+        trained.update(stud)
+        students = {name: export_mod.with_output_bounds(d, out / "deployed" / name, OUTPUT_BOUNDS).parent
+                    for name, d in stud.items()}
+        evaluate("validation", f"0:{budget['val_eval_episodes']}", students, ["--no-oracle"], "validation_distilled")
+        evaluate("nominal", f"0:{budget['nominal_episodes']}", students, ["--no-oracle"], "nominal_distilled")
+        # the same rule among the students; a student ships only if one is eligible
+        student_choice = choose(evals["validation_distilled"], evals["nominal_distilled"], list(students))
+        student_choice["teacher"] = chosen["chosen"]
+        student_choice["ships"] = bool(student_choice["eligible"])
+        write_text_atomic(out / "selection_distilled.json", json.dumps(student_choice, indent=2) + "\n")
+        if student_choice["ships"]:
+            shipped_name, family = student_choice["chosen"], students
+    every = {**candidates, **students}
+    shipped = every[shipped_name]
+    # the test split, once, last: the shipped regulator, the other seeds (the spread), the
+    # teacher and the other students when distilled, and RL
+    tested = {"shipped": shipped, **{n: d for n, d in every.items() if n != shipped_name}, **rl}
     first = budget["test_first"]
     evaluate("test", f"{first}:{first + budget['test_episodes']}", tested, ["--final-test"])
     evaluate("nominal_test", f"0:{budget['nominal_test_episodes']}", tested, ["--final-test", "--no-oracle"])
-    seeds_summary = over_seeds(evals, chosen["chosen"], list(candidates))
+    seeds_summary = over_seeds(evals, shipped_name, list(family))
 
     provenance = {
         "command": "quadgain-make-regulator " + shlex.join(sys.argv[1:] if argv is None else argv),
         "pipeline": "training/cli/make_regulator.py",
         "git_rev": git_rev(),
-        "shipped": f"imitation seed {chosen['chosen'].removeprefix('imitation_s')} (quadgain-imitate, the epoch "
-                   "with the lowest validation loss)",
+        "shipped": (f"distilled student seed {shipped_name.removeprefix('distilled_s')} ({args.distill}; "
+                    f"quadgain-distill, the epoch with the lowest validation loss) of imitation seed "
+                    f"{chosen['chosen'].removeprefix('imitation_s')}" if shipped_name in students else
+                    f"imitation seed {chosen['chosen'].removeprefix('imitation_s')} (quadgain-imitate, the epoch "
+                    "with the lowest validation loss)"),
         "selection": "validation loss (imitation epochs), then among the seeds the validation / nominal flights "
-                     "(evaluate_validation, evaluate_nominal; selection.json); the test split was flown once, after them",
+                     "(evaluate_validation, evaluate_nominal; selection.json)"
+                     + ("; with --distill the same among the students (evaluate_validation_distilled, "
+                        "evaluate_nominal_distilled; selection_distilled.json)" if args.distill else "")
+                     + "; the test split was flown once, after them",
         "choice": chosen,
+        **({"distilled_choice": student_choice, "distill_size": args.distill} if args.distill else {}),
         "output_bounds": OUTPUT_BOUNDS,
         "deployment": "every candidate was evaluated, chosen and tested in output_bounds (OUT/deployed/<name>: "
                       "the export's weights with the bounds in its manifest)",
@@ -462,6 +512,9 @@ def main(argv: list[str] | None = None) -> int:
                  "flights": sum(runs[s]["flights"] for s in ("test", "nominal_test")),
                  "length": budget["length"]},
         "seeds": {"imitation_init": list(budget["imitation_seeds"]),
+                  **({"distill_init": list(budget["imitation_seeds"]),
+                      "distill_flights": "training.distill.PARTS[{!r}]".format("quick" if args.quick else "full")}
+                     if args.distill else {}),
                   **({"ppo": [PPO_SEED, PPO_SEED + budget["ppo_envs"]], "ppo_eval": PPO_EVAL_SEED,
                       "ppo_init": f"imitation_s{first_seed}", "ppo_anchor": PPO_ANCHOR}
                      if args.ppo_from_imitation else {}),
@@ -479,7 +532,7 @@ def main(argv: list[str] | None = None) -> int:
     write_text_atomic(out / "provenance.json", json.dumps(provenance, indent=2) + "\n")
     print(json.dumps(evals, indent=2))
     if args.install:
-        model = export_mod.load(trained[chosen["chosen"]])
+        model = export_mod.load(trained[shipped_name])
         w, m = export_mod.export(model, pathlib.Path(args.install), name="regulator", provenance=provenance,
                                  output_bounds=OUTPUT_BOUNDS)
         print(f"installed {w} and {m}; rebuild (cargo build --release) to embed it", flush=True)
