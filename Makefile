@@ -91,7 +91,7 @@ demo:
 # are rebuilt to embed it. Stages resume from runs/regulator (delete it to start afresh).
 # Commands, seeds, budget, wall times and the evaluation go to the manifest's "provenance".
 regulator: build
-	$(VENV)/bin/quadgain-make-regulator --out runs/regulator --ppo-from-imitation --install tuned
+	$(VENV)/bin/quadgain-make-regulator --out runs/regulator --ppo-from-imitation --distill 32,3,4,128 --install tuned
 	cargo build --release -p quadgain-deploy
 	$(VENV)/bin/maturin develop --release --quiet
 

@@ -94,6 +94,8 @@ def main() -> None:
     ap.add_argument("--regulator", default=None, help="an export (default: the shipped regulator)")
     ap.add_argument("--wind-scale", type=float, default=None, metavar="X",
                     help="the env's wind_scale (X, X): the scenario's disturbance intensity times X (the ramp's x)")
+    ap.add_argument("--arms", default=None, metavar="A,B,...",
+                    help="fly only these arms (zero is always flown: every arm is paired against it); default all")
     ap.add_argument("--out", required=True, help="JSON file (written atomically; must not exist)")
     a = ap.parse_args()
     if os.path.exists(a.out):
@@ -103,7 +105,14 @@ def main() -> None:
         raise SystemExit(f"--seeds {a.seeds}: want LO:HI with 0 <= LO < HI")
     kw = {} if a.wind_scale is None else {"wind_scale": (a.wind_scale, a.wind_scale)}
     env = QuadgainEnv(scenario=a.scenario, controller="hybrid", **kw)
-    crashed = {name: [fly(env, p, s) for s in range(lo, hi)] for name, p in arms(a.guard_saturation, a.regulator).items()}
+    policies = arms(a.guard_saturation, a.regulator)
+    if a.arms is not None:
+        wanted = ["zero", *(x for x in a.arms.split(",") if x != "zero")]
+        unknown = [x for x in wanted if x not in policies]
+        if unknown:
+            raise SystemExit(f"--arms: unknown {', '.join(unknown)} (choices: {', '.join(policies)})")
+        policies = {name: policies[name] for name in wanted}
+    crashed = {name: [fly(env, p, s) for s in range(lo, hi)] for name, p in policies.items()}
     zero = np.array(crashed["zero"])
     report = {"scenario": a.scenario, "seeds": [lo, hi], "wind_scale": a.wind_scale, "guard_saturation": a.guard_saturation,
               "regulator": a.regulator or "shipped", "arms": {}}

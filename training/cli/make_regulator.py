@@ -19,12 +19,20 @@ interrupted run continues where it stopped)::
                    full length, paired against alpha = 0: the shipped seed is the best on
                    validation within the bounds (:func:`choose`, ``selection.json``); every
                    choice is made on these (and on the validation loss), never on the test split
-    5. test        the test split (episodes 1032:1064, never flown before; the oracle beside)
+    5. distill     (only with --distill D,L,H,F, as ``make regulator`` runs it) the chosen seed,
+                   in its box, is the teacher: quadgain-distill collect flies it on-policy
+                   (training episodes and canyon-like ones: :mod:`training.distill`) and keeps
+                   its windows and alpha, then quadgain-distill train fits one student of that
+                   size per imitation seed, two at a time; the students, in the same box, fly
+                   validation and the nominal set, and the same rule (:func:`choose`,
+                   ``selection_distilled.json``) picks one; it ships if it is eligible,
+                   otherwise the teacher does
+    6. test        the test split (episodes 1032:1064, never flown before; the oracle beside)
                    and the test path's nominal flight (``nominal_test``), at full length, flown
-                   ONCE, last, by the shipped regulator, the other seeds and PPO; the
-                   provenance records the commands, the number of test flights and the figures
-                   over seeds (mean, spread)
-    6. install     the shipped export rewritten as tuned/regulator.{json,safetensors}, its
+                   ONCE, last, by the shipped regulator, the other seeds, the teacher and the
+                   other students when distilled, and PPO; the provenance records the commands,
+                   the number of test flights and the figures over seeds (mean, spread)
+    7. install     the shipped export rewritten as tuned/regulator.{json,safetensors}, its
                    manifest's ``provenance`` recording the commands, seeds, budgets, wall
                    times, the git revision, the label digests and the evaluation
 
@@ -36,6 +44,7 @@ takes the label files from DIR instead of labelling. Run it in a checkout (the s
 and the provenance records its git revision)::
 
     quadgain-make-regulator --out runs/regulator --install tuned
+    quadgain-make-regulator --out runs/regulator --ppo-from-imitation --distill 32,3,4,128 --install tuned  # make regulator
     quadgain-make-regulator --out runs/regulator --ppo-from-imitation   # + the PPO comparison
     quadgain-make-regulator --labels-only --out /work/data19            # the 1x/3x/10x + validation labels
     quadgain-make-regulator --out runs/r3 --labels /work/data19/labels --data-scale 3
