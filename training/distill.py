@@ -45,11 +45,10 @@ import dataclasses
 import hashlib
 import json
 import pathlib
-import zipfile
 
 import numpy as np
 
-from training.files import FileFieldError, atomic_write, write_text_atomic
+from training.files import FileFieldError, atomic_write, check_rows, read_npz, write_text_atomic
 
 FORMAT_NAME = "quadgain-distill-windows"
 FORMAT_VERSION = 1
@@ -172,22 +171,7 @@ def load(path: str | pathlib.Path) -> dict[str, np.ndarray]:
             shape or dtype, non-finite values or a part index out of range (naming the field).
     """
     path = pathlib.Path(path)
-    try:
-        with open(path, "rb") as f, np.load(f, allow_pickle=False) as z:
-            arrays = {k: z[k] for k in z.files}
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as e:
-        raise DistillDataError(path, "file", f"not a readable .npz dataset ({e})") from None
-    if "metadata" not in arrays:
-        raise DistillDataError(path, "metadata", "missing")
-    try:
-        meta = json.loads(str(arrays["metadata"]))
-    except json.JSONDecodeError as e:
-        raise DistillDataError(path, "metadata", f"not JSON ({e})") from None
-    if not isinstance(meta, dict) or meta.get("format") != FORMAT_NAME:
-        got = meta.get("format") if isinstance(meta, dict) else meta
-        raise DistillDataError(path, "metadata.format", f"is {got!r}, expected {FORMAT_NAME!r}")
-    if meta.get("format_version") != FORMAT_VERSION:
-        raise DistillDataError(path, "metadata.format_version", f"is {meta.get('format_version')!r}, expected {FORMAT_VERSION}")
+    arrays, meta = read_npz(path, DistillDataError, FORMAT_NAME, FORMAT_VERSION)
     window = meta.get("window")
     if not isinstance(window, int) or window < 1:
         raise DistillDataError(path, "metadata.window", f"is {window!r}, expected a positive integer")
@@ -195,19 +179,8 @@ def load(path: str | pathlib.Path) -> dict[str, np.ndarray]:
     if not isinstance(parts, list) or not parts:
         raise DistillDataError(path, "metadata.parts", "missing or empty")
     for pre in ("", "val_"):
-        n = None
-        for key, trailing, kind in (("windows", (window, FEATURES), "f"), ("alpha", (OUTPUTS,), "f"), ("part", (), "iu")):
-            name = pre + key
-            if name not in arrays:
-                raise DistillDataError(path, name, "missing")
-            a = arrays[name]
-            n = a.shape[0] if n is None and a.ndim >= 1 else n
-            if a.ndim != 1 + len(trailing) or a.shape[0] != n or a.shape[1:] != trailing:
-                raise DistillDataError(path, name, f"has shape {a.shape}, expected ({n}, {', '.join(map(str, trailing))})")
-            if a.dtype.kind not in kind:
-                raise DistillDataError(path, name, f"has dtype {a.dtype}, expected kind {kind!r}")
-            if kind == "f" and not np.all(np.isfinite(a)):
-                raise DistillDataError(path, name, "has non-finite values")
+        spec = ((pre + "windows", (window, FEATURES), "f"), (pre + "alpha", (OUTPUTS,), "f"), (pre + "part", (), "iu"))
+        n = check_rows(path, arrays, spec, DistillDataError)
         if n == 0:
             raise DistillDataError(path, pre + "windows", "holds no window")
         p = arrays[pre + "part"]

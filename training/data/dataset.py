@@ -26,11 +26,10 @@ import hashlib
 import json
 import os
 import pathlib
-import zipfile
 
 import numpy as np
 
-from training.files import FileFieldError, atomic_write
+from training.files import FileFieldError, atomic_write, check_rows, read_npz
 
 FORMAT_NAME = "quadgain-oracle-labels"
 FORMAT_VERSION = 1
@@ -108,37 +107,13 @@ def load(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
             shape or dtype, or non-finite values (naming the file and field).
     """
     path = pathlib.Path(path)
-    try:
-        with open(path, "rb") as f, np.load(f, allow_pickle=False) as z:
-            arrays = {k: z[k] for k in z.files}
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as e:
-        raise DatasetError(path, "file", f"not a readable .npz dataset ({e})") from None
-    if "metadata" not in arrays:
-        raise DatasetError(path, "metadata", "missing")
-    try:
-        meta = json.loads(str(arrays["metadata"]))
-    except json.JSONDecodeError as e:
-        raise DatasetError(path, "metadata", f"not JSON ({e})") from None
-    if meta.get("format") != FORMAT_NAME:
-        raise DatasetError(path, "metadata.format", f"is {meta.get('format')!r}, expected {FORMAT_NAME!r}")
-    if meta.get("format_version") != FORMAT_VERSION:
-        raise DatasetError(path, "metadata.format_version", f"is {meta.get('format_version')!r}, expected {FORMAT_VERSION}")
+    arrays, meta = read_npz(path, DatasetError, FORMAT_NAME, FORMAT_VERSION)
     for key in ("distribution", "oracle", "window", "split"):
         if key not in meta:
             raise DatasetError(path, f"metadata.{key}", "missing")
-    n = None
-    for key, (trailing, kind) in LABEL_ARRAYS.items():
-        if key not in arrays:
-            raise DatasetError(path, key, "missing")
-        a = arrays[key]
-        expect = tuple(meta["window"] if d == "W" else d for d in trailing)
-        n = a.shape[0] if n is None and a.ndim >= 1 else n
-        if a.ndim != 1 + len(expect) or a.shape[0] != n or a.shape[1:] != expect:
-            raise DatasetError(path, key, f"has shape {a.shape}, expected ({n}, {', '.join(map(str, expect))})")
-        if a.dtype.kind not in kind:
-            raise DatasetError(path, key, f"has dtype {a.dtype}, expected kind {kind!r}")
-        if kind == "f" and not np.all(np.isfinite(a)):
-            raise DatasetError(path, key, "has non-finite values")
+    spec = [(key, tuple(meta["window"] if d == "W" else d for d in trailing), kind)
+            for key, (trailing, kind) in LABEL_ARRAYS.items()]
+    n = check_rows(path, arrays, spec, DatasetError)
     for key in EPISODE_ARRAYS:
         if key not in arrays:
             raise DatasetError(path, key, "missing")
