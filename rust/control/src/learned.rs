@@ -1,4 +1,5 @@
-//! The learned regulator: the Table-2 Transformer of `quadgain-nn` behind the [`Regulator`]
+//! The learned regulator: a Transformer of `quadgain-nn` (the Table-2 layout at any size; the
+//! shipped one is a 32-wide student distilled from a Table-2 network) behind the [`Regulator`]
 //! interface, so the Rust binary, the Gymnasium env and the batch all fly it without Python.
 //!
 //! Each control period the feature window (oldest first, `W x 20`) is copied into a

@@ -1,9 +1,11 @@
 //! # quadgain-nn
 //!
 //! Pure-Rust inference of the Table-2 gain-scheduling Transformer (Zhou et al., Sci.
-//! Rep. 2026, Eqs. 9-12, 16) exported by `training/export.py` (`quadgain-export`, and
-//! `quadgain-make-regulator`'s install): safetensors weights (exact f32) plus a JSON
-//! manifest. A leaf crate: it depends on no other quadgain crate.
+//! Rep. 2026, Eqs. 9-12, 16), at any size, exported by `training/export.py`
+//! (`quadgain-export`, and `quadgain-make-regulator`'s install): safetensors weights (exact
+//! f32) plus a JSON manifest. The shipped regulator is that layout at `d = 32`, `FFN 128`,
+//! distilled from a Table-2 network (issue 22, training/README.md). A leaf crate: it depends
+//! on no other quadgain crate.
 //!
 //! ## The forward pass
 //!
