@@ -1,13 +1,12 @@
 """Distillation (``training.distill``, ``quadgain-distill``): the teacher's on-policy windows and
-alpha, the dataset's validation, the student's fit and export, and ``make regulator --distill``.
+alpha, the dataset's validation, the student's fit and export, the refusals. ``make regulator
+--distill`` end to end: tests/test_shipped_regulator.py.
 """
 
 from __future__ import annotations
 
 import json
 import pathlib
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -134,37 +133,3 @@ def test_the_cli_refuses_bad_arguments(quick_data, tmp_path, capsys) -> None:
     with pytest.raises(SystemExit) as e:
         make_regulator.main(["--quick", "--out", str(tmp_path / "run"), "--distill", "32,3"])
     assert e.value.code == 2 and "--distill" in capsys.readouterr().err
-
-
-def test_make_regulator_distills_on_the_smoke_budget(tmp_path) -> None:
-    """``--distill``: the chosen seed is the teacher, one student per seed, the students chosen by
-    the same rule after the teacher, the test split flown once, last, by all of them; a student
-    ships only when one is eligible (on the smoke budget none is, so the teacher is installed)."""
-    root = tmp_path / "run"
-    subprocess.run(
-        [sys.executable, "-m", "training.cli.make_regulator", "--quick", "--out", str(root), "--install",
-         str(tmp_path / "inst"), "--distill", "16,1,2,32", "--no-progress"],
-        check=True, capture_output=True, text=True, cwd=ROOT)
-    stages = json.loads((root / "stages.json").read_text())
-    assert list(stages) == ["labels_train", "labels_val", "imitation_s0", "imitation_s1", "evaluate_validation",
-                            "evaluate_nominal", "distill_data", "distilled_s0", "distilled_s1",
-                            "evaluate_validation_distilled", "evaluate_nominal_distilled", "evaluate_test",
-                            "evaluate_nominal_test"]
-    teacher = json.loads((root / "selection.json").read_text())["chosen"]
-    assert f"--teacher {root / 'deployed' / teacher}" in stages["distill_data"]["command"]
-    assert stages["distilled_s0"]["beside"] == ["distilled_s1"]
-    student = json.loads((root / "selection_distilled.json").read_text())
-    assert student["teacher"] == teacher and student["ships"] == bool(student["eligible"])
-    prov = load_regulator(tmp_path / "inst" / "regulator.json").provenance
-    assert prov["distilled_choice"] == student and prov["distill_size"] == "16,1,2,32"
-    behaviours = set(prov["evaluation"]["test"]["behaviours"])
-    assert behaviours == {"oracle", "shipped", "imitation_s0", "imitation_s1", "distilled_s0", "distilled_s1"} - \
-        {student["chosen"] if student["ships"] else teacher}
-    arch = json.loads((tmp_path / "inst" / "regulator.json").read_text())["architecture"]
-    if student["ships"]:
-        assert prov["shipped"].startswith("distilled student") and arch["d_model"] == 16
-    else:
-        assert prov["shipped"].startswith("imitation seed") and arch["d_model"] == 64
-    for name in ("distilled_s0", "distilled_s1"):
-        copy = json.loads((root / "deployed" / name / "model.json").read_text())
-        assert copy["output_bounds"] == make_regulator.OUTPUT_BOUNDS

@@ -119,18 +119,23 @@ def test_vector_env_distribution() -> None:
 
 
 def test_make_regulator_pipeline_quick(tmp_path) -> None:
-    """``make regulator``'s pipeline on the smoke budget: every stage, the install, provenance."""
+    """``make regulator``'s pipeline on the smoke budget, with ``--distill`` as the Makefile runs
+    it: every stage, the install, provenance (the distillation's own records:
+    tests/test_distill.py)."""
     pytest.importorskip("torch")
     import sys
 
     root = tmp_path / "run"
-    subprocess.run(
-        [sys.executable, "-m", "training.cli.make_regulator", "--quick", "--out", str(root), "--install",
-         str(tmp_path / "inst"), "--no-progress"], check=True, capture_output=True, text=True, cwd=ROOT)
+    command = [sys.executable, "-m", "training.cli.make_regulator", "--quick", "--out", str(root), "--install",
+               str(tmp_path / "inst"), "--distill", "16,1,2,32", "--no-progress"]
+    subprocess.run(command, check=True, capture_output=True, text=True, cwd=ROOT)
     stages = json.loads((root / "stages.json").read_text())
-    # selection (validation, nominal) before the test split, which is flown once, last
+    # selection (validation, nominal) of the teachers, then the students', before the test split,
+    # which is flown once, last
     assert list(stages) == ["labels_train", "labels_val", "imitation_s0", "imitation_s1", "evaluate_validation",
-                            "evaluate_nominal", "evaluate_test", "evaluate_nominal_test"]
+                            "evaluate_nominal", "distill_data", "distilled_s0", "distilled_s1",
+                            "evaluate_validation_distilled", "evaluate_nominal_distilled", "evaluate_test",
+                            "evaluate_nominal_test"]
     # the seeds trained side by side, counted once in the pipeline's wall time
     assert stages["imitation_s0"]["beside"] == ["imitation_s1"]
     reg = quadgain.load_regulator(tmp_path / "inst" / "regulator.json")
@@ -140,15 +145,18 @@ def test_make_regulator_pipeline_quick(tmp_path) -> None:
     assert "--seed 1 " in stages["imitation_s1"]["command"]
     choice = json.loads((root / "selection.json").read_text())
     assert choice["chosen"] in ("imitation_s0", "imitation_s1") and prov["choice"] == choice
-    assert set(prov["evaluation"]) == {"validation", "nominal", "test", "nominal_test"}
-    # selection flies every seed without the oracle; the test split the shipped one, the other seed
-    # and the oracle
+    assert set(prov["evaluation"]) == {"validation", "nominal", "validation_distilled", "nominal_distilled",
+                                       "test", "nominal_test"}
+    # selection flies every seed without the oracle; the test split the shipped one, every other
+    # candidate and the oracle
     assert set(prov["evaluation"]["validation"]["behaviours"]) == {"imitation_s0", "imitation_s1"}
-    other = ({"imitation_s0", "imitation_s1"} - {choice["chosen"]}).pop()
-    assert set(prov["evaluation"]["test"]["behaviours"]) == {"oracle", "shipped", other}
+    student = json.loads((root / "selection_distilled.json").read_text())
+    shipped = student["chosen"] if student["ships"] else choice["chosen"]
+    everyone = {"imitation_s0", "imitation_s1", "distilled_s0", "distilled_s1"}
+    assert set(prov["evaluation"]["test"]["behaviours"]) == {"oracle", "shipped"} | everyone - {shipped}
     assert prov["over_seeds"]["test"]["mean_ratio"]["n"] == 2
     # the test flights: recorded with their commands and count, from the retired indices on
-    assert prov["test"]["flights"] == 2 * 4 + 1 * 3, prov["test"]
+    assert prov["test"]["flights"] == 2 * 6 + 1 * 5, prov["test"]
     assert prov["test"]["episodes"]["test"] == [1032, 1033]
     assert all("--final-test" in c for c in prov["test"]["commands"])
     assert set(prov["labels"]["content_sha256"]) == {"train_1x.npz", "val.npz"}
@@ -160,23 +168,35 @@ def test_make_regulator_pipeline_quick(tmp_path) -> None:
 
     installed = json.loads((tmp_path / "inst" / "regulator.json").read_text())
     assert installed["output_bounds"] == OUTPUT_BOUNDS == prov["output_bounds"]
-    for name in ("imitation_s0", "imitation_s1"):
+    for name, stage in (("imitation_s0", "evaluate_validation"), ("imitation_s1", "evaluate_validation"),
+                        ("distilled_s0", "evaluate_validation_distilled"),
+                        ("distilled_s1", "evaluate_validation_distilled")):
         assert "output_bounds" not in json.loads((root / name / "model.json").read_text())
         copy = json.loads((root / "deployed" / name / "model.json").read_text())
         assert copy["output_bounds"] == OUTPUT_BOUNDS
         assert (root / "deployed" / name / "model.safetensors").read_bytes() == (root / name / "model.safetensors").read_bytes()
-        assert f"{name}=" + str(root / "deployed" / name) in stages["evaluate_validation"]["command"]
+        assert f"{name}=" + str(root / "deployed" / name) in stages[stage]["command"]
+    # --distill: the chosen seed (in its box) is the teacher, one student per seed, two at a
+    # time, the same rule among the students; one ships only when it is eligible (on the smoke
+    # budget none is, so the teacher is installed)
+    assert f"--teacher {root / 'deployed' / choice['chosen']}" in stages["distill_data"]["command"]
+    assert stages["distilled_s0"]["beside"] == ["distilled_s1"]
+    assert student["teacher"] == choice["chosen"] and student["ships"] == bool(student["eligible"])
+    assert prov["distilled_choice"] == student and prov["distill_size"] == "16,1,2,32"
+    arch = installed["architecture"]
+    if student["ships"]:
+        assert prov["shipped"].startswith("distilled student") and arch["d_model"] == 16
+    else:
+        assert prov["shipped"].startswith("imitation seed") and arch["d_model"] == 64
     windows = np.random.default_rng(0).normal(size=(64, 16, 20)).astype(np.float32)
     alpha = reg(windows)
     lo, hi = np.array(OUTPUT_BOUNDS["lo"]), np.array(OUTPUT_BOUNDS["hi"])
     assert np.all(alpha >= lo) and np.all(alpha <= hi)
-    parallel = max(stages["imitation_s0"]["wall_s"], stages["imitation_s1"]["wall_s"])
-    serial = sum(s["wall_s"] for n, s in stages.items() if not n.startswith("imitation"))
+    parallel = sum(max(stages[f"{k}_s0"]["wall_s"], stages[f"{k}_s1"]["wall_s"]) for k in ("imitation", "distilled"))
+    serial = sum(s["wall_s"] for n, s in stages.items() if not n.startswith(("imitation", "distilled")))
     assert prov["wall_s"] == pytest.approx(serial + parallel, abs=0.2)
     # a rerun skips every stage and installs the same weights
     before = (tmp_path / "inst" / "regulator.safetensors").read_bytes()
-    out = subprocess.run(
-        [sys.executable, "-m", "training.cli.make_regulator", "--quick", "--out", str(root), "--install",
-         str(tmp_path / "inst"), "--no-progress"], check=True, capture_output=True, text=True, cwd=ROOT).stdout
-    assert out.count("skipped") == 8
+    out = subprocess.run(command, check=True, capture_output=True, text=True, cwd=ROOT).stdout
+    assert out.count("skipped") == 13
     assert (tmp_path / "inst" / "regulator.safetensors").read_bytes() == before
