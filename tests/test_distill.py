@@ -19,7 +19,6 @@ from quadgain.env import QuadgainEnv  # noqa: E402
 from training import distill  # noqa: E402
 from training.cli import distill as distill_cli  # noqa: E402
 from training.cli import make_regulator  # noqa: E402
-from training.files import FileFieldError  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 TEACHER = ROOT / "tuned" / "regulator.json"
@@ -80,6 +79,7 @@ def _corrupt(src: pathlib.Path, dst: pathlib.Path, **changes) -> pathlib.Path:
     ({"part": "past"}, "part"),
     ({"metadata": np.array(json.dumps({"format": "quadgain-oracle-labels"}))}, "metadata.format"),
     ({"metadata": np.array("{")}, "metadata"),
+    ({"windows": "f64"}, "windows"),
 ])
 def test_a_bad_dataset_is_refused_by_field(quick_data, tmp_path, change, field) -> None:
     with np.load(quick_data) as z:
@@ -88,6 +88,9 @@ def test_a_bad_dataset_is_refused_by_field(quick_data, tmp_path, change, field) 
         change = {"val_alpha": np.full((nv, 12), np.nan, dtype=np.float32)}
     if change.get("part") == "past":
         change = {"part": np.full(n, 99, dtype=np.int64)}
+    if change.get("windows") == "f64":
+        with np.load(quick_data) as z:
+            change = {"windows": z["windows"].astype(np.float64)}
     bad = _corrupt(quick_data, tmp_path / "bad.npz", **change)
     with pytest.raises(distill.DistillDataError) as e:
         distill.load(bad)
@@ -128,8 +131,37 @@ def test_the_cli_refuses_bad_arguments(quick_data, tmp_path, capsys) -> None:
     with pytest.raises(SystemExit) as e:
         distill_cli.main(["collect", "--teacher", str(TEACHER), "--out", str(quick_data)])
     assert e.value.code == 2 and "exists" in capsys.readouterr().err
-    with pytest.raises(FileFieldError, match="missing.npz"):
+    with pytest.raises(SystemExit) as e:
         distill_cli.main(["train", "--data", str(tmp_path / "missing.npz"), "--out", str(tmp_path / "y")])
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and "missing.npz" in err and "file" in err
+    with pytest.raises(SystemExit) as e:
+        distill_cli.main(["train", "--data", str(quick_data), "--out", str(tmp_path / "z"), "--epochs", "0"])
+    assert e.value.code == 2 and "epochs must be at least 1" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as e:
+        distill_cli.main(["collect", "--teacher", str(tmp_path / "none.json"), "--out", str(tmp_path / "w.npz")])
+    assert e.value.code == 2 and "none" in capsys.readouterr().err
+    assert not (tmp_path / "w.npz").exists()
     with pytest.raises(SystemExit) as e:
         make_regulator.main(["--quick", "--out", str(tmp_path / "run"), "--distill", "32,3"])
     assert e.value.code == 2 and "--distill" in capsys.readouterr().err
+
+
+def test_a_student_ships_only_when_one_is_eligible() -> None:
+    """``make regulator --distill``'s rule: the students are chosen as the seeds are, and the
+    chosen one ships only if it crashes nowhere alpha = 0 flies and keeps every nominal sequence
+    within +1 %; otherwise the teacher ships."""
+    def flights(**ratios):
+        return {"behaviours": {n: {"mean_ratio": r, "median_ratio": r, "worst_ratio": r + 0.01,
+                                   "crashes_where_zero_flies": 0, "within_1pct": True} for n, r in ratios.items()}}
+
+    val, nom = flights(distilled_s0=0.97, distilled_s1=0.96), flights(distilled_s0=1.0, distilled_s1=1.0)
+    c = make_regulator.choose_student(val, nom, ["distilled_s0", "distilled_s1"], "imitation_s2")
+    assert (c["chosen"], c["ships"], c["teacher"]) == ("distilled_s1", True, "imitation_s2")
+    nom["behaviours"]["distilled_s1"]["within_1pct"] = False
+    c = make_regulator.choose_student(val, nom, ["distilled_s0", "distilled_s1"], "imitation_s2")
+    assert (c["chosen"], c["ships"]) == ("distilled_s0", True)
+    nom["behaviours"]["distilled_s0"]["crashes_where_zero_flies"] = 1
+    c = make_regulator.choose_student(val, nom, ["distilled_s0", "distilled_s1"], "imitation_s2")
+    assert c["ships"] is False and c["eligible"] == []
+

@@ -164,6 +164,7 @@ def test_make_regulator_pipeline_quick(tmp_path) -> None:
     assert "within_1pct" in prov["evaluation"]["nominal_test"]["behaviours"]["shipped"]
     # every candidate flew in the deployment box: bounded copies beside the untouched exports,
     # and the installed manifest carries the same bounds
+    from training import distill
     from training.cli.make_regulator import OUTPUT_BOUNDS
 
     installed = json.loads((tmp_path / "inst" / "regulator.json").read_text())
@@ -183,11 +184,10 @@ def test_make_regulator_pipeline_quick(tmp_path) -> None:
     assert stages["distilled_s0"]["beside"] == ["distilled_s1"]
     assert student["teacher"] == choice["chosen"] and student["ships"] == bool(student["eligible"])
     assert prov["distilled_choice"] == student and prov["distill_size"] == "16,1,2,32"
-    arch = installed["architecture"]
-    if student["ships"]:
-        assert prov["shipped"].startswith("distilled student") and arch["d_model"] == 16
-    else:
-        assert prov["shipped"].startswith("imitation seed") and arch["d_model"] == 64
+    assert not student["ships"] and not student["eligible"]
+    assert prov["shipped"].startswith("imitation seed") and installed["architecture"]["d_model"] == 64
+    assert prov["seeds"]["distill"]["teacher"]["manifest_sha256"] == distill.teacher_digest(root / "deployed" / choice["chosen"])
+    assert [p["name"] for p in prov["seeds"]["distill"]["parts"]] == [p.name for p in distill.PARTS["quick"]]
     windows = np.random.default_rng(0).normal(size=(64, 16, 20)).astype(np.float32)
     alpha = reg(windows)
     lo, hi = np.array(OUTPUT_BOUNDS["lo"]), np.array(OUTPUT_BOUNDS["hi"])
@@ -199,4 +199,7 @@ def test_make_regulator_pipeline_quick(tmp_path) -> None:
     before = (tmp_path / "inst" / "regulator.safetensors").read_bytes()
     out = subprocess.run(command, check=True, capture_output=True, text=True, cwd=ROOT).stdout
     assert out.count("skipped") == 13
+    # a stage's output is reused only for the command that made it: another student size is refused
+    other = subprocess.run([*command[:-2], "16,1,2,64", "--no-progress"], capture_output=True, text=True, cwd=ROOT)
+    assert other.returncode != 0 and "stage distilled_s0 was run as" in other.stderr
     assert (tmp_path / "inst" / "regulator.safetensors").read_bytes() == before

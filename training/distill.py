@@ -173,7 +173,7 @@ def load(path: str | pathlib.Path) -> dict[str, np.ndarray]:
     path = pathlib.Path(path)
     arrays, meta = read_npz(path, DistillDataError, FORMAT_NAME, FORMAT_VERSION)
     window = meta.get("window")
-    if not isinstance(window, int) or window < 1:
+    if not isinstance(window, int) or isinstance(window, bool) or window < 1:
         raise DistillDataError(path, "metadata.window", f"is {window!r}, expected a positive integer")
     parts = meta.get("parts")
     if not isinstance(parts, list) or not parts:
@@ -181,6 +181,9 @@ def load(path: str | pathlib.Path) -> dict[str, np.ndarray]:
     for pre in ("", "val_"):
         spec = ((pre + "windows", (window, FEATURES), "f"), (pre + "alpha", (OUTPUTS,), "f"), (pre + "part", (), "iu"))
         n = check_rows(path, arrays, spec, DistillDataError)
+        for name in (pre + "windows", pre + "alpha"):
+            if arrays[name].dtype != np.float32:
+                raise DistillDataError(path, name, f"has dtype {arrays[name].dtype}, expected float32")
         if n == 0:
             raise DistillDataError(path, pre + "windows", "holds no window")
         p = arrays[pre + "part"]
@@ -229,10 +232,15 @@ def train(cfg: DistillConfig) -> dict:
 
     torch.set_num_threads(1)
     size = parse_transformer_size(cfg.transformer_size)  # a bad size fails before any data is read
+    for name in ("epochs", "batch_size"):
+        if getattr(cfg, name) < 1:
+            raise ValueError(f"{name} must be at least 1, got {getattr(cfg, name)}")
     out = pathlib.Path(cfg.out)
     record = out / "distill.json"
     if record.exists() and not cfg.overwrite:
         raise FileExistsError(f"{record} exists: pass --overwrite to train it again")
+    # the record describes the export beside it: gone until the new one is written
+    record.unlink(missing_ok=True)
     data = load(cfg.data)
     meta = metadata(data)
     size = dataclasses.replace(size, window=meta["window"])

@@ -21,6 +21,7 @@ import shlex
 import sys
 
 from training import distill
+from training.files import FileFieldError
 from training.model import parse_transformer_size
 
 D = distill.DistillConfig
@@ -60,7 +61,10 @@ def main(argv: list[str] | None = None) -> int:
         if out.exists() and not args.overwrite:
             p.error(f"--out {out}: exists (pass --overwrite to replace it)")
         command = "quadgain-distill " + shlex.join(sys.argv[1:] if argv is None else argv)
-        data = distill.collect(args.teacher, "quick" if args.quick else "full", command, args.progress)
+        try:
+            data = distill.collect(args.teacher, "quick" if args.quick else "full", command, args.progress)
+        except ValueError as e:  # the teacher's export (RegulatorError names the file and field)
+            p.error(f"--teacher {args.teacher}: {e}")
         distill.save(out, data)
         print(json.dumps(distill.metadata(data)["parts"]))
         return 0
@@ -69,7 +73,10 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as e:
         p.error(f"--transformer-size: {e}")
     cfg = distill.DistillConfig(**{k: v for k, v in vars(args).items() if k != "command"})
-    summary = distill.train(cfg)
+    try:
+        summary = distill.train(cfg)
+    except (FileExistsError, FileFieldError, ValueError) as e:
+        p.error(str(e))
     print(json.dumps({"selected": summary["selected"], "epochs": len(summary["history"])}))
     return 0
 

@@ -156,6 +156,12 @@ class Pipeline:
         """
         self.run_parallel([(name, command, args, done)])
 
+    @staticmethod
+    def shown(cmd: list[str]) -> str:
+        """The command as logged: ``python`` and the arguments, paths inside the checkout relative."""
+        shown = [os.path.relpath(c, ROOT) if os.path.isabs(c) and c.startswith(str(ROOT)) else c for c in cmd[1:]]
+        return "python " + shlex.join(shown)
+
     def run_parallel(self, stages: list[tuple[str, str, list[str], pathlib.Path]]) -> None:
         """Run the stages not done before side by side (each as :meth:`run`), and wait for all.
 
@@ -166,10 +172,16 @@ class Pipeline:
         """
         todo = []
         for name, command, args, done in stages:
-            if done.exists() and name in self.log:
-                print(f"[{name}] done before ({done}), skipped", flush=True)
-                continue
             cmd = [sys.executable, "-m", f"training.cli.{command}", *args]
+            if done.exists() and name in self.log:
+                before = self.log[name]["command"]
+                if _same_stage(before, self.shown(cmd)):
+                    print(f"[{name}] done before ({done}), skipped", flush=True)
+                    continue
+                # a stage's output is reused only for the very command that made it (another
+                # teacher, size, seed or episode range would be recorded under a wrong name)
+                raise SystemExit(f"{self.log_path.parent}: stage {name} was run as `{before}`, this run would run "
+                                 f"`{self.shown(cmd)}`; use another --out, or delete {done} to run it again")
             if (not self.progress or len(stages) > 1) and command in _WITH_PROGRESS:
                 cmd.append("--no-progress")
             todo.append((name, cmd))
@@ -203,13 +215,30 @@ class Pipeline:
                     print(f"[{name}] failed (exit {rc}); the end of {logs / (name + '.log')}:", *tail, sep="\n", flush=True)
                 failed = failed or subprocess.CalledProcessError(rc, cmd)
                 continue
-            shown = [os.path.relpath(c, ROOT) if os.path.isabs(c) and c.startswith(str(ROOT)) else c for c in cmd[1:]]
-            self.log[name] = {"command": "python " + shlex.join(shown), "wall_s": wall}
+            self.log[name] = {"command": self.shown(cmd), "wall_s": wall}
             if len(running) > 1:
                 self.log[name]["beside"] = [n for n, *_ in running if n != name]
             write_text_atomic(self.log_path, json.dumps(self.log, indent=2) + "\n")
         if failed is not None:
             raise failed
+
+
+def _same_stage(logged: str, now: str) -> bool:
+    """Whether a logged stage command is ``now`` up to what does not change its output: the
+    progress bars (``--no-progress``) and the Rust thread count (``--threads N``: labels and
+    flights are bit-identical across thread counts)."""
+    def key(command: str) -> list[str]:
+        words, out, skip = shlex.split(command), [], False
+        for w in words:
+            if skip:
+                skip = False
+            elif w == "--threads":
+                skip = True
+            elif w != "--no-progress":
+                out.append(w)
+        return out
+
+    return key(logged) == key(now)
 
 
 def train_parts(base: int, scales: tuple[int, ...], chunk: int | None = None) -> list[tuple[int, int]]:
@@ -458,13 +487,24 @@ def main(argv: list[str] | None = None) -> int:
     write_text_atomic(out / "selection.json", json.dumps(chosen, indent=2) + "\n")
     shipped_name = chosen["chosen"]
     family = candidates
-    students, student_choice = {}, None
+    students, student_choice, distill_record = {}, None, None
     if args.distill:
+        from training import distill
+        from training.data.dataset import fingerprint
+
         # the chosen seed (in its box) is the teacher: flown on-policy, its windows and alpha
         # collected once, one student per imitation seed fitted to them, two at a time
         data = out / "distill" / "windows.npz"
         pipe.run("distill_data", "distill", ["collect", "--teacher", str(candidates[chosen["chosen"]]), "--out",
                                              str(data), "--overwrite", *(("--quick",) if args.quick else ())], data)
+        meta = distill.metadata(distill.load(data))
+        teacher_sha = distill.teacher_digest(candidates[chosen["chosen"]])
+        if meta["teacher"]["manifest_sha256"] != teacher_sha:
+            raise SystemExit(f"{data}: collected from another teacher (manifest SHA-256 "
+                             f"{meta['teacher']['manifest_sha256'][:12]}..., the chosen one's is {teacher_sha[:12]}...); "
+                             "delete it to collect again")
+        distill_record = {"data": str(data), "sha256": fingerprint(data), "teacher": meta["teacher"],
+                          "parts": meta["parts"]}
         stud = {f"distilled_s{seed}": out / f"distilled_s{seed}" for seed in budget["imitation_seeds"]}
         stages = [(name, "distill", [
             "train", "--data", str(data), "--out", str(d), "--transformer-size", args.distill,
@@ -479,10 +519,8 @@ def main(argv: list[str] | None = None) -> int:
                     for name, d in stud.items()}
         evaluate("validation", f"0:{budget['val_eval_episodes']}", students, ["--no-oracle"], "validation_distilled")
         evaluate("nominal", f"0:{budget['nominal_episodes']}", students, ["--no-oracle"], "nominal_distilled")
-        # the same rule among the students; a student ships only if one is eligible
-        student_choice = choose(evals["validation_distilled"], evals["nominal_distilled"], list(students))
-        student_choice["teacher"] = chosen["chosen"]
-        student_choice["ships"] = bool(student_choice["eligible"])
+        student_choice = choose_student(evals["validation_distilled"], evals["nominal_distilled"], list(students),
+                                        chosen["chosen"])
         write_text_atomic(out / "selection_distilled.json", json.dumps(student_choice, indent=2) + "\n")
         if student_choice["ships"]:
             shipped_name, family = student_choice["chosen"], students
@@ -495,6 +533,7 @@ def main(argv: list[str] | None = None) -> int:
     evaluate("test", f"{first}:{first + budget['test_episodes']}", tested, ["--final-test"])
     evaluate("nominal_test", f"0:{budget['nominal_test_episodes']}", tested, ["--final-test", "--no-oracle"])
     seeds_summary = over_seeds(evals, shipped_name, list(family))
+    teacher_seeds = over_seeds(evals, None, list(candidates)) if shipped_name in students else None
 
     provenance = {
         "command": "quadgain-make-regulator " + shlex.join(sys.argv[1:] if argv is None else argv),
@@ -516,13 +555,13 @@ def main(argv: list[str] | None = None) -> int:
         "deployment": "every candidate was evaluated, chosen and tested in output_bounds (OUT/deployed/<name>: "
                       "the export's weights with the bounds in its manifest)",
         "over_seeds": seeds_summary,
+        **({"over_teacher_seeds": teacher_seeds} if teacher_seeds is not None else {}),
         "test": {"commands": [pipe.log[f"evaluate_{s}"]["command"] for s in ("test", "nominal_test")],
                  "episodes": {s: runs[s]["episodes"] for s in ("test", "nominal_test")},
                  "flights": sum(runs[s]["flights"] for s in ("test", "nominal_test")),
                  "length": budget["length"]},
         "seeds": {"imitation_init": list(budget["imitation_seeds"]),
-                  **({"distill_init": list(budget["imitation_seeds"]),
-                      "distill_flights": "training.distill.PARTS[{!r}]".format("quick" if args.quick else "full")}
+                  **({"distill_init": list(budget["imitation_seeds"]), "distill": distill_record}
                      if args.distill else {}),
                   **({"ppo": [PPO_SEED, PPO_SEED + budget["ppo_envs"]], "ppo_eval": PPO_EVAL_SEED,
                       "ppo_init": f"imitation_s{first_seed}", "ppo_anchor": PPO_ANCHOR}
@@ -582,8 +621,19 @@ def choose(validation: dict, nominal: dict, candidates: list[str]) -> dict:
             "nominal_worst_ratio": {c: n[c]["worst_ratio"] for c in candidates}}
 
 
-def over_seeds(evals: dict, chosen: str, candidates: list[str]) -> dict:
-    """Mean, standard deviation (ddof 1) and range over the imitation seeds of each split's headline figures."""
+def choose_student(validation: dict, nominal: dict, students: list[str], teacher: str) -> dict:
+    """:func:`choose` among the distilled students; ``ships``: whether one is eligible (else the
+    teacher ships), ``teacher``: the seed they were distilled from."""
+    out = choose(validation, nominal, students)
+    out["teacher"] = teacher
+    out["ships"] = bool(out["eligible"])
+    return out
+
+
+def over_seeds(evals: dict, chosen: str | None, candidates: list[str]) -> dict:
+    """Mean, standard deviation (ddof 1) and range over the seeds ``candidates`` of each split's
+    headline figures (on the test splits ``chosen`` flew as ``shipped``); splits they did not
+    fly are left out."""
     import statistics
 
     out = {}
@@ -599,7 +649,8 @@ def over_seeds(evals: dict, chosen: str, candidates: list[str]) -> dict:
                 fig[key] = {"mean": round(statistics.fmean(xs), 4),
                             "std": round(statistics.stdev(xs), 4) if len(xs) > 1 else 0.0,
                             "min": round(min(xs), 4), "max": round(max(xs), 4), "n": len(xs)}
-        out[split] = fig
+        if fig:
+            out[split] = fig
     return out
 
 
