@@ -146,9 +146,8 @@ def collect(teacher: str | pathlib.Path, budget: str = "full", command: str = ""
         arrays[pre + "windows"].append(flown["windows"])
         arrays[pre + "alpha"].append(flown["alpha"])
         arrays[pre + "part"].append(np.full(len(flown["alpha"]), i, dtype=np.int64))
-        parts.append({"name": part.name, "split": part.split, "spec": part.spec, "seeds": list(part.seeds),
-                      "every": part.every, "validation": part.validation, "flights": flown["flights"],
-                      "crashes": flown["crashes"], "periods": flown["periods"], "windows": len(flown["alpha"])})
+        parts.append({**dataclasses.asdict(part), "seeds": list(part.seeds), "windows": len(flown["alpha"]),
+                      **{k: flown[k] for k in ("flights", "crashes", "periods")}})
     out = {k: np.concatenate(v) for k, v in arrays.items()}
     out["metadata"] = np.array(json.dumps({
         "format": FORMAT_NAME, "format_version": FORMAT_VERSION, "window": reg.window, "budget": budget,

@@ -123,11 +123,6 @@ OUTPUT_BOUNDS = {
 }
 
 
-#: the student's size with ``--distill`` in ``make regulator`` (issue 22: its forward pass meets the
-#: cost goals, Table 2's cannot)
-DISTILL_SIZE = "32,3,4,128"
-
-
 def git_rev() -> str:
     """The checkout's commit (with ``-dirty`` when files differ), or ``unknown``."""
     try:
@@ -390,8 +385,8 @@ def main(argv: list[str] | None = None) -> int:
                         "PPO starts from the imitation's size)")
     p.add_argument("--distill", metavar="D_MODEL,LAYERS,HEADS,FFN",
                    help="also distil the chosen seed into a transformer of this size (quadgain-distill, one student "
-                        "per imitation seed) and ship the best eligible student (the Makefile's `make regulator`: "
-                        f"{DISTILL_SIZE})")
+                        "per imitation seed) and ship the best eligible student (`make regulator` passes "
+                        "32,3,4,128)")
     p.add_argument("--threads", type=int, default=2, help="Rust threads for labels and evaluation")
     p.add_argument("--no-progress", dest="progress", action="store_false")
     args = p.parse_args(argv)
