@@ -41,8 +41,10 @@ def test_collect_keeps_the_teachers_own_windows_and_alpha(quick_data) -> None:
     assert names == [p.name for p in distill.PARTS["quick"]]
     assert meta["teacher"]["manifest_sha256"] == distill.teacher_digest(TEACHER)
     teacher = load_regulator(TEACHER)
-    np.testing.assert_array_equal(teacher(d["windows"]).astype(np.float32), d["alpha"])
-    np.testing.assert_array_equal(teacher(d["val_windows"]).astype(np.float32), d["val_alpha"])
+    # the batched forward pass against the flight's one window at a time: equal here, and within
+    # the export's documented bound (1e-5) on any CPU (their kernels may block differently)
+    np.testing.assert_allclose(teacher(d["windows"]), d["alpha"], rtol=0, atol=1e-5)
+    np.testing.assert_allclose(teacher(d["val_windows"]), d["val_alpha"], rtol=0, atol=1e-5)
     bounds = json.loads(TEACHER.read_text())["output_bounds"]
     assert np.all(d["alpha"] >= np.array(bounds["lo"], dtype=np.float32))
     # the part counts: ceil(periods / every) windows per flight, in part order
